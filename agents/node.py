@@ -5,9 +5,15 @@ the state keys of its current neighbours (plus the control plane ``swarm/<run>/c
 orchestrator tells it the graph (``Topology``), the steps it may compute (``Grant``), impairment
 changes (``NetworkUpdate``) and when to stop (``Stop``).
 
-Lockstep step ``k``: publish ``x_k``; read every wired neighbour's samples up to ``k`` (blocking,
-in neighbour order; Zenoh keeps each publisher's order); let the link models pick what arrives;
-compute and step. The data is the synchronisation: no barrier per step, only grants at events.
+Lockstep step ``k``: publish ``x_k``; read every wired neighbour's samples up to ``k - L``
+(blocking, in neighbour order; Zenoh keeps each publisher's order); let the link models pick what
+arrives; compute and step. The data is the synchronisation: no barrier per step, only grants at
+events. ``L`` is the grant's lookahead: every link delays every sample by at least ``L`` steps,
+so no sample newer than ``k - L`` can have arrived by step ``k``, and a sender may put ``L + 1``
+consecutive states into one message (see :class:`StateBatch`); the leader, which needs nobody,
+batches up to ``LEADER_BATCH`` states. A batch is also closed at the first and the last step of
+every granted window, so the first sample of a newly wired link (always delivered at once) is
+never held back, and nothing is held at a hold.
 
 Realtime step ``k``: drain what has arrived (never wait), publish, use the newest released
 sample per link (zero-order hold), step, sleep to the next deadline; misses are counted.
@@ -32,6 +38,7 @@ from types import FrameType
 import zenoh
 
 from agents.inbox import Inbox
+from agents.profile import LoopProfile, TimedPlant
 from agents.robot import AgentFault, Robot, StepRecord, open_plant
 from plant_fmu.errors import PlantError
 from swarm import keys, wire
@@ -39,6 +46,7 @@ from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
 
 TELEMETRY_BATCH = 100  # steps per Telemetry message
+LEADER_BATCH = 50  # lockstep: states per message of the leader (it waits for nobody)
 CTL_POLL = 0.05  # s between control-plane checks while held
 READY_REPEAT = 0.5  # s between READY announcements while waiting to be wired
 STOP_GRACE = 2.0  # s the process may take to finish after a stop before the watchdog ends it
@@ -80,11 +88,36 @@ class TelemetryBuffer:
         self.sigma.append(sigma)
         self.count += 1
 
-    def take(self, links: list[pb.LinkStat], misses: int, malformed: int) -> pb.Telemetry:
+    def take(self, links: list[pb.LinkStat], misses: int, malformed: int, profile: pb.Profile) -> pb.Telemetry:
         msg = pb.Telemetry(sender=self.sender, first_step=self.first, time=self.first * self.h, count=self.count,
                            m=self.m, u=self.u, s=self.s, v=self.v, gain=self.gain, sigma=self.sigma, links=links,
-                           deadline_misses=misses, malformed=malformed)
+                           deadline_misses=misses, malformed=malformed, profile=profile)
         self.u, self.s, self.v, self.gain, self.sigma, self.count = [], [], [], [], [], 0
+        return msg
+
+
+@dataclass
+class StateBatch:
+    """Consecutive states of one agent not yet published (one ``StateSample`` when sent)."""
+
+    first: int = 0
+    count: int = 0
+    x: list[float] = field(default_factory=list)
+    z: list[float] = field(default_factory=list)
+
+    def add(self, k: int, x: Sequence[float], z: Sequence[float]) -> None:
+        if self.count == 0:
+            self.first = k
+        self.x.extend(x)
+        self.z.extend(z)
+        self.count += 1
+
+    def take(self, sender: int, h: float) -> pb.StateSample:
+        """The batch as one message (a single state stays a v1 message: no count, no h), emptied."""
+        batch = self.count > 1
+        msg = pb.StateSample(sender=sender, step=self.first, time=self.first * h, x=self.x, z=self.z,
+                             wall_time=time.time(), count=self.count if batch else 0, h=h if batch else 0.0)
+        self.x, self.z, self.count = [], [], 0
         return msg
 
 
@@ -99,7 +132,14 @@ class AgentNode:
         self.session = session
         self.clock = clock
         self.h = scenario.h
-        self.robot = Robot(scenario, agent_id, open_plant(scenario, scenario.agents[agent_id]))
+        self.profile = LoopProfile()
+        self.robot = Robot(scenario, agent_id, TimedPlant(open_plant(scenario, scenario.agents[agent_id]),
+                                                         self.profile))
+        self.lookahead = 0  # L of the last grant (lockstep)
+        self.batch_size = 1  # states per StateSample
+        self._batch = StateBatch()
+        self._nz = len(self.robot.z)
+        self._wired: list[int] = []  # sorted ids of the wired neighbours
         self.inbox = Inbox(scenario, agent_id)
         self.row: list[tuple[int, float]] = []
         self.sigma = 0
@@ -161,6 +201,9 @@ class AgentNode:
         if isinstance(msg, pb.Grant):
             self.grant = max(self.grant, int(msg.until_step))
             self.start_wall = msg.start_wall or self.start_wall
+            if self.clock == "lockstep":
+                self.lookahead = int(msg.lookahead)
+                self.batch_size = LEADER_BATCH if self.id == 0 else self.lookahead + 1
         elif isinstance(msg, pb.Topology):
             self._on_topology(msg)
         elif isinstance(msg, pb.NetworkUpdate):
@@ -195,6 +238,7 @@ class AgentNode:
         for j in added:
             self.subs[j] = self.session.declare_subscriber(keys.state(self.run, j), zenoh.handlers.FifoChannel(4096))
             self.event("subscribe", hold, f"epoch {msg.epoch}: subscribed to agent {j}", [j])
+        self._wired = sorted(self.inbox.links)
         for j in added:
             self._sync_with(j)
         self.pending.append((int(msg.step), row, int(msg.graph_index)))
@@ -214,6 +258,7 @@ class AgentNode:
             for j in self.inbox.unwire([j for j, _ in row]):
                 self.subs.pop(j).undeclare()
                 self.event("unsubscribe", k, f"unsubscribed from agent {j}", [j])
+            self._wired = sorted(self.inbox.links)
 
     # --- publishing -----------------------------------------------------------------------------
 
@@ -226,50 +271,77 @@ class AgentNode:
         msg = pb.Event(sender=self.id, step=step, time=step * self.h, kind=kind, text=text, agents=list(agents))
         self._pub_event.put(msg.SerializeToString())
 
-    def publish_state(self, k: int) -> None:
-        r = self.robot
-        msg = pb.StateSample(sender=self.id, step=k, time=k * self.h, x=r.x, z=r.z, wall_time=time.time())
-        self._pub_state.put(msg.SerializeToString())
+    def publish_state(self, k: int, close: bool = True) -> None:
+        """Add ``x_k`` to the state batch; send the batch when it is full or ``close`` says so."""
+        r, batch, prof = self.robot, self._batch, self.profile
+        batch.add(k, r.x, r.z)
+        if close or batch.count >= self.batch_size:
+            data = batch.take(self.id, self.h).SerializeToString()
+            prof.lap("encode")
+            self._pub_state.put(data)
+            prof.published += 1
+            prof.lap("publish")
 
     def flush_telemetry(self) -> None:
         if self.telemetry.count:
             links = [pb.LinkStat(src=j, **buf.stats.as_dict()) for j, buf in sorted(self.inbox.links.items())]
-            self._pub_tel.put(self.telemetry.take(links, self.misses, self.malformed).SerializeToString())
+            msg = self.telemetry.take(links, self.misses, self.malformed, self.profile.message())
+            self._pub_tel.put(msg.SerializeToString())
 
     # --- receiving ------------------------------------------------------------------------------
 
-    def accept(self, j: int, sample: zenoh.Sample, expected: int | None) -> StateSampleView | None:
+    def accept(self, j: int, sample: zenoh.Sample, expected: int | None) -> list[tuple[int, tuple[float, ...]]]:
+        """``(step, z)`` of every state in a sample from neighbour ``j``; none when it is malformed,
+        not from ``j``, or (with ``expected``) does not start at the step expected next."""
         msg = wire.decode(pb.StateSample, sample.payload.to_bytes())
-        nz = len(self.robot.z)
-        if (msg is None or msg.sender != j or len(msg.z) != nz or not all(map(math.isfinite, msg.z))
-                or (expected is not None and msg.step != expected)):
+        nz = self._nz
+        if (msg is None or msg.sender != j or len(msg.z) != nz * wire.state_count(msg)
+                or not all(map(math.isfinite, msg.z)) or (expected is not None and msg.step != expected)):
             self.malformed += 1
-            return None
-        return StateSampleView(int(msg.step), tuple(msg.z))
+            return []
+        if nz == len(msg.z):
+            return [(int(msg.step), tuple(msg.z))]
+        return [(m, tuple(z)) for m, _, z in wire.state_rows(msg)]
 
     def _receive_lockstep(self, k: int) -> None:
-        """Block until every wired neighbour's samples up to ``k`` are in the inbox."""
-        for j in sorted(self.inbox.links):
-            buf = self.inbox.links[j]
+        """Block until every wired neighbour's samples up to ``k - L`` (and at least its link's
+        first sample) are in the inbox."""
+        need = k - self.lookahead
+        links, prof = self.inbox.links, self.profile
+        for j in self._wired:
+            buf = links[j]
+            target = need if need > buf.start else buf.start
+            if buf.last_pushed >= target:
+                continue
             handler = self.subs[j].handler
-            while buf.last_pushed < k:
-                view = self.accept(j, handler.recv(), max(buf.last_pushed + 1, buf.start))
-                if view is not None:
-                    self.inbox.push(j, view.step, view.z)
+            while buf.last_pushed < target:
+                sample = handler.recv()
+                prof.lap("wait_neighbours")
+                prof.received += 1
+                for m, z in self.accept(j, sample, max(buf.last_pushed + 1, buf.start)):
+                    buf.push(m, z)
+                prof.lap("decode")
 
     # --- loops ----------------------------------------------------------------------------------
 
-    def step_once(self, k: int) -> None:
+    def step_once(self, k: int, close: bool = True) -> None:
+        """One lockstep step; ``close`` sends the state batch with ``x_k`` in it."""
+        prof = self.profile
         self.k = k
         self.apply_due_switches(k)
-        self.publish_state(k)
-        if self.row or self.inbox.links:
+        prof.lap("control")
+        self.publish_state(k, close)
+        if self._wired:
             self._receive_lockstep(k)
         nbrs = self.inbox.neighbours(k, self.row)
+        prof.lap("other")
         rec = self.robot.step(k, nbrs)
+        prof.lap("controller")
+        prof.steps += 1
         self.telemetry.add(rec, self.sigma)
         if self.telemetry.count >= TELEMETRY_BATCH:
             self.flush_telemetry()
+        prof.lap("telemetry")
 
     def _wait_for_peers(self, timeout: float = 60.0) -> None:
         """Wait until every agent's liveliness token is visible from here: with a full mesh of
@@ -301,15 +373,24 @@ class AgentNode:
         n = self.scenario.n_steps
         k = 0
         self.announce_ready(lambda: self.grant > 0)
+        prof = self.profile
+        prof.start()
+        first = True  # the first step of a granted window
         while k < n:
-            while k >= self.grant:
-                self.poll_ctl(block=True)
+            if k >= self.grant:
+                while k >= self.grant:
+                    self.poll_ctl(block=True)
+                prof.lap("wait_grant")
+                first = True
             self.poll_ctl(block=False)
-            self.step_once(k)
+            prof.lap("control")
+            self.step_once(k, close=first or k + 1 >= self.grant)
+            first = False
             k += 1
             if k == self.grant:
                 self.flush_telemetry()
                 self.status(pb.AgentStatus.REACHED, k)
+                prof.lap("telemetry")
         self.flush_telemetry()
         self.status(pb.AgentStatus.DONE, n)
         self.finished = True
@@ -325,12 +406,6 @@ class AgentNode:
         self._ping.undeclare()
         self._token.undeclare()
         self.robot.close()
-
-
-@dataclass(frozen=True)
-class StateSampleView:
-    step: int
-    z: tuple[float, ...]
 
 
 def _watchdog(node: AgentNode) -> None:

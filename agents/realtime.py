@@ -82,28 +82,38 @@ def run_realtime(node: AgentNode) -> None:
     delay = start - time.time()
     if delay > 0:
         time.sleep(delay)
+    prof = node.profile
+    prof.start()
     for k in range(n):
         node.k = k
         node.poll_ctl(block=False)
         before = set(node.inbox.links)
         node.apply_due_switches(k)
         links.forget(sorted(before - set(node.inbox.links)))
+        prof.lap("control")
         node.publish_state(k)
         now = time.time()
         for j, sub in list(node.subs.items()):
             while (sample := sub.handler.try_recv()) is not None:
-                view = node.accept(j, sample, None)
-                if view is not None:
-                    links.arrive(j, view.step, view.z, now)
-        rec = node.robot.step(k, links.neighbours(k, node.row, now))
+                prof.received += 1
+                for m, z in node.accept(j, sample, None):
+                    links.arrive(j, m, z, now)
+        prof.lap("decode")
+        nbrs = links.neighbours(k, node.row, now)
+        prof.lap("other")
+        rec = node.robot.step(k, nbrs)
+        prof.lap("controller")
+        prof.steps += 1
         node.telemetry.add(rec, node.sigma)
         if node.telemetry.count >= TELEMETRY_BATCH:
             node.flush_telemetry()
+        prof.lap("telemetry")
         sleep = start + (k + 1) * period - time.time()
         if sleep > 0:
             time.sleep(sleep)
         else:
             node.misses += 1
+        prof.lap("sleep")
     node.flush_telemetry()
     node.status(pb.AgentStatus.DONE, n, message=f"deadline misses: {node.misses}; absent: {links.absent}")
     node.finished = True

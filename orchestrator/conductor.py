@@ -66,6 +66,9 @@ class Conductor:
         # Impairments in force, with the changes requested live (ctl/impair) appended as they are applied.
         self.network: NetworkSpec = scenario.network
         self.lead = scenario.network.max_delay_steps(scenario.h)
+        # Lockstep lookahead: the smallest delay any sample can have, over every impairment ever in
+        # force (it never grows, so a receiver never skips a sample that a smaller one let arrive).
+        self.lookahead = scenario.network.min_delay_steps(scenario.h)
         self.live_changes: list[NetworkChange] = []
         self._requests: queue.SimpleQueue[pb.NetworkUpdate] = queue.SimpleQueue()
         self._changed = threading.Condition()
@@ -137,6 +140,7 @@ class Conductor:
             self.network = NetworkSpec(self.network.default, self.network.links, self.network.self_delay,
                                        tuple(changes))
             self.live_changes.append(change)
+            self.lookahead = min(self.lookahead, self.network.min_delay_steps(self.scenario.h))
             self.announce_network(step, live=True)
             applied = True
 
@@ -236,9 +240,9 @@ class Conductor:
         what = "live change" if live else "impairments"
         self.event("network", step, f"{what} from step {step}: default {net.params_at(0, 1, step).describe()}")
 
-    def grant(self, until: int, start_wall: float = 0.0) -> None:
+    def grant(self, until: int, start_wall: float = 0.0, lookahead: int = 0) -> None:
         self._put("grant", pb.Grant(sender=ORCH, until_step=until, time=until * self.scenario.h,
-                                    start_wall=start_wall))
+                                    start_wall=start_wall, lookahead=lookahead))
 
     def stop(self, reason: str, error: bool) -> None:
         self._put("stop", pb.Stop(sender=ORCH, step=self.progress_step, time=self.progress_step * self.scenario.h,
@@ -262,7 +266,7 @@ class Conductor:
         events = sorted({*plan.hold_steps(), n})
         stops = sorted({*events, *range(window, n, window)})
         for hold in stops:
-            self.grant(hold)
+            self.grant(hold, lookahead=self.lookahead)
             self.wait_for(f"every agent to reach step {hold}",
                           lambda hold=hold: all(st.reached >= hold for st in self.agents.values()))
             self.progress_step = max(self.progress_step, hold)

@@ -107,7 +107,8 @@ class LiveView:
     def state(self, msg: pb.StateSample) -> None:
         i = int(msg.sender)
         if i in self.pending:
-            self.pending[i][int(msg.step)] = (tuple(msg.x), tuple(msg.z))
+            for k, x, z in wire.state_rows(msg):  # one state, or a lookahead batch
+                self.pending[i][k] = (tuple(x), tuple(z))
 
     def telemetry(self, msg: pb.Telemetry) -> None:
         i, k0, c, m = int(msg.sender), int(msg.first_step), int(msg.count), int(msg.m)

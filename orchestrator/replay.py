@@ -45,11 +45,13 @@ def from_recording(path: str | Path, scenario: Scenario) -> Replay:
             malformed += 1
             continue
         if isinstance(msg, pb.StateSample):
-            k = int(msg.step)
-            if k < n and msg.sender == agent:
-                traj.x[agent][k] = msg.x
-                traj.z[agent][k] = msg.z
-                states[agent] += 1
+            if msg.sender != agent:
+                continue
+            for k, x, z in wire.state_rows(msg):  # one state, or a lookahead batch
+                if k < n:
+                    traj.x[agent][k] = x
+                    traj.z[agent][k] = z
+                    states[agent] += 1
         elif isinstance(msg, pb.Telemetry) and msg.sender == agent:
             k0, c, m = int(msg.first_step), int(msg.count), int(msg.m)
             c = min(c, n - k0)

@@ -123,12 +123,21 @@ class NetworkSpec:
         steps = [0] + [c.step for c in self.changes if c.step > 0]
         return [(s, self.params_at(src, dst, s)) for s in steps]
 
-    def max_delay_steps(self, h: float) -> int:
-        """The largest possible delay of any sample on any link, in steps."""
+    def _all_params(self) -> list[LinkParams]:
         params = [self.default, *self.links.values()]
         for c in self.changes:
             params += [*(p for p in [c.default] if p is not None), *c.links.values()]
-        return max(sum(p.delay_steps(h)) for p in params)
+        return params
+
+    def max_delay_steps(self, h: float) -> int:
+        """The largest possible delay of any sample on any link, in steps."""
+        return max(sum(p.delay_steps(h)) for p in self._all_params())
+
+    def min_delay_steps(self, h: float) -> int:
+        """The smallest possible delay of any sample on any link, in steps (the lockstep lookahead:
+        jitter only adds to the constant delay; a link's first sample is not delayed at all, which
+        the agents allow for separately)."""
+        return min(p.delay_steps(h)[0] for p in self._all_params())
 
     def self_delay_steps(self, h: float) -> int:
         return int(round(self.self_delay / h))

@@ -6,6 +6,7 @@ foreign samples instead of crashing.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from typing import TypeVar
 
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
@@ -14,7 +15,7 @@ from google.protobuf.message import DecodeError, Message
 from swarm.impairments import Burst, LinkParams
 from swarm.proto import swarm_pb2 as pb
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # v1 + StateSample.count (lookahead batches), Grant.lookahead, Telemetry.profile
 PACKAGE = "swarm.v1"
 M = TypeVar("M", bound=Message)
 
@@ -53,3 +54,33 @@ def link_params(msg: pb.LinkImpairment) -> LinkParams:
     """The impairment a ``LinkImpairment`` describes."""
     burst = Burst(msg.p_gb, msg.p_bg, msg.loss_good, msg.loss_bad) if msg.burst else None
     return LinkParams(msg.delay, msg.jitter, msg.loss, burst)
+
+
+def state_count(msg: pb.StateSample) -> int:
+    """How many consecutive steps a ``StateSample`` carries (``count`` 0 means one)."""
+    return max(1, int(msg.count))
+
+
+def state_rows(msg: pb.StateSample) -> Iterator[tuple[int, Sequence[float], Sequence[float]]]:
+    """``(step, x, z)`` of every step a ``StateSample`` carries, in order (a lookahead batch holds
+    ``count`` rows, row-major); nothing when ``x`` or ``z`` is not ``count`` rows long."""
+    count, k0 = state_count(msg), int(msg.step)
+    if count == 1:
+        yield k0, msg.x, msg.z
+        return
+    nx, rx = divmod(len(msg.x), count)
+    nz, rz = divmod(len(msg.z), count)
+    if rx or rz:
+        return
+    x, z = list(msg.x), list(msg.z)
+    for n in range(count):
+        yield k0 + n, x[n * nx:(n + 1) * nx], z[n * nz:(n + 1) * nz]
+
+
+def split_states(msg: pb.StateSample) -> list[pb.StateSample]:
+    """One single-step ``StateSample`` per step of ``msg`` (the same message when it holds one)."""
+    if state_count(msg) == 1:
+        return [msg]
+    return [pb.StateSample(sender=msg.sender, step=k, time=msg.time + (k - msg.step) * msg.h, x=x, z=z,
+                           wall_time=msg.wall_time) for k, x, z in state_rows(msg)]
+
