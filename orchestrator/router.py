@@ -3,6 +3,13 @@
 There is no ``zenohd`` on PyPI; a Python session opened in ``router`` mode routes for every
 client of the run (``shared/notes/zenoh-python.md``). It prints ``ready <endpoint>`` once
 listening and runs until SIGINT/SIGTERM.
+
+With ``--record PATH`` the run's recorder (:class:`orchestrator.recorder.Recorder`) lives in the
+router's own process, on the router's session: every sample the router routes reaches it by
+local delivery, with no socket hop and no process of its own (what ``up`` does). The recording
+is finished once the run's ``Stop`` has arrived and the run has been quiet for ``--quiet-s``
+(the line ``recording finished: ...`` is printed), or at SIGINT/SIGTERM; the router goes on
+routing until it is told to end.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ from types import FrameType
 import zenoh
 
 from agents import session as session_mod
+from orchestrator.recorder import STOP_QUIET_S, Recorder
 from swarm import keys
 
 
@@ -59,8 +67,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--exit-after-stop", type=float, default=0.0, metavar="S",
                    help="with --run: exit S seconds after the run's stop message (so that `docker compose up` "
                         "ends by itself); 0 = run until a signal")
+    p.add_argument("--record", type=Path, default=None, metavar="PATH",
+                   help="with --run: record swarm/<run>/** into this MCAP file from inside the router")
+    p.add_argument("--scenario", type=Path, default=None, help="with --record: scenario TOML to attach")
+    p.add_argument("--quiet-s", type=float, default=STOP_QUIET_S,
+                   help="with --record: finish the recording this long after the last sample once a Stop came")
     args = p.parse_args(argv)
     listen = args.listen or ["tcp/0.0.0.0:7447"]
+    if args.record is not None and not args.run:
+        p.error("--record needs --run")
+    attachments = {"scenario.toml": args.scenario.read_bytes()} if args.scenario is not None else {}
     stop = threading.Event()
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -70,11 +86,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     stopped_at: list[float] = []
     with zenoh.open(session_mod.config("router", listen=listen)) as session:
-        if args.run and args.exit_after_stop > 0:
-            session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))
-        print("ready " + " ".join(listen), flush=True)
-        while not stop.wait(0.5):
-            if stopped_at and time.monotonic() - stopped_at[0] >= args.exit_after_stop:
-                print(f"run {args.run} stopped {args.exit_after_stop:g} s ago: exiting", flush=True)
-                break
+        recorder: Recorder | None = None
+        try:
+            if args.record is not None:
+                recorder = Recorder(session, args.run, args.record, attachments=attachments,
+                                    metadata={"recording": {"host": "router"}})
+                recorder.start()
+            if args.run and args.exit_after_stop > 0:
+                session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))
+            print("ready " + " ".join(listen), flush=True)
+            while not stop.wait(0.1):
+                if recorder is not None and recorder.stop_message is not None and recorder.idle_s() >= args.quiet_s:
+                    print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
+                    recorder = None
+                if stopped_at and time.monotonic() - stopped_at[0] >= args.exit_after_stop:
+                    print(f"run {args.run} stopped {args.exit_after_stop:g} s ago: exiting", flush=True)
+                    break
+        finally:
+            if recorder is not None:
+                print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
     return 0

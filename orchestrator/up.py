@@ -51,6 +51,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--out", default=None, help="output folder (default runs/<run>)")
     r.add_argument("--record", default=None, help="MCAP path (default <out>/run.mcap)")
     r.add_argument("--no-record", action="store_true", help="do not start a recorder (an external one records)")
+    r.add_argument("--recorder", choices=["router", "process"], default="router",
+                   help="where the run's own recorder lives with the run's own router: inside the router's "
+                        "process (default, no socket hop) or in a process of its own")
     r.add_argument("--connect", default=None, help="use this Zenoh router instead of starting one")
     r.add_argument("--network", choices=["router", "mesh"], default="router",
                    help="router: every process is a client of the run's router (default); mesh: a full mesh of "
@@ -92,6 +95,8 @@ class SwarmRun:
         self.conductor: Conductor | None = None
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
+        self.recorder_in_router = False  # the run's own router records (see start)
+        self.cpu: dict[str, float] = {}  # CPU seconds per process during the run proper (conduct)
 
     # --- start-up -------------------------------------------------------------------------------
 
@@ -123,8 +128,16 @@ class SwarmRun:
         else:
             if endpoint is None:
                 endpoint = f"tcp/127.0.0.1:{free_port()}"
+                # The recorder lives in the router's process: it sees every routed sample by local
+                # delivery (no socket hop, one process fewer; measured with `bench`).
+                in_router = self.own_recorder and self.args.recorder == "router"
+                record = ["--record", str(self.record), "--scenario", str(resolved)] if in_router else []
+                if record:
+                    assert self.record is not None
+                    self.record.parent.mkdir(parents=True, exist_ok=True)
+                    self.recorder_in_router = True
                 router = self.procs.start("router", ["-m", "orchestrator", "router", "--listen", endpoint,
-                                                     "--run", self.run_id])
+                                                     "--run", self.run_id, *record])
                 _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
             self.session = zenoh.open(session_mod.config("client", connect=[endpoint]))
             recorder_net = ["--connect", endpoint]
@@ -136,7 +149,9 @@ class SwarmRun:
               f"{self.run_id} --connect {endpoint} --delay 20ms ...`", flush=True)
         self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
                                    hang_timeout=self.args.hang_timeout)
-        if self.record is not None and self.own_recorder:
+        if self.recorder_in_router:
+            self._wait_recorder(15.0)
+        elif self.record is not None and self.own_recorder:
             self.record.parent.mkdir(parents=True, exist_ok=True)
             self.procs.start("recorder", ["-m", "orchestrator", "record", "--run", self.run_id, *recorder_net,
                                           "--out", str(self.record), "--scenario", str(resolved)])
@@ -183,12 +198,17 @@ class SwarmRun:
 
     def conduct(self, progress: RunProgress) -> float:
         assert self.conductor is not None
+        cpu_before, own_before = self.procs.cpu_seconds(), time.process_time()
         started = time.perf_counter()
         if self.clock == "realtime":
             self.conductor.run_realtime(progress.update)
         else:
             self.conductor.run_lockstep(progress.update)
-        return time.perf_counter() - started
+        wall = time.perf_counter() - started
+        cpu_after = self.procs.cpu_seconds()
+        self.cpu = {name: round(cpu_after[name] - cpu_before.get(name, 0.0), 3) for name in sorted(cpu_after)}
+        self.cpu["orchestrator"] = round(time.process_time() - own_before, 3)
+        return wall
 
     def close(self, reason: str, error: bool) -> None:
         """Stop the agents, let the recorder finalize, stop the router; nothing is left behind."""
@@ -203,6 +223,12 @@ class SwarmRun:
         for name in ("recorder", "live-view"):  # both end on the Stop; SIGTERM makes them finish their file
             if name in self.procs.children and not self.procs.wait([name], 1.5 if error else 5.0):
                 self.procs.terminate([name], grace=5.0)
+        if self.recorder_in_router:
+            # The router finishes the recording on the Stop (SIGTERM makes it finish at once).
+            router = self.procs.children["router"]
+            with contextlib.suppress(RunFault):
+                _wait_for_line(router.log, "recording finished", 1.5 if error else 5.0,
+                               lambda: router.proc.poll() is None)
         if self.conductor is not None:
             self.conductor.close()
         if self.session is not None:
@@ -225,6 +251,9 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
                                                       "self_delay": sc.network.self_delay},
         "wall_time_s": wall, "real_time_factor": (sc.duration / wall) if wall else None,
         "steps_per_s": (n / wall) if wall else None,
+        # CPU of every process of the run while it ran (own children from /proc, launch excluded).
+        "cpu_s": run.cpu or None,
+        "cpu_per_step_us": (1e6 * sum(run.cpu.values()) / n) if run.cpu and wall else None,
         "recorded_states": replay.states, "published_states": sent,
         "deadline_misses": replay.deadline_misses, "malformed_recorded": replay.malformed,
         "recording": str(run.record),
@@ -238,6 +267,8 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
         line = f"recorded {rec_total} of {sent_total} state samples"
         if wall:
             line += f"; {n} steps in {wall:.2f} s wall = {n / wall:,.0f} steps/s, {sc.duration / wall:.2f}x real time"
+        if wall and run.cpu:
+            line += f"; CPU {sum(run.cpu.values()):.2f} s = {1e6 * sum(run.cpu.values()) / n:,.0f} µs per step"
         if run.clock == "realtime":
             line += f"; deadline misses per agent {replay.deadline_misses}"
         print(line)
