@@ -4,7 +4,8 @@ The main loop calls :meth:`LoopProfile.lap` with the name of the share that has 
 clock reading ends one share and starts the next, so the shares add up to the loop's wall time
 (what :meth:`LoopProfile.message` reports as ``wall_s`` is measured separately, from the first
 reading to the last, so the sum can be checked against it). CPU time and context switches come
-from ``getrusage`` for the whole process (Zenoh's threads included).
+from ``getrusage`` for the whole process (Zenoh's threads included), counted from :meth:`start`
+(start-up and imports excluded).
 
 :class:`TimedPlant` splits the robot's step into the control law and the FMU step by lapping
 around the plant call.
@@ -35,9 +36,11 @@ class LoopProfile:
         self._first = 0.0
         self._last = 0.0
         self._clock = time.perf_counter
+        self._usage = resource.getrusage(resource.RUSAGE_SELF)
 
     def start(self) -> None:
         """The loop begins now (the first share starts)."""
+        self._usage = resource.getrusage(resource.RUSAGE_SELF)
         self._first = self._last = self._clock()
 
     def lap(self, share: str) -> None:
@@ -53,9 +56,11 @@ class LoopProfile:
 
     def message(self) -> pb.Profile:
         """The profile so far as a ``swarm.v1.Profile`` (with the process's CPU time and switches)."""
-        use = resource.getrusage(resource.RUSAGE_SELF)
-        return pb.Profile(steps=self.steps, wall_s=self.wall, cpu_user_s=use.ru_utime, cpu_system_s=use.ru_stime,
-                          voluntary_switches=use.ru_nvcsw, involuntary_switches=use.ru_nivcsw,
+        use, base = resource.getrusage(resource.RUSAGE_SELF), self._usage
+        return pb.Profile(steps=self.steps, wall_s=self.wall, cpu_user_s=use.ru_utime - base.ru_utime,
+                          cpu_system_s=use.ru_stime - base.ru_stime,
+                          voluntary_switches=use.ru_nvcsw - base.ru_nvcsw,
+                          involuntary_switches=use.ru_nivcsw - base.ru_nivcsw,
                           messages_published=self.published, messages_received=self.received,
                           **{f"{name}_s": value for name, value in self.seconds.items()})
 

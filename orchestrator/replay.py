@@ -28,6 +28,7 @@ class Replay:
     malformed: int
     deadline_misses: dict[int, int]
     links: dict[int, list[pb.LinkStat]]  # the last link statistics each follower reported
+    profiles: dict[int, pb.Profile]  # the last (cumulative) loop profile each agent reported
 
 
 def from_recording(path: str | Path, scenario: Scenario) -> Replay:
@@ -37,6 +38,7 @@ def from_recording(path: str | Path, scenario: Scenario) -> Replay:
     tel_steps = {a.id: 0 for a in scenario.agents}
     misses: dict[int, int] = {}
     links: dict[int, list[pb.LinkStat]] = {}
+    profiles: dict[int, pb.Profile] = {}
     malformed = 0
     for rec in iter_messages(path, kinds=("state", "telemetry")):
         agent = keys.agent_of(rec.topic)
@@ -68,7 +70,9 @@ def from_recording(path: str | Path, scenario: Scenario) -> Replay:
             misses[agent] = int(msg.deadline_misses)
             if msg.links:
                 links[agent] = list(msg.links)
-    return Replay(traj, states, tel_steps, malformed, misses, links)
+            if msg.HasField("profile") and (agent not in profiles or msg.profile.steps >= profiles[agent].steps):
+                profiles[agent] = msg.profile
+    return Replay(traj, states, tel_steps, malformed, misses, links, profiles)
 
 
 def network_from_recording(path: str | Path, scenario: Scenario) -> NetworkSpec:

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import rerun.blueprint as rrb
 
+from agents.profile import SHARES
+
 APP_ID = "swarm"  # the Rerun application id of every recording the project writes
 PAPER_BAND = 0.02  # Fig. 3's steady-state bound
 SIM = "sim"
@@ -106,6 +108,14 @@ def events(sender: int) -> str:
     return f"events/{sender_name(sender)}"
 
 
+PROFILE_SHARES = SHARES
+"""The shares of an agent's loop drawn in the Profile tab (see :mod:`agents.profile`)."""
+
+
+def profile(share: str, i: int) -> str:
+    return f"profile/{share}/{i}"
+
+
 def node_positions(n_agents: int) -> list[tuple[float, float]]:
     """Fixed graph-view layout: the leader on top, the followers on a circle below it."""
     out = [(0.0, -100.0)]
@@ -172,6 +182,19 @@ def _network_tab() -> rrb.Vertical:
     )
 
 
+def _profile_tab() -> rrb.Grid:
+    groups = [
+        ("waiting for neighbours (% of wall time)", ["wait_neighbours"]),
+        ("held at grants and holds (%)", ["wait_grant"]),
+        ("controller and FMU (%)", ["controller", "plant"]),
+        ("encode, publish, decode (%)", ["encode", "publish", "decode"]),
+        ("control plane, telemetry, other, sleep (%)", ["control", "telemetry", "other", "sleep"]),
+        ("process CPU (% of one core)", ["cpu"]),
+    ]
+    return rrb.Grid(*(_series(name, [f"+ /profile/{share}/**" for share in shares]) for name, shares in groups),
+                    grid_columns=2, name="Profile")
+
+
 def blueprint(spec: ViewSpec) -> rrb.Blueprint:
     """The designed layout (see the module docstring)."""
     left = rrb.Vertical(
@@ -190,7 +213,7 @@ def blueprint(spec: ViewSpec) -> rrb.Blueprint:
         ),
         row_shares=[3, 2],
     )
-    right = rrb.Tabs(_errors_tab(spec), _control_tab(spec), _network_tab(), active_tab=0)
+    right = rrb.Tabs(_errors_tab(spec), _control_tab(spec), _network_tab(), _profile_tab(), active_tab=0)
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2, 3]),
         rrb.TimePanel(timeline=SIM, state="expanded"),

@@ -22,7 +22,7 @@ import numpy as np
 import rerun as rr
 
 from orchestrator import rerun_layout as L
-from orchestrator.view_data import EventRow, LinkReport, NetworkChange, RunData, TopologyChange
+from orchestrator.view_data import EventRow, LinkReport, NetworkChange, ProfileReport, RunData, TopologyChange
 from swarm.scenario import Scenario
 from swarm.trajectory import Trajectory
 
@@ -353,6 +353,37 @@ def log_link_reports(rec: rr.RecordingStream, h: float, reports: Sequence[LinkRe
     return last
 
 
+def log_profiles(rec: rr.RecordingStream, h: float, reports: Sequence[ProfileReport],
+                 previous: Mapping[int, ProfileReport] | None = None) -> dict[int, ProfileReport]:
+    """Each agent's loop profile per telemetry interval: every share in % of the interval's wall
+    time, and the process's CPU in % of one core. ``previous``: the last reports already logged
+    (the live view); returns the last ones now."""
+    by_agent: dict[int, list[ProfileReport]] = {}
+    for r in reports:
+        by_agent.setdefault(r.agent, []).append(r)
+    last = dict(previous or {})
+    for agent, rows in by_agent.items():
+        rows.sort(key=lambda r: r.step)
+        steps, pct, cpu = [], {name: [] for name in L.PROFILE_SHARES}, []
+        for r in rows:
+            prev = last.get(agent)
+            wall = r.wall_s - (prev.wall_s if prev else 0.0)
+            if wall <= 0:
+                continue
+            steps.append(r.step)
+            for name in L.PROFILE_SHARES:
+                pct[name].append(100.0 * (r.seconds[name] - (prev.seconds[name] if prev else 0.0)) / wall)
+            cpu.append(100.0 * (r.cpu_s - (prev.cpu_s if prev else 0.0)) / wall)
+            last[agent] = r
+        if not steps:
+            continue
+        at = np.array(steps)
+        for name, values in pct.items():
+            log_scalars(rec, L.profile(name, agent), at, h, np.array(values))
+        log_scalars(rec, L.profile("cpu", agent), at, h, np.array(cpu))
+    return last
+
+
 _LEVELS = {"fault": "ERROR", "error": "ERROR", "switch": "INFO", "network": "INFO", "subscribe": "DEBUG",
            "unsubscribe": "DEBUG"}
 
@@ -392,5 +423,6 @@ def log_run(rec: rr.RecordingStream, data: RunData, map_rate: float = 50.0, trai
     switches = log_graph(rec, traj.h, data.topology)
     log_network(rec, traj.h, traj.n_steps, data.network)
     log_link_reports(rec, traj.h, data.links)
+    log_profiles(rec, traj.h, data.profiles)
     n_events = log_events(rec, traj.h, data.events)
     return {"scalars": scalars, "frames": frames, "switches": switches, "events": n_events}

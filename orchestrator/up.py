@@ -25,7 +25,7 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
-from orchestrator import scenarios
+from orchestrator import profile_report, scenarios
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
 from orchestrator.outputs import write_run_outputs
@@ -254,6 +254,7 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
         # CPU of every process of the run while it ran (own children from /proc, launch excluded).
         "cpu_s": run.cpu or None,
         "cpu_per_step_us": (1e6 * sum(run.cpu.values()) / n) if run.cpu and wall else None,
+        "profile": {str(a): profile_report.summary(p) for a, p in sorted(replay.profiles.items())},
         "recorded_states": replay.states, "published_states": sent,
         "deadline_misses": replay.deadline_misses, "malformed_recorded": replay.malformed,
         "recording": str(run.record),
@@ -263,6 +264,8 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
     written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures)
     if not quiet:
         print(metrics.format_table(summary))
+        if replay.profiles:
+            print(profile_report.format_table(replay.profiles))
         rec_total, sent_total = sum(replay.states.values()), sum(sent.values())
         line = f"recorded {rec_total} of {sent_total} state samples"
         if wall:

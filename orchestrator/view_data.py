@@ -18,6 +18,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from orchestrator.profile_report import seconds as profile_seconds
 from orchestrator.recording import iter_messages, read_attachments
 from orchestrator.replay import from_recording as replay_recording
 from swarm import keys
@@ -74,6 +75,17 @@ class LinkReport:
 
 
 @dataclass(frozen=True)
+class ProfileReport:
+    """Agent ``agent``'s cumulative loop profile (seconds per share, see :mod:`agents.profile`) at ``step``."""
+
+    step: int
+    agent: int
+    wall_s: float
+    seconds: dict[str, float]
+    cpu_s: float
+
+
+@dataclass(frozen=True)
 class EventRow:
     step: int
     sender: int
@@ -91,6 +103,7 @@ class RunData:
     network: list[NetworkChange] = field(default_factory=list)
     links: list[LinkReport] = field(default_factory=list)
     events: list[EventRow] = field(default_factory=list)
+    profiles: list[ProfileReport] = field(default_factory=list)
     run_id: str = ""
 
     @property
@@ -155,6 +168,13 @@ def link_reports(msg: pb.Telemetry) -> Iterable[LinkReport]:
                          int(s.max_age_steps))
 
 
+def profile_report(msg: pb.Telemetry) -> ProfileReport:
+    """The loop profile of a telemetry batch, reported at its last step."""
+    p = msg.profile
+    return ProfileReport(int(msg.first_step) + int(msg.count) - 1, int(msg.sender), float(p.wall_s),
+                         profile_seconds(p), float(p.cpu_user_s + p.cpu_system_s))
+
+
 def from_recording(path: str | Path, scenario: Scenario | None = None) -> RunData:
     """Everything the view draws, read from a finished or cut recording."""
     scenario = scenario or scenario_from_recording(path)
@@ -172,8 +192,10 @@ def from_recording(path: str | Path, scenario: Scenario | None = None) -> RunDat
             data.network.append(network_change(msg))
         elif isinstance(msg, pb.Event):
             data.events.append(EventRow(int(msg.step), int(msg.sender), msg.kind, msg.text))
-        elif isinstance(msg, pb.Telemetry) and msg.links:
+        elif isinstance(msg, pb.Telemetry):
             data.links.extend(link_reports(msg))
+            if msg.HasField("profile"):
+                data.profiles.append(profile_report(msg))
     data.topology.sort(key=lambda t: t.step)
     data.network.sort(key=lambda n: n.step)
     data.events.sort(key=lambda e: e.step)  # stable: receive order within a step
