@@ -136,6 +136,7 @@ class AgentNode:
         self.robot = Robot(scenario, agent_id, TimedPlant(open_plant(scenario, scenario.agents[agent_id]),
                                                          self.profile))
         self.lookahead = 0  # L of the last grant (lockstep)
+        self.rt_priority = int(os.environ.get("SWARM_RT_PRIORITY", "0"))  # realtime loop (agents.priority)
         self.batch_size = 1  # states per StateSample
         self._batch = StateBatch()
         self._nz = len(self.robot.z)

@@ -17,6 +17,7 @@ from collections import deque
 from typing import TYPE_CHECKING
 
 from agents.node import TELEMETRY_BATCH
+from agents.priority import raise_priority
 from swarm.control import Neighbour
 from swarm.proto import swarm_pb2 as pb
 
@@ -78,6 +79,8 @@ def run_realtime(node: AgentNode) -> None:
     period = node.h / node.scenario.rtf
     links = RealtimeLinks(node)
     node.announce_ready(lambda: node.grant > 0 and bool(node.start_wall))
+    priority = raise_priority(node.rt_priority)
+    node.event("priority", 0, f"realtime loop at {priority}", [node.id])
     start = node.start_wall
     delay = start - time.time()
     if delay > 0:

@@ -97,6 +97,7 @@ MALFORMED_FOREIGN = "foreign key"
 MALFORMED_DELETE = "delete sample"
 
 _IDLE_POLL_S = 0.002
+_DRAIN_BATCH = 256
 _DRAIN_GRACE_S = 0.05
 
 
@@ -328,19 +329,32 @@ class Recorder:
             self._drain.join(timeout=5.0)
 
     def _drain_loop(self, handler: Any) -> None:
-        """The ``fifo`` intake: move samples from Zenoh's channel to the deque until undeclared."""
+        """The ``fifo`` intake: move samples from Zenoh's channel to the deque until undeclared.
+
+        After each blocking ``recv`` it takes whatever else is already waiting without blocking
+        (up to ``_DRAIN_BATCH``), so a busy stream costs one wake-up per batch, not per sample.
+        """
         append = self._queue.append
         now = time.time_ns
-        recv = handler.recv
+        recv, try_recv = handler.recv, handler.try_recv
         while True:
             try:
                 sample = recv()
             except zenoh.ZError:  # "channel is empty and closed": undeclared
                 return
-            if sample.kind == _PUT:
-                append((str(sample.key_expr), sample.payload.to_bytes(), now()))
-            else:
-                append((str(sample.key_expr), None, now()))  # type: ignore[arg-type]
+            taken = 0
+            while sample is not None:
+                if sample.kind == _PUT:
+                    append((str(sample.key_expr), sample.payload.to_bytes(), now()))
+                else:
+                    append((str(sample.key_expr), None, now()))  # type: ignore[arg-type]
+                taken += 1
+                if taken >= _DRAIN_BATCH:
+                    break
+                try:
+                    sample = try_recv()
+                except zenoh.ZError:
+                    return
 
     def counts(self) -> dict[str, int]:
         """Samples received per key so far (written or being written; excludes the backlog)."""

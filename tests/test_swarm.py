@@ -64,6 +64,17 @@ def test_paper_lockstep_equals_reference_bit_for_bit(tmp_path: Path) -> None:
     assert set(np.unique(swarm.sigma)) == {0, 1, 2, 3}
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["recorded_states"] == doc["published_states"] == {str(i): 2500 for i in range(4)}
+    # Every agent reports where its time went; the shares add up to its loop's wall time, which
+    # lies inside the run's wall time (measured by the orchestrator).
+    for agent in map(str, range(4)):
+        prof = doc["profile"][agent]
+        assert prof["steps"] == 2500
+        assert abs(sum(prof["share_pct"].values()) - 100.0) < 5.0
+        assert 0 < prof["wall_s"] <= 1.05 * doc["wall_time_s"]
+        assert prof["cpu_s"] > 0 and prof["messages_published"] > 0
+    # Without delay a follower sends every state on its own; the leader, who waits for nobody, batches.
+    assert doc["profile"]["1"]["messages_published"] == 2500
+    assert doc["profile"]["0"]["messages_published"] < 2500 / 10
 
 
 def test_full_mesh_of_peers_equals_reference(tmp_path: Path) -> None:
@@ -106,6 +117,11 @@ def test_delay_jitter_and_loss_equal_reference_with_same_link_model(tmp_path: Pa
     _no_orphans("t-impaired")
     swarm = Trajectory.from_csv(out / "trajectories.csv")
     assert_same(swarm, reference_of(out))
+    # Every link delays by at least 20 steps: followers sent batches of 21 states (lookahead),
+    # and the recording still holds every state.
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["recorded_states"] == {str(i): 2000 for i in range(4)}
+    assert all(doc["profile"][str(i)]["messages_published"] <= 2000 / 21 + 2 * 8 for i in (1, 2, 3))
     # The impairment did something: the trajectory differs from the ideal network's.
     ideal = load(out / "scenario.toml").with_overrides(network={"delay": 0.0, "jitter": 0.0, "loss": 0.0})
     from orchestrator import reference

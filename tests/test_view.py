@@ -72,6 +72,10 @@ def test_conversion_writes_every_entity_with_its_sample_count(run_dir, converted
     assert sum(n for e, n in rows.items() if e.startswith("/events/")) == len(recorded) > 0
     assert rows["/network/delay_ms/all"] == rows["/network/loss/all"] == 2
     assert any(e.startswith("/links/loss/") for e in rows) and any(e.startswith("/links/age_ms/") for e in rows)
+    # The Profile tab: each agent's shares and CPU, one row per telemetry batch.
+    batches = len(recording.telemetry(run_dir / "run.mcap")[1])
+    for i in range(4):
+        assert rows[f"/profile/wait_neighbours/{i}"] == rows[f"/profile/cpu/{i}"] == batches
 
 
 def test_the_rrd_values_are_the_recordings(run_dir, converted):
@@ -99,7 +103,8 @@ def test_the_rrd_carries_the_blueprint(converted):
             if field.name.endswith(":display_name"):
                 names |= {v[0] for v in batch.column(field.name).to_pylist() if v}
     assert {"Errors", "Sliding variables & inputs", "Network", "Communication graph G_sigma", "Events",
-            "e_x near the +-0.02 band", "X position error e_x (m)", "topology index sigma(t)"} <= names
+            "e_x near the +-0.02 band", "X position error e_x (m)", "topology index sigma(t)", "Profile",
+            "waiting for neighbours (% of wall time)"} <= names
     assert any(n.startswith("Map") for n in names)
 
 
@@ -118,7 +123,9 @@ def test_rerun_reads_our_mcap_by_itself(run_dir, tmp_path):
     assert done.returncode == 0, done.stderr
     rows, comps = rows_per_entity(out)
     states = [e for e in rows if re.fullmatch(r"/swarm/[^/]+/state/\d", e)]
-    assert len(states) == 4 and all(rows[e] == STEPS for e in states)
+    # One row per message: with 5 ms of delay every agent sends lookahead batches (schema v2).
+    per_key = collections.Counter(m.topic for m in recording.iter_messages(run_dir / "run.mcap", kinds=("state",)))
+    assert len(states) == 4 and all(rows[e] == per_key[e.lstrip("/")] < STEPS / 5 for e in states)
     assert "swarm.v1.StateSample:message" in comps[states[0]]
     assert {"message_log_time", "message_publish_time"} <= comps[states[0]]
     assert not any("Scalars" in c for cs in comps.values() for c in cs)  # nothing plottable without a lens

@@ -1,0 +1,30 @@
+"""Real-time scheduling for the realtime clock's control loop, where the machine allows it.
+
+A robot's control loop runs at a real-time priority on its own computer; here several robots,
+a router and a recorder share a few cores, and the loop that misses its deadline is the one the
+kernel put behind the others. :func:`raise_priority` moves the calling thread (the agent's main
+loop; Zenoh's threads keep theirs) to ``SCHED_FIFO`` at ``level`` when the process may (root, or
+``CAP_SYS_NICE`` in a container), else lowers its nice value, else leaves it. The loop sleeps
+every period, so it leaves the CPU to the others; the kernel's real-time throttling
+(``/proc/sys/kernel/sched_rt_runtime_us``) bounds it if it ever does not.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def raise_priority(level: int) -> str:
+    """Raise the calling thread's scheduling priority; what was done, for the agent's status."""
+    if level <= 0:
+        return "normal priority (asked for none)"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(level, os.sched_get_priority_max(os.SCHED_FIFO))))
+        return f"SCHED_FIFO priority {level}"
+    except (PermissionError, OSError, AttributeError):
+        pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -min(level, 19))
+        return f"nice -{min(level, 19)}"
+    except (PermissionError, OSError):
+        return "normal priority (not permitted to raise it)"
