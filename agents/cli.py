@@ -10,6 +10,7 @@ import zenoh
 
 from agents import session as session_mod
 from agents.node import serve
+from agents.priority import DEFAULT_RT_PRIORITY
 from plant_fmu.errors import PlantError
 from swarm import keys
 from swarm.scenario import ScenarioError, load
@@ -27,6 +28,9 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
                    help="Zenoh mode: client of a router (default), or peer of a full mesh (with --listen)")
     p.add_argument("--listen", action="append", default=[], help="endpoint(s) to listen on (peer mode)")
     p.add_argument("--clock", choices=["lockstep", "realtime"], help="default: the scenario's run.clock")
+    p.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
+                   help="realtime clock: run the control loop at SCHED_FIFO priority N where permitted, else at "
+                        f"nice -N (default {DEFAULT_RT_PRIORITY}; 0 = normal priority)")
     return p.parse_args(argv)
 
 
@@ -49,7 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                              gossip=False if args.mode == "peer" else None)
     try:
         with zenoh.open(cfg) as session:
-            return serve(scenario, args.id, args.run, session, args.clock or scenario.clock)
+            return serve(scenario, args.id, args.run, session, args.clock or scenario.clock, args.rt_priority)
     except PlantError as exc:
         print(f"agent {args.id}: plant error: {exc}", file=sys.stderr)
         return 2

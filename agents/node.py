@@ -136,7 +136,7 @@ class AgentNode:
         self.robot = Robot(scenario, agent_id, TimedPlant(open_plant(scenario, scenario.agents[agent_id]),
                                                          self.profile))
         self.lookahead = 0  # L of the last grant (lockstep)
-        self.rt_priority = int(os.environ.get("SWARM_RT_PRIORITY", "0"))  # realtime loop (agents.priority)
+        self.rt_priority = 0  # SCHED_FIFO priority of the realtime loop (agents.priority); 0 = none
         self.batch_size = 1  # states per StateSample
         self._batch = StateBatch()
         self._nz = len(self.robot.z)
@@ -424,9 +424,11 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
     raise Terminated()
 
 
-def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str) -> int:
+def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str,
+          rt_priority: int = 0) -> int:
     """Run one agent until the orchestrator stops it; the process exit code."""
     node = AgentNode(scenario, agent_id, run, session, clock)
+    node.rt_priority = rt_priority
     threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:

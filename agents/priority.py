@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import os
 
+DEFAULT_RT_PRIORITY = 10
+"""SCHED_FIFO priority of an agent's realtime loop unless told otherwise (1-99; 0 = none)."""
+
 
 def raise_priority(level: int) -> str:
     """Raise the calling thread's scheduling priority; what was done, for the agent's status."""

@@ -25,6 +25,7 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
+from agents.priority import DEFAULT_RT_PRIORITY
 from orchestrator import profile_report, scenarios
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
@@ -47,6 +48,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r = p.add_argument_group("run")
     r.add_argument("--clock", choices=["lockstep", "realtime"], default=None, help="default: the scenario's")
     r.add_argument("--rtf", type=float, default=None, help="real-time factor of the realtime clock")
+    r.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
+                   help="realtime clock: the agents' control loops run at SCHED_FIFO priority N where permitted "
+                        f"(root or CAP_SYS_NICE), else at nice -N (default {DEFAULT_RT_PRIORITY}; 0 = off)")
     r.add_argument("--run", default=None, help="run id (default: <scenario>-<random>)")
     r.add_argument("--out", default=None, help="output folder (default runs/<run>)")
     r.add_argument("--record", default=None, help="MCAP path (default <out>/run.mcap)")
@@ -162,7 +166,8 @@ class SwarmRun:
             for agent in sc.agents:
                 self.procs.start(f"agent{agent.id}", [
                     "-m", "agents", agent.role, "--id", str(agent.id), "--run", self.run_id,
-                    "--scenario", str(resolved), *agent_net(agent.id), "--clock", self.clock],
+                    "--scenario", str(resolved), *agent_net(agent.id), "--clock", self.clock,
+                    "--rt-priority", str(self.args.rt_priority)],
                     env=AGENT_ENV)
         self.conductor.wait_ready(self.args.ready_timeout)
 
