@@ -161,7 +161,7 @@ class LinkModel:
         self._h = h
         self._segments = [(s, p) for s, p in network.segments(src, dst)]
         self._rng = np.random.default_rng([seed, src, dst])
-        self._draws = np.zeros((0, 3))
+        self._draws: list[list[float]] = []  # per sample: (state, loss, jitter) uniforms
         self._fates: list[tuple[bool, int]] = []
         self._bad = False  # Gilbert-Elliott state after the last computed sample
 
@@ -193,9 +193,9 @@ class LinkModel:
             if params.is_ideal:  # the draws are indexed by n, so skipping them shifts nothing
                 self._fates.append(_DELIVERED_NOW)
                 continue
-            while n >= self._draws.shape[0]:
-                self._draws = np.concatenate([self._draws, self._rng.random((_BLOCK, 3))])
-            u_state, u_loss, u_jit = (float(v) for v in self._draws[n])
+            while n >= len(self._draws):  # Python floats: the same values as the array, cheaper to index
+                self._draws.extend(self._rng.random((_BLOCK, 3)).tolist())
+            u_state, u_loss, u_jit = self._draws[n]
             if params.burst is not None:
                 b = params.burst
                 self._bad = (u_state >= b.p_bg) if self._bad else (u_state < b.p_gb)
