@@ -80,7 +80,7 @@ def _status_mb(pid: int, path: str, key: str) -> float:
 
 
 def _children_by_role(run: str) -> dict[int, str]:
-    out = subprocess.run(["pgrep", "-af", f"--run {run}"], text=True, capture_output=True).stdout
+    out = subprocess.run(["pgrep", "-af", "--", f"--run {run}"], text=True, capture_output=True).stdout
     roles = {}
     for line in out.splitlines():
         pid, _, cmd = line.partition(" ")

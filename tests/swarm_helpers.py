@@ -30,16 +30,24 @@ def up_background(*args: str) -> subprocess.Popen[str]:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
+def pgrep(pattern: str) -> list[int]:
+    """PIDs whose full command line matches ``pattern`` (``--`` first: a pattern may start with a
+    dash); a pgrep that fails (exit 2 or more) is an error, never "no process"."""
+    done = subprocess.run(["pgrep", "-f", "--", pattern], text=True, capture_output=True)
+    if done.returncode > 1:
+        raise RuntimeError(f"pgrep {pattern!r} failed: {done.stderr.strip()}")
+    return [int(p) for p in done.stdout.split() if int(p) != os.getpid()]
+
+
 def processes_of(run: str) -> list[int]:
     """PIDs of every process whose command line names the run id (agents, recorder) or its router."""
-    out = subprocess.run(["pgrep", "-f", f"--run {run}"], text=True, capture_output=True).stdout.split()
-    return [int(p) for p in out if int(p) != os.getpid()]
+    return pgrep(f"--run {run}")
 
 
 def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        out = subprocess.run(["pgrep", "-f", pattern], text=True, capture_output=True).stdout.split()
+        out = pgrep(pattern)
         if out:
             return int(out[0])
         time.sleep(0.1)
