@@ -5,6 +5,9 @@ one network would otherwise find each other), endpoints are explicit, and every 
 client of the run's router unless told otherwise. ``ZENOH_CONFIG_OVERRIDE`` (Zenoh's own
 convention, ``key=value;key=value`` with JSON5 values) is applied last, so containers and other
 hosts can be pointed elsewhere by environment alone.
+
+With a :class:`~agents.credentials.Credential` the session authenticates with the run's per-run
+credential (mutual TLS, user/password) and a router or peer enforces the run's access rules.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from collections.abc import Iterable
 
 import zenoh
 
+from agents.credentials import Credential
+
 
 def config(
     mode: str = "client",
@@ -22,6 +27,7 @@ def config(
     listen: Iterable[str] = (),
     zid: str | None = None,
     gossip: bool | None = None,
+    credential: Credential | None = None,
 ) -> zenoh.Config:
     """A Zenoh config for one process of a run (``gossip``: default on for routers and peers)."""
     cfg = zenoh.Config()
@@ -48,6 +54,8 @@ def config(
     cfg.insert_json5("transport/link/tx/lease", "1000")
     if zid:
         cfg.insert_json5("id", json.dumps(zid))
+    if credential is not None:
+        credential.apply(cfg, mode, [*connect, *listen])
     _apply_override(cfg, os.environ.get("ZENOH_CONFIG_OVERRIDE", ""))
     return cfg
 

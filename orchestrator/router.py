@@ -2,7 +2,8 @@
 
 There is no ``zenohd`` on PyPI; a Python session opened in ``router`` mode routes for every
 client of the run (``shared/notes/zenoh-python.md``). It prints ``ready <endpoint>`` once
-listening and runs until SIGINT/SIGTERM.
+listening and runs until SIGINT/SIGTERM. With ``--credentials DIR`` (a run's credentials folder)
+it admits only the run's roles (mutual TLS and user/password) and enforces the run's access rules.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import contextlib
 import random
 import signal
 import socket
+import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -20,8 +22,9 @@ from types import FrameType
 
 import zenoh
 
+from agents import credentials
 from agents import session as session_mod
-from swarm import keys
+from swarm import acl, keys
 
 
 def free_port() -> int:
@@ -59,8 +62,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--exit-after-stop", type=float, default=0.0, metavar="S",
                    help="with --run: exit S seconds after the run's stop message (so that `docker compose up` "
                         "ends by itself); 0 = run until a signal")
+    p.add_argument("--credentials", default=None, metavar="DIR",
+                   help=f"the run's credentials folder (default ${credentials.ENV}); none: admit anyone")
     args = p.parse_args(argv)
-    listen = args.listen or ["tcp/0.0.0.0:7447"]
+    try:
+        cred = credentials.from_args(args.credentials, acl.ROUTER)
+        listen = args.listen or [f"{'tls' if cred else 'tcp'}/0.0.0.0:7447"]
+        cfg = session_mod.config("router", listen=listen, credential=cred)
+    except (credentials.CredentialError, zenoh.ZError) as exc:
+        print(f"router: {exc}", file=sys.stderr)
+        return 2
     stop = threading.Event()
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -69,7 +80,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     stopped_at: list[float] = []
-    with zenoh.open(session_mod.config("router", listen=listen)) as session:
+    zenoh.init_log_from_env_or("error")  # RUST_LOG=zenoh=debug shows, e.g., what access control denies
+    with zenoh.open(cfg) as session:
         if args.run and args.exit_after_stop > 0:
             session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))
         print("ready " + " ".join(listen), flush=True)
