@@ -8,10 +8,11 @@ from collections.abc import Sequence
 
 import zenoh
 
+from agents import credentials
 from agents import session as session_mod
 from agents.node import serve
 from plant_fmu.errors import PlantError
-from swarm import keys
+from swarm import acl, keys
 from swarm.scenario import ScenarioError, load
 
 
@@ -27,6 +28,7 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
                    help="Zenoh mode: client of a router (default), or peer of a full mesh (with --listen)")
     p.add_argument("--listen", action="append", default=[], help="endpoint(s) to listen on (peer mode)")
     p.add_argument("--clock", choices=["lockstep", "realtime"], help="default: the scenario's run.clock")
+    credentials.add_argument(p)
     return p.parse_args(argv)
 
 
@@ -45,11 +47,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if (args.role == "leader") != (args.id == 0):
         print(f"agent {args.id}: role {args.role!r} does not match the id (agent 0 is the leader)", file=sys.stderr)
         return 2
-    cfg = session_mod.config(args.mode, connect=args.connect, listen=args.listen,
-                             gossip=False if args.mode == "peer" else None)
+    role = acl.agent_role(args.id)
+    try:
+        cfg, cred = session_mod.for_role(role, args.run, args.credentials, args.mode, args.connect, args.listen,
+                                         gossip=False if args.mode == "peer" else None)
+    except credentials.CredentialError as exc:
+        print(f"agent {args.id}: {exc}", file=sys.stderr)
+        return 2
     try:
         with zenoh.open(cfg) as session:
-            return serve(scenario, args.id, args.run, session, args.clock or scenario.clock)
+            return serve(scenario, args.id, args.run, session, args.clock or scenario.clock,
+                         lambda r: credentials.session_zid(r, args.run, cred))
     except PlantError as exc:
         print(f"agent {args.id}: plant error: {exc}", file=sys.stderr)
         return 2

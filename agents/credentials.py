@@ -17,6 +17,7 @@ Missing or unreadable files are one-line errors naming the file.
 
 from __future__ import annotations
 
+import argparse
 import hashlib
 import json
 import os
@@ -125,7 +126,19 @@ class Credential:
             cfg.insert_json5("access_control", json.dumps(self.access_control(certificates_only=mode == "peer")))
 
 
+def session_zid(role: str, run: str, cred: Credential | None) -> str:
+    """The fixed session id of ``role`` in ``run`` (salted by the run's credentials, if any)."""
+    return zid_of(role, run, cred.salt() if cred else "")
+
+
 def from_args(folder: str | None, role: str) -> Credential | None:
     """The credential named by ``--credentials`` (else ``SWARM_CREDENTIALS``), or None for none."""
     folder = folder or os.environ.get(ENV) or None
     return Credential.load(folder, role) if folder else None
+
+
+def add_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """The ``--credentials DIR`` option every process of a run has."""
+    p.add_argument("--credentials", default=None, metavar="DIR",
+                   help=f"the run's credentials folder (default ${ENV}); without it the session is "
+                        "unauthenticated, which only a run started with --insecure admits")

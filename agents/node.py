@@ -12,8 +12,10 @@ compute and step. The data is the synchronisation: no barrier per step, only gra
 Realtime step ``k``: drain what has arrived (never wait), publish, use the newest released
 sample per link (zero-order hold), step, sleep to the next deadline; misses are counted.
 
-Robustness: malformed or foreign samples are counted and dropped; a sample out of sequence is
-dropped; a NaN state or an FMU error ends the run with an ``ERROR`` status naming the agent;
+Robustness: every control message and state sample passes :mod:`agents.admission` (decoded,
+from the right sender and session, in sequence) before anything acts on it; a rejected one is
+counted per key and reason, recorded as a ``rejected`` Event and dropped; a NaN state or an FMU
+error ends the run with an ``ERROR`` status naming the agent;
 a watchdog thread ends the process if it cannot finish within a grace period after a stop.
 """
 
@@ -31,10 +33,13 @@ from types import FrameType
 
 import zenoh
 
+from agents import admission
+from agents.admission import Admission, StateSampleView
+from agents.credentials import zid_of
 from agents.inbox import Inbox
 from agents.robot import AgentFault, Robot, StepRecord, open_plant
 from plant_fmu.errors import PlantError
-from swarm import keys, wire
+from swarm import acl, keys, wire
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
 
@@ -92,7 +97,7 @@ class AgentNode:
     """The Zenoh I/O around one :class:`Robot`."""
 
     def __init__(self, scenario: Scenario, agent_id: int, run: str, session: zenoh.Session,
-                 clock: str = "lockstep") -> None:
+                 clock: str = "lockstep", zid_of_role: Callable[[str], str] | None = None) -> None:
         self.scenario = scenario
         self.id = agent_id
         self.run = run
@@ -109,10 +114,10 @@ class AgentNode:
         self.k = 0  # the step being computed
         self.finished = False  # every step of the run computed
         self.subs: dict[int, zenoh.Subscriber] = {}
-        self.malformed = 0
+        self.admission = Admission(run, zid_of_role or (lambda role: zid_of(role, run)), len(self.robot.z))
         self.misses = 0
         self.telemetry = TelemetryBuffer(agent_id, scenario.h)
-        self._ctl: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
+        self._ctl: queue.SimpleQueue[object] = queue.SimpleQueue()
         self.stop_requested = threading.Event()
         block = zenoh.CongestionControl.BLOCK
         self._pub_state = session.declare_publisher(keys.state(run, agent_id), congestion_control=block,
@@ -123,15 +128,24 @@ class AgentNode:
         self._ctl_sub = session.declare_subscriber(keys.ctl(run, "**"), self._on_ctl)
         self._token = session.liveliness().declare_token(keys.alive(run, agent_id))
         self._ping = session.declare_queryable(keys.ping(run, agent_id), self._on_ping)
+        self._source = self._pub_state.id  # carried in every state sample's source info
+
+    @property
+    def malformed(self) -> int:
+        """Messages rejected so far (every reason; per key and reason in ``admission.rejected``)."""
+        return self.admission.total
 
     # --- control plane --------------------------------------------------------------------------
 
     def _on_ctl(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        payload = sample.payload.to_bytes()
-        if key.endswith("/stop"):
+        if str(sample.key_expr) == keys.ctl(self.run, "impair"):
+            return  # a request for the orchestrator, which answers with ctl/network
+        msg = self.admission.control(sample)
+        if msg is None:
+            return
+        if isinstance(msg, pb.Stop):
             self.stop_requested.set()
-        self._ctl.put((key, payload))
+        self._ctl.put(msg)
 
     @staticmethod
     def _on_ping(query: zenoh.Query) -> None:
@@ -149,15 +163,8 @@ class AgentNode:
                 return
         raise AgentFault(f"agent {self.id}: neighbour agent {j} does not answer (is it running?)")
 
-    def _handle_ctl(self, key: str, payload: bytes) -> None:
-        if key.endswith("/impair"):
-            return  # a request for the orchestrator, which answers with ctl/network
-        name = keys.message_name(key)
-        cls = wire.message_class(name) if name else None
-        msg = wire.decode(cls, payload) if cls else None
-        if msg is None:
-            self.malformed += 1
-            return
+    def _handle_ctl(self, msg: object) -> None:
+        """Act on a control message that :meth:`_on_ctl` admitted."""
         if isinstance(msg, pb.Grant):
             self.grant = max(self.grant, int(msg.until_step))
             self.start_wall = msg.start_wall or self.start_wall
@@ -171,16 +178,16 @@ class AgentNode:
     def poll_ctl(self, block: bool) -> None:
         """Handle queued control messages; with ``block``, wait for one (in short slices)."""
         try:
-            key, payload = self._ctl.get(timeout=CTL_POLL) if block else self._ctl.get_nowait()
+            msg = self._ctl.get(timeout=CTL_POLL) if block else self._ctl.get_nowait()
         except queue.Empty:
             return
-        self._handle_ctl(key, payload)
+        self._handle_ctl(msg)
         while True:
             try:
-                key, payload = self._ctl.get_nowait()
+                msg = self._ctl.get_nowait()
             except queue.Empty:
                 return
-            self._handle_ctl(key, payload)
+            self._handle_ctl(msg)
 
     def _on_topology(self, msg: pb.Topology) -> None:
         """Subscribe to the new neighbours now (held at ``hold_step``); switch at ``step``.
@@ -229,9 +236,11 @@ class AgentNode:
     def publish_state(self, k: int) -> None:
         r = self.robot
         msg = pb.StateSample(sender=self.id, step=k, time=k * self.h, x=r.x, z=r.z, wall_time=time.time())
-        self._pub_state.put(msg.SerializeToString())
+        self._pub_state.put(msg.SerializeToString(), source_info=zenoh.SourceInfo(self._source, k))
 
     def flush_telemetry(self) -> None:
+        for key, reason, count in self.admission.changed():
+            self.event(admission.REJECTED, self.k, admission.event_text(key, reason, count), [])
         if self.telemetry.count:
             links = [pb.LinkStat(src=j, **buf.stats.as_dict()) for j, buf in sorted(self.inbox.links.items())]
             self._pub_tel.put(self.telemetry.take(links, self.misses, self.malformed).SerializeToString())
@@ -239,13 +248,7 @@ class AgentNode:
     # --- receiving ------------------------------------------------------------------------------
 
     def accept(self, j: int, sample: zenoh.Sample, expected: int | None) -> StateSampleView | None:
-        msg = wire.decode(pb.StateSample, sample.payload.to_bytes())
-        nz = len(self.robot.z)
-        if (msg is None or msg.sender != j or len(msg.z) != nz or not all(map(math.isfinite, msg.z))
-                or (expected is not None and msg.step != expected)):
-            self.malformed += 1
-            return None
-        return StateSampleView(int(msg.step), tuple(msg.z))
+        return self.admission.state(j, acl.agent_role(j), sample, expected)
 
     def _receive_lockstep(self, k: int) -> None:
         """Block until every wired neighbour's samples up to ``k`` are in the inbox."""
@@ -327,12 +330,6 @@ class AgentNode:
         self.robot.close()
 
 
-@dataclass(frozen=True)
-class StateSampleView:
-    step: int
-    z: tuple[float, ...]
-
-
 def _watchdog(node: AgentNode) -> None:
     """End the process if it cannot finish within STOP_GRACE of a stop (e.g. blocked on a dead peer)."""
     node.stop_requested.wait()
@@ -348,9 +345,10 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
     raise Terminated()
 
 
-def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str) -> int:
+def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str,
+          zid_of_role: Callable[[str], str] | None = None) -> int:
     """Run one agent until the orchestrator stops it; the process exit code."""
-    node = AgentNode(scenario, agent_id, run, session, clock)
+    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role)
     threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:

@@ -18,6 +18,7 @@ from collections.abc import Iterable
 
 import zenoh
 
+from agents import credentials
 from agents.credentials import Credential
 
 
@@ -58,6 +59,16 @@ def config(
         credential.apply(cfg, mode, [*connect, *listen])
     _apply_override(cfg, os.environ.get("ZENOH_CONFIG_OVERRIDE", ""))
     return cfg
+
+
+def for_role(role: str, run: str, credentials_dir: str | None, mode: str = "client", connect: Iterable[str] = (),
+             listen: Iterable[str] = (), gossip: bool | None = None) -> tuple[zenoh.Config, Credential | None]:
+    """The config of the process of ``role`` in ``run``: its fixed session id and, given a
+    credentials folder (or ``SWARM_CREDENTIALS``), its credential. Raises CredentialError."""
+    cred = credentials.from_args(credentials_dir, role)
+    cfg = config(mode, connect=connect, listen=listen, gossip=gossip, credential=cred,
+                 zid=credentials.session_zid(role, run, cred))
+    return cfg, cred
 
 
 def _apply_override(cfg: zenoh.Config, override: str) -> None:

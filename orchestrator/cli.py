@@ -22,6 +22,7 @@ COMMANDS = {
     "sweep": ("orchestrator.sweep", "the delay study: a grid of lockstep runs in parallel"),
     "report": ("orchestrator.report", "metrics and paper-style figures of a recording or a sweep"),
     "compose": ("orchestrator.compose", "generate a docker compose file for a scenario"),
+    "credentials": ("orchestrator.security", "make a run's credentials for processes started by hand"),
 }
 
 

@@ -73,6 +73,7 @@ class Conductor:
         self._pubs = {what: session.declare_publisher(keys.ctl(run, what), congestion_control=block)
                       for what in ("grant", "topology", "network", "stop")}
         self._pub_event = session.declare_publisher(keys.event(run, "orchestrator"), congestion_control=block)
+        self._sent = 0
         self._subs = [
             session.declare_subscriber(keys.status(run), self._on_status),
             session.declare_subscriber(keys.telemetry(run, "*"), self._on_telemetry),
@@ -211,7 +212,10 @@ class Conductor:
     # --- telling --------------------------------------------------------------------------------
 
     def _put(self, what: str, msg: object) -> None:
-        self._pubs[what].put(msg.SerializeToString())  # type: ignore[attr-defined]
+        """Publish a control message; its source info names this session (agents check it)."""
+        pub = self._pubs[what]
+        self._sent += 1
+        pub.put(msg.SerializeToString(), source_info=zenoh.SourceInfo(pub.id, self._sent))  # type: ignore[attr-defined]
 
     def event(self, kind: str, step: int, text: str) -> None:
         msg = pb.Event(sender=ORCH, step=step, time=step * self.scenario.h, kind=kind, text=text)

@@ -17,9 +17,10 @@ from collections.abc import Sequence
 
 import zenoh
 
+from agents import credentials
 from agents import session as session_mod
 from orchestrator import scenarios
-from swarm import keys, wire
+from swarm import acl, keys, wire
 from swarm.impairments import Burst, ImpairmentError, LinkParams
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import ScenarioError
@@ -46,14 +47,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     for flag in ("--delay", "--jitter", "--loss", "--burst", "--self-delay"):
         p.add_argument(flag, default=None)
     p.add_argument("--link", action="append", default=[], metavar="SRC:DST:DELAY[:LOSS]")
+    credentials.add_argument(p)
     args = p.parse_args(argv)
     try:
         keys.check_run_id(args.run)
         msg = request(args)
-    except (ScenarioError, ImpairmentError, ValueError) as exc:
+        cfg, _ = session_mod.for_role(acl.OPERATOR, args.run, args.credentials, connect=[args.connect])
+    except (ScenarioError, ImpairmentError, ValueError) as exc:  # CredentialError is a ValueError
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    with zenoh.open(session_mod.config("client", connect=[args.connect])) as session:
+    with zenoh.open(cfg) as session:
         pub = session.declare_publisher(keys.ctl(args.run, "impair"), congestion_control=zenoh.CongestionControl.BLOCK)
         deadline = time.monotonic() + 5.0
         while not pub.matching_status.matching:

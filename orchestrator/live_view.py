@@ -35,12 +35,13 @@ import numpy as np
 import rerun as rr
 import zenoh
 
+from agents import credentials
 from agents import session as session_mod
 from orchestrator import rerun_layout as L
 from orchestrator import rerun_log, view_data
 from orchestrator.reference import new_trajectory
 from orchestrator.view import has_display
-from swarm import keys, wire
+from swarm import acl, keys, wire
 from swarm import scenario as scenario_mod
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
@@ -258,7 +259,8 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
     bp = L.blueprint(rerun_log.view_spec(scenario))
     where = open_sink(rec, args, bp)
     n = len(scenario.agents)
-    session = zenoh.open(session_mod.config("client", connect=[args.connect]))
+    cfg, _ = session_mod.for_role(acl.LIVE_VIEW, args.run, args.credentials, connect=[args.connect])
+    session = zenoh.open(cfg)
     try:
         states = [session.declare_subscriber(keys.state(args.run, i), zenoh.handlers.RingChannel(
             (4 if i == 0 else 1) * STATES_PER_AGENT)) for i in view.agents]
@@ -308,6 +310,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--run", required=True, help="the run id (swarm/<run>/...)")
     p.add_argument("--connect", required=True, help="the run's Zenoh router, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--scenario", required=True, help="the run's scenario file (up writes OUT/scenario.toml)")
+    credentials.add_argument(p)
     sink = p.add_mutually_exclusive_group()
     sink.add_argument("--spawn", action="store_true", help="start a native viewer (needs a display)")
     sink.add_argument("--save", default=None, metavar="PATH.rrd", help="stream into an .rrd file")
@@ -331,7 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.nice(args.nice)  # the swarm comes first when the cores are busy
     try:
         return run(args, stop)
-    except (scenario_mod.ScenarioError, keys.KeyError_, zenoh.ZError, OSError) as exc:
+    except (scenario_mod.ScenarioError, keys.KeyError_, credentials.CredentialError, zenoh.ZError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

@@ -77,6 +77,7 @@ from google.protobuf.message import DecodeError
 from google.protobuf.message import Message as PbMessage
 from mcap.writer import CompressionType, Writer
 
+from agents import credentials
 from swarm import keys, wire
 from swarm.proto import swarm_pb2 as pb
 
@@ -597,6 +598,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="extra entry of the 'recording' metadata record (repeatable)",
     )
+    credentials.add_argument(p)
     p.add_argument("--quiet-s", type=float, default=STOP_QUIET_S, help="quiet time after a Stop (s)")
     p.add_argument("--max-s", type=float, default=0.0, help="stop after this many seconds (0: no limit)")
     return p
@@ -645,13 +647,15 @@ def main(argv: list[str] | None = None) -> int:
     previous = {}
     if threading.current_thread() is threading.main_thread():  # signals only reach the main thread
         previous = {sig: signal.signal(sig, flag) for sig in (signal.SIGINT, signal.SIGTERM)}
-    from agents.session import config
+    from agents.session import for_role
+    from swarm.acl import RECORDER
 
     session: zenoh.Session | None = None
     recorder: Recorder | None = None
     try:
         try:
-            session = zenoh.open(config(opts.mode, connect=opts.connect, listen=opts.listen))
+            cfg, _ = for_role(RECORDER, opts.run, opts.credentials, opts.mode, opts.connect, opts.listen)
+            session = zenoh.open(cfg)
         except Exception as exc:
             print(
                 f"swarm record: cannot open a Zenoh session ({', '.join(opts.connect)}): {exc}",

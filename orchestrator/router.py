@@ -62,8 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--exit-after-stop", type=float, default=0.0, metavar="S",
                    help="with --run: exit S seconds after the run's stop message (so that `docker compose up` "
                         "ends by itself); 0 = run until a signal")
-    p.add_argument("--credentials", default=None, metavar="DIR",
-                   help=f"the run's credentials folder (default ${credentials.ENV}); none: admit anyone")
+    credentials.add_argument(p)
     args = p.parse_args(argv)
     try:
         cred = credentials.from_args(args.credentials, acl.ROUTER)

@@ -25,7 +25,7 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
-from orchestrator import scenarios
+from orchestrator import scenarios, security
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
 from orchestrator.outputs import write_run_outputs
@@ -34,7 +34,7 @@ from orchestrator.replay import from_recording
 from orchestrator.router import distinct_free_ports, free_port
 from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
-from swarm import keys, metrics
+from swarm import acl, keys, metrics
 from swarm.scenario import Scenario, ScenarioError
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
@@ -61,6 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--view", action="store_true",
                    help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)")
+    security.add_arguments(p.add_argument_group("security (default: fresh per-run credentials in OUT/secrets)"))
 
 
 def _wait_for_line(log: Path, prefix: str, timeout: float, alive: Any) -> None:
@@ -92,6 +93,7 @@ class SwarmRun:
         self.conductor: Conductor | None = None
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
+        self.security = security.prepare(args, self.run_id, self.out, len(scenario.agents))
 
     # --- start-up -------------------------------------------------------------------------------
 
@@ -112,9 +114,10 @@ class SwarmRun:
             # A full mesh of peers, gossip off: agent i dials every agent j < i, the recorder and the
             # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
             ports = distinct_free_ports(len(sc.agents) + 2)
-            endpoint, record_ep = f"tcp/127.0.0.1:{ports[0]}", f"tcp/127.0.0.1:{ports[1]}"
-            agent_eps = [f"tcp/127.0.0.1:{p}" for p in ports[2:]]
-            self.session = zenoh.open(session_mod.config("peer", listen=[endpoint], gossip=False))
+            scheme = self.security.scheme
+            endpoint, record_ep = f"{scheme}/127.0.0.1:{ports[0]}", f"{scheme}/127.0.0.1:{ports[1]}"
+            agent_eps = [f"{scheme}/127.0.0.1:{p}" for p in ports[2:]]
+            self.session = zenoh.open(self._config("peer", listen=[endpoint], gossip=False))
             recorder_net = ["--mode", "peer", "--listen", record_ep, "--connect", endpoint]
 
             def agent_net(i: int) -> list[str]:
@@ -122,24 +125,28 @@ class SwarmRun:
                 return ["--mode", "peer", "--listen", agent_eps[i], *(w for ep in dial for w in ("--connect", ep))]
         else:
             if endpoint is None:
-                endpoint = f"tcp/127.0.0.1:{free_port()}"
+                endpoint = f"{self.security.scheme}/127.0.0.1:{free_port()}"
                 router = self.procs.start("router", ["-m", "orchestrator", "router", "--listen", endpoint,
-                                                     "--run", self.run_id])
+                                                     "--run", self.run_id, *self.security.flags()])
                 _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
-            self.session = zenoh.open(session_mod.config("client", connect=[endpoint]))
+            self.session = zenoh.open(self._config("client", connect=[endpoint]))
             recorder_net = ["--connect", endpoint]
 
             def agent_net(i: int) -> list[str]:
                 return ["--connect", endpoint]
         self.endpoint = endpoint
+        creds = " ".join(self.security.flags())
+        print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
+              flush=True)
         print(f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
-              f"{self.run_id} --connect {endpoint} --delay 20ms ...`", flush=True)
+              f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`", flush=True)
         self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
                                    hang_timeout=self.args.hang_timeout)
         if self.record is not None and self.own_recorder:
             self.record.parent.mkdir(parents=True, exist_ok=True)
             self.procs.start("recorder", ["-m", "orchestrator", "record", "--run", self.run_id, *recorder_net,
-                                          "--out", str(self.record), "--scenario", str(resolved)])
+                                          "--out", str(self.record), "--scenario", str(resolved),
+                                          "--meta", f"security={self.security.metadata()}", *self.security.flags()])
             self._wait_recorder(15.0)
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
@@ -147,9 +154,15 @@ class SwarmRun:
             for agent in sc.agents:
                 self.procs.start(f"agent{agent.id}", [
                     "-m", "agents", agent.role, "--id", str(agent.id), "--run", self.run_id,
-                    "--scenario", str(resolved), *agent_net(agent.id), "--clock", self.clock],
-                    env=AGENT_ENV)
+                    "--scenario", str(resolved), *agent_net(agent.id), "--clock", self.clock,
+                    *self.security.flags()], env=AGENT_ENV)
         self.conductor.wait_ready(self.args.ready_timeout)
+
+    def _config(self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
+                gossip: bool | None = None) -> zenoh.Config:
+        """The orchestrator's own session: its role's credential (if any) and fixed session id."""
+        folder = str(self.security.folder) if self.security.folder else None
+        return session_mod.for_role(acl.ORCHESTRATOR, self.run_id, folder, mode, connect, listen, gossip)[0]
 
     def _start_live_view(self, endpoint: str, scenario_file: Path, mesh: bool) -> None:
         """The live Rerun view: a process of its own, niced, fed by ring channels (never slows the swarm)."""
@@ -162,7 +175,8 @@ class SwarmRun:
             print(f"no display: the live view streams into {self.out / 'live.rrd'}; open it with "
                   f"`rerun {self.out / 'live.rrd'}`", flush=True)
         view = self.procs.start("live-view", ["-m", "orchestrator.live_view", "--run", self.run_id, "--connect",
-                                              endpoint, "--scenario", str(scenario_file), *sink])
+                                              endpoint, "--scenario", str(scenario_file), *sink,
+                                              *self.security.flags()])
         _wait_for_line(view.log, "ready", 30.0, lambda: view.proc.poll() is None)
 
     def _wait_recorder(self, timeout: float) -> None:
@@ -227,7 +241,7 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
         "steps_per_s": (n / wall) if wall else None,
         "recorded_states": replay.states, "published_states": sent,
         "deadline_misses": replay.deadline_misses, "malformed_recorded": replay.malformed,
-        "recording": str(run.record),
+        "recording": str(run.record), "security": run.security.metadata(),
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
     }
