@@ -25,7 +25,7 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
-from orchestrator import scenarios, security
+from orchestrator import rejections, scenarios, security
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
 from orchestrator.outputs import write_run_outputs
@@ -231,6 +231,7 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
     assert run.record is not None
     replay = from_recording(run.record, sc)
     summary = metrics.summarize(replay.trajectory)
+    rejected = rejections.from_recording(run.record)
     n = sc.n_steps
     sent = {a.id: n for a in sc.agents}
     extra = {
@@ -242,12 +243,15 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
         "recorded_states": replay.states, "published_states": sent,
         "deadline_misses": replay.deadline_misses, "malformed_recorded": replay.malformed,
         "recording": str(run.record), "security": run.security.metadata(),
+        "rejected": rejections.as_json(rejected),
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
     }
     written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures)
     if not quiet:
         print(metrics.format_table(summary))
+        print(rejections.format_table(rejected))
+        print(f"security: {run.security.describe()}")
         rec_total, sent_total = sum(replay.states.values()), sum(sent.values())
         line = f"recorded {rec_total} of {sent_total} state samples"
         if wall:

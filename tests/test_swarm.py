@@ -240,7 +240,7 @@ with zenoh.open(config("client", connect=[endpoint])) as s:
 
 def test_rogue_publisher_garbage_is_counted_and_dropped(tmp_path: Path) -> None:
     out = tmp_path / "rogue"
-    proc = up_background("--duration", "3.0", "--run", "t-rogue", "--out", str(out), "--no-figures")
+    proc = up_background("--duration", "3.0", "--run", "t-rogue", "--out", str(out), "--no-figures", "--insecure")
     rogue = None
     try:
         wait_for_pid("orchestrator router --listen .* --run t-rogue")
@@ -353,10 +353,11 @@ def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Pat
         wait_for_pid("agents follower --id 3 --run t-live")
         router = subprocess.run(["pgrep", "-af", "orchestrator router --listen .* --run t-live"], text=True,
                                 capture_output=True).stdout
-        endpoint = next(w for w in router.split() if w.startswith("tcp/"))
+        endpoint = next(w for w in router.split() if w.startswith("tls/"))
         time.sleep(1.0)
         asked = subprocess.run([sys.executable, "-m", "orchestrator", "impair", "--run", "t-live", "--connect",
-                                endpoint, "--delay", "30ms", "--loss", "0.2"], cwd=REPO, text=True,
+                                endpoint, "--credentials", str(out / "secrets"), "--delay", "30ms", "--loss", "0.2"],
+                               cwd=REPO, text=True,
                                capture_output=True, timeout=60)
         assert asked.returncode == 0, asked.stdout + asked.stderr
         text, _ = proc.communicate(timeout=240)
@@ -377,25 +378,32 @@ def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Pat
 
 
 @contextlib.contextmanager
-def _hand_started(run: str, scenario: Path, recorder_out: Path | None = None, exit_code: int = 0) -> Iterator[str]:
+def _hand_started(run: str, scenario: Path, secrets: Path, recorder_out: Path | None = None,
+                  exit_code: int = 0) -> Iterator[list[str]]:
     """A router, optionally a recorder, and the four agents of ``scenario`` started by hand (as
-    containers would be); yields the router's endpoint, checks that they exit with ``exit_code``
-    and stops whatever is left at the end."""
+    containers would be) with credentials made by ``orchestrator credentials`` in ``secrets``;
+    yields the flags that reach them (``--connect EP --credentials DIR``), checks that they exit
+    with ``exit_code`` and stops whatever is left at the end."""
     from orchestrator.router import free_port
 
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tls/127.0.0.1:{free_port()}"
     py = [sys.executable, "-m"]
-    started = [subprocess.Popen([*py, "orchestrator", "router", "--listen", endpoint, "--run", run], cwd=REPO)]
+    made = subprocess.run([*py, "orchestrator", "credentials", "--run", run, "--agents", "3", "--out", str(secrets)],
+                          cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert made.returncode == 0, made.stderr
+    creds = ["--credentials", str(secrets)]
+    started = [subprocess.Popen([*py, "orchestrator", "router", "--listen", endpoint, "--run", run, *creds], cwd=REPO)]
     try:
         time.sleep(1.0)
         if recorder_out is not None:
             started.append(subprocess.Popen([*py, "orchestrator", "record", "--run", run, "--connect", endpoint,
-                                             "--out", str(recorder_out), "--scenario", str(scenario)], cwd=REPO))
+                                             "--out", str(recorder_out), "--scenario", str(scenario), *creds],
+                                            cwd=REPO))
         for i in range(4):
             started.append(subprocess.Popen([*py, "agents", "leader" if i == 0 else "follower", "--id", str(i),
-                                             "--run", run, "--scenario", str(scenario), "--connect", endpoint],
-                                            cwd=REPO))
-        yield endpoint
+                                             "--run", run, "--scenario", str(scenario), "--connect", endpoint,
+                                             *creds], cwd=REPO))
+        yield ["--connect", endpoint, *creds]
         for p in started[1:]:
             assert p.wait(timeout=20) == exit_code
     finally:
@@ -412,9 +420,9 @@ def test_up_joins_agents_already_running_with_an_external_recorder(tmp_path: Pat
     out.mkdir()
     scenario = out / "scenario-in.toml"
     scenario.write_text((REPO / "scenarios" / "paper.toml").read_text().replace("duration = 10.0", "duration = 1.0"))
-    with _hand_started("t-join", scenario, recorder_out=out / "run.mcap") as endpoint:
+    with _hand_started("t-join", scenario, out / "secrets", recorder_out=out / "run.mcap") as net:
         time.sleep(2.0)  # the agents are up (and announcing READY) before the orchestrator
-        res = up("--join", "--connect", endpoint, "--run", "t-join", "--scenario", str(scenario), "--no-record",
+        res = up("--join", *net, "--run", "t-join", "--scenario", str(scenario), "--no-record",
                  "--record", str(out / "run.mcap"), "--out", str(out), "--no-figures")
         assert res.returncode == 0, res.stdout + res.stderr
     doc = json.loads((out / "metrics.json").read_text())
@@ -423,8 +431,9 @@ def test_up_joins_agents_already_running_with_an_external_recorder(tmp_path: Pat
 
 
 def test_join_refuses_agents_running_another_scenario(tmp_path: Path) -> None:
-    with _hand_started("t-mismatch", REPO / "scenarios" / "paper.toml", exit_code=1) as ep:  # stopped on error
-        res = up("--join", "--connect", ep, "--run", "t-mismatch", "--duration", "2", "--out",
+    with _hand_started("t-mismatch", REPO / "scenarios" / "paper.toml", tmp_path / "secrets",
+                       exit_code=1) as net:  # stopped on error
+        res = up("--join", *net, "--run", "t-mismatch", "--duration", "2", "--out",
                  str(tmp_path / "mm"), "--no-figures", timeout=120)
     assert res.returncode == 3
     assert "run a different scenario" in res.stderr

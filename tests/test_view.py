@@ -168,8 +168,8 @@ def test_live_view_streams_a_running_swarm_and_ends_with_it(tmp_path):
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         assert live.stdout.readline().startswith("ready")
         done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--duration", "1", "--connect", endpoint,
-                               "--run", "lv", "--out", str(out), "--no-figures"], cwd=REPO, capture_output=True,
-                              text=True, timeout=180)
+                               "--run", "lv", "--out", str(out), "--no-figures", "--insecure"], cwd=REPO,
+                              capture_output=True, text=True, timeout=180)
         assert done.returncode == 0, done.stdout + done.stderr
         rest, _ = live.communicate(timeout=30)
         assert live.returncode == 0 and "stopped (finished)" in rest
