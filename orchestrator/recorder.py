@@ -15,7 +15,12 @@ Layout of the file (readers: :mod:`orchestrator.recording`, Foxglove, Rerun, ``m
   - a known key whose payload does not parse as its type: ``topic = key + "/malformed"``,
     metadata ``{"swarm.key": key, "swarm.malformed": "undecodable swarm.v1.<Message>"}``.
     The decodable samples of that key stay on the key's own protobuf channel, so a protobuf
-    channel never holds a message that fails to decode.
+    channel never holds a message that fails to decode;
+  - with ``sources=`` (``--check-sources``; ``up`` sets it): a state or control sample whose Zenoh
+    source info does not name the session of its publisher's role (agent ``j`` for ``state/<j>``,
+    the orchestrator for ``ctl/*``): ``topic = key + "/foreign-session"``, metadata
+    ``{"swarm.key": key, "swarm.malformed": "foreign session"}`` — the agents reject the same
+    samples (:mod:`agents.admission`), so the trajectory rebuilt from the file is what they used.
 
   Both are counted per key in :meth:`Recorder.malformed`. Always use the ``swarm.key`` channel
   metadata (not the topic) to recover the Zenoh key. Zenoh DELETE samples (the swarm never sends
@@ -66,6 +71,7 @@ import sys
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -79,6 +85,7 @@ from mcap.writer import CompressionType, Writer
 
 from agents import credentials
 from swarm import keys, wire
+from swarm.acl import publisher_role
 from swarm.proto import swarm_pb2 as pb
 
 log = logging.getLogger(__name__)
@@ -96,6 +103,7 @@ RESERVED_METADATA = frozenset({"run", "versions", "recorder_stats"})
 """Metadata record names the recorder writes itself (``metadata=`` may not use them)."""
 MALFORMED_FOREIGN = "foreign key"
 MALFORMED_DELETE = "delete sample"
+MALFORMED_SOURCE = "foreign session"
 
 _IDLE_POLL_S = 0.002
 _DRAIN_GRACE_S = 0.05
@@ -191,7 +199,8 @@ class RecorderStats:
 class _Key:
     """Per-key bookkeeping of the writer thread."""
 
-    __slots__ = ("key", "cls", "is_state", "channel", "bad_channel", "received", "malformed", "seq")
+    __slots__ = ("key", "cls", "is_state", "channel", "bad_channel", "received", "malformed", "seq", "source",
+                 "foreign_channel")
 
     def __init__(self, key: str, cls: type[PbMessage] | None) -> None:
         self.key = key
@@ -202,6 +211,8 @@ class _Key:
         self.received = 0
         self.malformed = 0
         self.seq = 0
+        self.source: str | None = None  # the session id its samples must carry (None: not checked)
+        self.foreign_channel = 0
 
 
 class Recorder:
@@ -226,6 +237,7 @@ class Recorder:
         metadata: dict[str, dict[str, str]] | None = None,
         *,
         intake: str = "fifo",
+        sources: Callable[[str], str | None] | None = None,
     ) -> None:
         reserved = RESERVED_METADATA.intersection(metadata or {})
         if reserved:
@@ -233,12 +245,13 @@ class Recorder:
         if intake not in ("callback", "fifo"):
             raise ValueError(f"intake must be 'callback' or 'fifo', not {intake!r}")
         self._intake = intake
+        self._sources = sources
         self._session = session
         self.run = keys.check_run_id(run)
         self.path = Path(path)
         self._attachments = dict(attachments or {})
         self._metadata = {name: {str(k): str(v) for k, v in rec.items()} for name, rec in (metadata or {}).items()}
-        self._queue: deque[tuple[str, bytes, int]] = deque()
+        self._queue: deque[tuple[str, bytes, int, str | None]] = deque()
         self._subscriber: zenoh.Subscriber[Any] | None = None
         self._thread: threading.Thread | None = None
         self._drain: threading.Thread | None = None
@@ -308,12 +321,15 @@ class Recorder:
             self._drain.start()
             return
 
+        check = self._sources is not None
+
         def on_sample(sample: zenoh.Sample) -> None:
             # The minimum: the writer thread does all the rest.
+            source = _source(sample) if check else None
             if sample.kind == _PUT:
-                append((str(sample.key_expr), sample.payload.to_bytes(), now()))
+                append((str(sample.key_expr), sample.payload.to_bytes(), now(), source))
             else:
-                append((str(sample.key_expr), None, now()))  # type: ignore[arg-type]
+                append((str(sample.key_expr), None, now(), source))  # type: ignore[arg-type]
 
         self._subscriber = self._session.declare_subscriber(keys.everything(self.run), on_sample)
 
@@ -333,15 +349,17 @@ class Recorder:
         append = self._queue.append
         now = time.time_ns
         recv = handler.recv
+        check = self._sources is not None
         while True:
             try:
                 sample = recv()
             except zenoh.ZError:  # "channel is empty and closed": undeclared
                 return
+            source = _source(sample) if check else None
             if sample.kind == _PUT:
-                append((str(sample.key_expr), sample.payload.to_bytes(), now()))
+                append((str(sample.key_expr), sample.payload.to_bytes(), now(), source))
             else:
-                append((str(sample.key_expr), None, now()))  # type: ignore[arg-type]
+                append((str(sample.key_expr), None, now(), source))  # type: ignore[arg-type]
 
     def counts(self) -> dict[str, int]:
         """Samples received per key so far (written or being written; excludes the backlog)."""
@@ -455,7 +473,7 @@ class Recorder:
         self._error = f"{type(exc).__name__}: {exc}"
         log.error("recorder %s: writing %s failed: %s (still counting)", self.run, self.path, self._error)
 
-    def _record(self, writer: Writer, key: str, payload: bytes | None, recv_ns: int) -> None:
+    def _record(self, writer: Writer, key: str, payload: bytes | None, recv_ns: int, source: str | None) -> None:
         info = self._keys.get(key)
         if info is None:
             info = self._new_key(writer, key)
@@ -463,7 +481,10 @@ class Recorder:
         publish_ns = recv_ns
         channel = info.channel
         cls = info.cls
-        if payload is None:
+        if info.source is not None and source != info.source:
+            channel = info.foreign_channel or self._foreign_channel(writer, info)
+            info.malformed += 1
+        elif payload is None:
             payload, channel = b"", self._bad_channel(writer, info, MALFORMED_DELETE)
             info.malformed += 1
         elif cls is None:
@@ -495,6 +516,7 @@ class Recorder:
         name = keys.message_name(key)
         cls = wire.message_class(name) if name else None
         info = _Key(key, cls)
+        info.source = self._sources(key) if self._sources is not None and cls is not None else None
         if cls is None:
             info.channel = writer.register_channel(
                 key, RAW_ENCODING, 0, {"swarm.key": key, "swarm.malformed": MALFORMED_FOREIGN}
@@ -517,6 +539,12 @@ class Recorder:
                 info.key + "/malformed", RAW_ENCODING, 0, {"swarm.key": info.key, "swarm.malformed": reason}
             )
         return info.bad_channel
+
+    def _foreign_channel(self, writer: Writer, info: _Key) -> int:
+        info.foreign_channel = writer.register_channel(
+            info.key + "/foreign-session", RAW_ENCODING, 0, {"swarm.key": info.key, "swarm.malformed": MALFORMED_SOURCE}
+        )
+        return info.foreign_channel
 
     def _finish(self, stats: RecorderStats) -> None:
         writer, stream = self._writer, self._stream
@@ -551,6 +579,12 @@ class Recorder:
 
 
 _PUT = zenoh.SampleKind.PUT
+
+
+def _source(sample: zenoh.Sample) -> str | None:
+    """The session id in a sample's source info (None without one)."""
+    info = sample.source_info
+    return None if info is None else str(info.source_id.zid)
 
 
 def _schema(cls: type[PbMessage]) -> str:
@@ -599,9 +633,21 @@ def _parser() -> argparse.ArgumentParser:
         help="extra entry of the 'recording' metadata record (repeatable)",
     )
     credentials.add_argument(p)
+    p.add_argument("--check-sources", action="store_true",
+                   help="record state and control samples not from their role's session apart (see the docs)")
     p.add_argument("--quiet-s", type=float, default=STOP_QUIET_S, help="quiet time after a Stop (s)")
     p.add_argument("--max-s", type=float, default=0.0, help="stop after this many seconds (0: no limit)")
     return p
+
+
+def expected_sources(run: str, cred: credentials.Credential | None) -> Callable[[str], str | None]:
+    """Key -> the session id its samples must carry (state and control keys; None for others)."""
+
+    def source(key: str) -> str | None:
+        role = publisher_role(run, key)
+        return None if role is None else credentials.session_zid(role, run, cred)
+
+    return source
 
 
 class _StopFlag:
@@ -654,7 +700,7 @@ def main(argv: list[str] | None = None) -> int:
     recorder: Recorder | None = None
     try:
         try:
-            cfg, _ = for_role(RECORDER, opts.run, opts.credentials, opts.mode, opts.connect, opts.listen)
+            cfg, cred = for_role(RECORDER, opts.run, opts.credentials, opts.mode, opts.connect, opts.listen)
             session = zenoh.open(cfg)
         except Exception as exc:
             print(
@@ -662,7 +708,8 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return 1
-        recorder = Recorder(session, opts.run, opts.out, attachments=attachments, metadata=metadata)
+        sources = expected_sources(opts.run, cred) if opts.check_sources else None
+        recorder = Recorder(session, opts.run, opts.out, attachments=attachments, metadata=metadata, sources=sources)
         try:
             recorder.start()
         except OSError as exc:

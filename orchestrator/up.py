@@ -146,7 +146,8 @@ class SwarmRun:
             self.record.parent.mkdir(parents=True, exist_ok=True)
             self.procs.start("recorder", ["-m", "orchestrator", "record", "--run", self.run_id, *recorder_net,
                                           "--out", str(self.record), "--scenario", str(resolved),
-                                          "--meta", f"security={self.security.metadata()}", *self.security.flags()])
+                                          "--meta", f"security={self.security.metadata()}", "--check-sources",
+                                          *self.security.flags()])
             self._wait_recorder(15.0)
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)

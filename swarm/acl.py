@@ -131,3 +131,17 @@ def access_control(run: str, n_agents: int, usernames: bool = True, certificates
         subjects.append(subject)
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
+
+
+def publisher_role(run: str, key: str) -> str | None:
+    """The role whose session alone publishes ``key`` and stamps its source info (state and control
+    keys: the ones agents check), or None for any other key."""
+    prefix = keys.root(run) + "/"
+    if not key.startswith(prefix):
+        return None
+    kind, _, what = key[len(prefix):].partition("/")
+    if kind == "state" and what.isdigit():
+        return agent_role(int(what))
+    if kind == "ctl" and what in CONTROL_KINDS:
+        return ORCHESTRATOR
+    return None

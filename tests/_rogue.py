@@ -35,6 +35,8 @@ def main() -> int:
         block = zenoh.CongestionControl.BLOCK
 
         def forge(sample: zenoh.Sample) -> None:
+            if sample.source_info is None:
+                return  # one of ours, delivered back to us
             real = pb.StateSample()
             real.ParseFromString(sample.payload.to_bytes())
             fake = pb.StateSample(sender=2, step=real.step + 1, time=real.time, x=real.x,
