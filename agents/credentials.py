@@ -126,6 +126,14 @@ class Credential:
             cfg.insert_json5("access_control", json.dumps(self.access_control(certificates_only=mode == "peer")))
 
 
+def single_role(folder: str | Path) -> str:
+    """The role of a one-role credentials folder (a container's): the certificate that is not the CA's."""
+    roles = sorted(p.stem for p in Path(folder).glob("*.pem") if p.name != "ca.pem")
+    if len(roles) != 1:
+        raise CredentialError(f"{folder}: expected one role's credential, found {roles or 'none'}")
+    return roles[0]
+
+
 def session_zid(role: str, run: str, cred: Credential | None) -> str:
     """The fixed session id of ``role`` in ``run`` (salted by the run's credentials, if any)."""
     return zid_of(role, run, cred.salt() if cred else "")

@@ -13,6 +13,9 @@
 # NETEM_DELAY / NETEM_JITTER / NETEM_LOSS / NETEM_MODE (each agent's own egress, needs
 # NET_ADMIN; auto = tc netem, or the nfqueue delayer on kernels without sch_netem), and
 # SWARM_ROUTER=tcp/HOST:7447 to use a router elsewhere (multi-host; with --no-deps).
+#
+# Security: NONE (generated with --insecure): anyone who reaches the router may join,
+# publish and command the swarm.
 
 services:
   router:
@@ -24,7 +27,7 @@ services:
     image: "${SWARM_IMAGE:-swarm}"
     init: true
     networks: ["swarm"]
-    command: ["python", "-m", "orchestrator", "up", "--join", "--no-record", "--record", "/data/run.mcap", "--run", "${SWARM_RUN:-compose}", "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447", "--clock", "realtime", "--out", "/data"]
+    command: ["python", "-m", "orchestrator", "up", "--join", "--no-record", "--record", "/data/run.mcap", "--run", "${SWARM_RUN:-compose}", "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447", "--clock", "realtime", "--out", "/data", "--insecure"]
     volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-../runs/compose}:/data"]
     environment:
       SWARM_ROUTER: "${SWARM_ROUTER:-}"
@@ -35,7 +38,7 @@ services:
     image: "${SWARM_IMAGE:-swarm}"
     init: true
     networks: ["swarm"]
-    command: ["python", "-m", "orchestrator", "record", "--run", "${SWARM_RUN:-compose}", "--connect", "tcp/router:7447", "--out", "/data/run.mcap", "--scenario", "/scenario/scenario.toml"]
+    command: ["python", "-m", "orchestrator", "record", "--run", "${SWARM_RUN:-compose}", "--connect", "tcp/router:7447", "--out", "/data/run.mcap", "--scenario", "/scenario/scenario.toml", "--check-sources", "--meta", "security=insecure"]
     volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-../runs/compose}:/data"]
     environment:
       SWARM_ROUTER: "${SWARM_ROUTER:-}"

@@ -28,6 +28,11 @@
 #
 # User: when started as root, the command runs as the owner of /data if that is not root, else as
 # `swarm` (uid 1000; /data is then handed to it), with no capabilities. SWARM_RUN_AS=root keeps root.
+#
+# Credentials: SWARM_CREDENTIALS=<dir> names this container's role's credentials (compose mounts
+# them read-only at /credentials, files 0600 owned by whoever generated them). Before dropping root
+# they are copied to /run/swarm-credentials (0700, files 0600, owned by the user the command runs
+# as) and SWARM_CREDENTIALS points there.
 set -euo pipefail
 
 log() { printf 'swarm-entrypoint: %s\n' "$*" >&2; }
@@ -158,7 +163,20 @@ run() {
     if [ -d /data ]; then chown "$uid:$gid" /data; fi
   fi
   if [ "$uid" = "$(id -u swarm)" ]; then export HOME=/home/swarm; else export HOME=/tmp; fi
+  own_credentials "$uid" "$gid"
   exec setpriv --reuid="$uid" --regid="$gid" --clear-groups --inh-caps=-all --bounding-set=-all -- "$@"
+}
+
+own_credentials() {
+  [ -n "${SWARM_CREDENTIALS:-}" ] || return 0
+  [ -d "$SWARM_CREDENTIALS" ] || die "SWARM_CREDENTIALS=$SWARM_CREDENTIALS is not a folder"
+  local copy=/run/swarm-credentials
+  rm -rf "$copy"
+  mkdir -m 0700 "$copy"
+  cp -r "$SWARM_CREDENTIALS"/. "$copy"/
+  chmod 0600 "$copy"/*
+  chown -R "$1:$2" "$copy"
+  export SWARM_CREDENTIALS=$copy
 }
 
 wait_for() {

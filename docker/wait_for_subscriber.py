@@ -36,7 +36,16 @@ def main(argv: list[str] | None = None) -> int:
     if not connect:
         p.error("--connect (or SWARM_ROUTER) is required")
     deadline = time.monotonic() + args.timeout
-    cfg = session_mod.config("client", connect=connect)
+    from agents import credentials
+
+    # With credentials (SWARM_CREDENTIALS: this container's role), a session of its own id.
+    folder = os.environ.get(credentials.ENV)
+    try:
+        cred = credentials.Credential.load(folder, credentials.single_role(folder)) if folder else None
+        cfg = session_mod.config("client", connect=connect, credential=cred)
+    except credentials.CredentialError as exc:
+        print(f"wait_for_subscriber: {exc}", file=sys.stderr)
+        return 1
     cfg.insert_json5("connect/timeout_ms", str(max(1000, int(args.timeout * 1000))))
     try:
         with zenoh.open(cfg) as session:

@@ -8,7 +8,14 @@ the agents run is written next to the compose file and mounted read-only; the re
 metrics land in a host folder mounted at ``/data``. Every agent container may impair its own
 egress with ``tc netem`` (``docker/entrypoint.sh``; ``cap_add: [NET_ADMIN]``): from the
 ``--netem-*`` flags, from the scenario's ``[docker.netem]`` table, or at ``up`` time from the
-environment (``NETEM_DELAY=20ms docker compose -f FILE up``)::
+environment (``NETEM_DELAY=20ms docker compose -f FILE up``).
+
+Security, as with ``up``: the generator makes the run's credentials in ``<name>.secrets/`` next to
+the file, one folder per role (``orchestrator.credentials.generate_per_role``: a container gets its
+own role's certificate, key and password and nothing else), mounted read-only at ``/credentials``
+(``SWARM_CREDENTIALS``); every link is mutual TLS, the router checks passwords and enforces the
+run's access rules. Generating again makes fresh credentials. ``--insecure`` writes a file without
+any (plain TCP)::
 
     python -m orchestrator compose --agents 6 --topology ring --out runs/ring6/compose.yaml
     docker compose -f runs/ring6/compose.yaml up --exit-code-from orchestrator
@@ -35,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 ROUTER_PORT = 7447
+CREDENTIALS = "/credentials"  # where a container finds its role's credentials (read-only)
 _NETEM_TIME = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*(us|usec|ms|msec|s|sec)?\s*$")
 _NETEM_PERCENT = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*%?\s*$")
 _NETEM_KEYS = ("delay", "jitter", "loss")
@@ -147,6 +155,7 @@ def generate(
     publish_router: str | None = None,
     variables: bool = True,
     stop_grace_s: int = 30,
+    secrets_dir: str | None = None,
 ) -> str:
     """The YAML text of a compose file for a swarm of one leader and ``n_followers`` followers.
 
@@ -157,6 +166,8 @@ def generate(
     references, so ``SWARM_IMAGE``, ``SWARM_RUN``, ``SWARM_OUT``, ``NETEM_DELAY``, ... in the
     environment of ``docker compose up`` override them. ``publish_router`` (e.g. ``"7447"`` or
     ``"127.0.0.1:7447"``) publishes the router's port on the host, for agents on other hosts.
+    ``secrets_dir`` (a host path like ``scenario_path``) holds one credentials folder per role,
+    mounted read-only at ``/credentials`` in that role's container; None: an insecure swarm.
     """
     if n_followers < 1:
         raise ComposeError(f"n_followers must be at least 1, got {n_followers}")
@@ -167,19 +178,28 @@ def generate(
     netem = check_netem(netem)
     var = _env_default if variables else (lambda _name, default: default)
     img = var("SWARM_IMAGE", image)
-    run = var("SWARM_RUN", run_id)
+    # The credentials' access rules name the run: a secure file fixes its run id.
+    run = run_id if secrets_dir else var("SWARM_RUN", run_id)
     data = var("SWARM_OUT", out_dir)
-    endpoint = f"tcp/router:{router_port}"
+    scheme = "tls" if secrets_dir else "tcp"
+    endpoint = f"{scheme}/router:{router_port}"
     scenario = "/scenario/scenario.toml"
     scenario_mount = f"{scenario_path}:{scenario}:ro"
     data_mount = f"{data}:/data"
     router_env = {"SWARM_ROUTER": var("SWARM_ROUTER", "")} if variables else {}
     common: dict[str, Any] = {"image": img, "init": True, "networks": ["swarm"]}
 
+    def secured(service: dict[str, Any], role: str) -> dict[str, Any]:
+        """The service with its role's credentials (a read-only folder), or unchanged when insecure."""
+        if secrets_dir:
+            service["volumes"] = [*service.get("volumes", []), f"{secrets_dir}/{role}:{CREDENTIALS}:ro"]
+            service["environment"] = {**service.get("environment", {}), "SWARM_CREDENTIALS": CREDENTIALS}
+        return service
+
     services: dict[str, Any] = {}
     router: dict[str, Any] = {
         **common,
-        "command": ["python", "-m", "orchestrator", "router", "--listen", f"tcp/0.0.0.0:{router_port}",
+        "command": ["python", "-m", "orchestrator", "router", "--listen", f"{scheme}/0.0.0.0:{router_port}",
                     "--run", run, "--exit-after-stop", "15"],
     }
     if publish_router and not re.fullmatch(r"(\d{1,3}(\.\d{1,3}){3}:)?\d{1,5}", publish_router):
@@ -187,18 +207,18 @@ def generate(
     if publish_router:
         # "7447" or "127.0.0.1:7447": the host side of the mapping.
         router["ports"] = [f"{publish_router}:{router_port}"]
-    services["router"] = router
+    services["router"] = secured(router, "router")
 
     # Start-up: the router first; the orchestrator and the recorder connect as soon as it listens
     # (their sessions wait for it); each agent waits in its entrypoint until the recorder's
     # subscription to swarm/<run>/** reaches the router (docker/wait_for_subscriber.py, on a key
     # that only the recorder matches), so the recording holds every agent from its first message.
     # No healthchecks: they would `docker exec` into the containers every second of the run.
-    services["orchestrator"] = {
+    services["orchestrator"] = secured({
         **common,
         "command": ["python", "-m", "orchestrator", "up", "--join", "--no-record", "--record", "/data/run.mcap",
                     "--run", run, "--scenario", scenario, "--connect", endpoint, "--clock", clock,
-                    "--out", "/data"],
+                    "--out", "/data", *([] if secrets_dir else ["--insecure"])],
         "volumes": [scenario_mount, data_mount],
         # `compose up --abort-on-container-exit` stops every container once the first one exits (an agent,
         # at the run's stop): the orchestrator still waits for the recording and writes its outputs
@@ -206,18 +226,19 @@ def generate(
         "environment": {**router_env, "SWARM_TERM_GRACE": str(stop_grace_s - 5)},
         "depends_on": ["router"],
         "stop_grace_period": f"{stop_grace_s}s",
-    }
-    services["recorder"] = {
+    }, "orchestrator")
+    services["recorder"] = secured({
         **common,
         "command": ["python", "-m", "orchestrator", "record", "--run", run, "--connect", endpoint,
-                    "--out", "/data/run.mcap", "--scenario", scenario],
+                    "--out", "/data/run.mcap", "--scenario", scenario, "--check-sources",
+                    "--meta", f"security={'mtls+usrpwd+acl' if secrets_dir else 'insecure'}"],
         "volumes": [scenario_mount, data_mount],
         # It finalizes the MCAP by itself 0.5 s after the run's stop; a SIGTERM from an abort that
         # lands while it exits must not turn a finished recording into exit code 143.
         "environment": {**router_env, "SWARM_TERM_GRACE": "10"},
         "depends_on": ["router"],
         "stop_grace_period": f"{stop_grace_s}s",
-    }
+    }, "recorder")
     wait_env = {"SWARM_WAIT_FOR": f"swarm/{run}/event/compose-probe", "SWARM_WAIT_CONNECT": endpoint}
 
     for agent in range(n_followers + 1):
@@ -231,7 +252,7 @@ def generate(
                 env[f"NETEM_{key.upper()}"] = var(f"NETEM_{key.upper()}", default)
         if variables:
             env["NETEM_MODE"] = var("NETEM_MODE", "auto")
-        services[name] = {
+        services[name] = secured({
             **common,
             "command": ["python", "-m", "agents", role, "--id", str(agent), "--run", run,
                         "--scenario", scenario, "--connect", endpoint, "--clock", clock],
@@ -240,7 +261,7 @@ def generate(
             "cap_add": ["NET_ADMIN"],
             "depends_on": ["router", "recorder"],
             "stop_grace_period": "10s",
-        }
+        }, f"agent-{agent}")
 
     header = [
         f"# A swarm run in containers: Zenoh router, recorder, leader, {n_followers} follower(s), orchestrator.",
@@ -260,8 +281,14 @@ def generate(
             "# Environment of `up`: SWARM_IMAGE, SWARM_RUN, SWARM_OUT (host folder for /data: an absolute path),",
             "# NETEM_DELAY / NETEM_JITTER / NETEM_LOSS / NETEM_MODE (each agent's own egress, needs",
             "# NET_ADMIN; auto = tc netem, or the nfqueue delayer on kernels without sch_netem), and",
-            "# SWARM_ROUTER=tcp/HOST:7447 to use a router elsewhere (multi-host; with --no-deps).",
+            f"# SWARM_ROUTER={scheme}/HOST:7447 to use a router elsewhere (multi-host; with --no-deps).",
         ]
+    if secrets_dir:
+        header += ["#", "# Security: mutual TLS + user/password + access control (default deny); each container",
+                   f"# mounts its own role's credentials from {secrets_dir}/<role> (made by the generator)."]
+    else:
+        header += ["#", "# Security: NONE (generated with --insecure): anyone who reaches the router may join,",
+                   "# publish and command the swarm."]
     doc = {
         "services": services,
         "networks": {"swarm": {"driver": "bridge"}},
@@ -270,7 +297,8 @@ def generate(
 
 
 def paper_compose() -> str:
-    """The checked-in ``docker/compose.yaml``: the paper scenario from the repository."""
+    """The checked-in ``docker/compose.yaml``: the paper scenario from the repository, insecure (a
+    repository holds no credentials; ``python -m orchestrator compose`` makes a secure file)."""
     return generate("../scenarios/paper.toml", 3, "paper", "compose", "swarm", "../runs/compose", None)
 
 
@@ -295,6 +323,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--clock", choices=["realtime", "lockstep"], default="realtime", help="default realtime")
     c.add_argument("--publish-router", default=None, metavar="[IP:]PORT",
                    help="publish the router's port on the host, for agents on other hosts")
+    c.add_argument("--insecure", action="store_true",
+                   help="no credentials: plain TCP, no authentication, no access control (experiments only)")
     c.add_argument("--no-variables", action="store_true",
                    help="write plain values instead of ${VAR:-default} environment references")
     n = p.add_argument_group("real network impairment (tc netem in each agent container, NET_ADMIN)")
@@ -332,6 +362,7 @@ def _relative(path: Path, start: Path) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the compose file and its scenario; print how to run it."""
     from orchestrator import scenarios
+    from orchestrator.credentials import generate_per_role
     from swarm.scenario import ScenarioError
 
     args = _parser().parse_args(argv)
@@ -346,10 +377,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The flags win over the scenario's [docker.netem], key by key.
         netem = check_netem({**scenario_netem_from(scenario.raw), **_netem_from_args(args)}, "--netem-")
         data = Path(args.data) if args.data else folder / "runs" / run_id
+        secrets = folder / f"{out.stem}.secrets"
         text = generate(
             _relative(scenario_file, folder), len(scenario.agents) - 1, args.topology or "paper", run_id,
             args.image, _relative(data, folder), netem or None, clock=args.clock,
             publish_router=args.publish_router, variables=not args.no_variables,
+            secrets_dir=None if args.insecure else _relative(secrets, folder),
         )
     except (ScenarioError, ComposeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -358,12 +391,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenarios.write_resolved(scenario, scenario_file)
     # Created here (as the invoking user) rather than by the Docker daemon (as root).
     data.mkdir(parents=True, exist_ok=True)
+    if not args.insecure:
+        generate_per_role(secrets, run_id, len(scenario.agents))
     out.write_text(text)
     print(f"wrote {out} ({len(scenario.agents)} agents, run {run_id}) and {scenario_file}")
     tool = " ".join(compose_command() or ["docker", "compose"])
     print(f"run:      {tool} -f {out} up --exit-code-from orchestrator")
     print(f"clean up: {tool} -f {out} down -v --remove-orphans")
     print(f"outputs:  {data}/run.mcap, metrics.json, trajectories.csv")
+    print("security: " + ("NONE (--insecure)" if args.insecure else
+                          f"fresh credentials in {secrets}/<role> (mutual TLS, passwords, access rules)"))
     return 0
 
 

@@ -22,6 +22,7 @@ import ipaddress
 import json
 import os
 import secrets
+import shutil
 from pathlib import Path
 
 from cryptography import x509
@@ -100,3 +101,28 @@ def generate(folder: Path, run: str, n_agents: int) -> Path:
     _write(folder / ACL_FILE, json.dumps(acl.access_control(run, n_agents), indent=1).encode())
     _write(folder / SALT_FILE, secrets.token_hex(16).encode())
     return folder
+
+
+def files_of(role: str) -> list[str]:
+    """The files of a credentials folder that the process of ``role`` needs (and nothing more)."""
+    own = ["ca.pem", f"{role}.pem", f"{role}.key", f"{role}.json", SALT_FILE]
+    return [*own, DICTIONARY_FILE, ACL_FILE] if role == acl.ROUTER else own
+
+
+def export_role(folder: Path, role: str, dest: Path) -> Path:
+    """Copy ``role``'s files of ``folder`` to the folder ``dest`` (0700, files 0600): one container's
+    credential, which holds no other role's key or password."""
+    dest.mkdir(parents=True, exist_ok=True)
+    os.chmod(dest, 0o700)
+    for name in files_of(role):
+        _write(dest / name, (folder / name).read_bytes())
+    return dest
+
+
+def generate_per_role(folder: Path, run: str, n_agents: int) -> dict[str, Path]:
+    """A run's credentials split into one folder per role (``folder/<role>/``), e.g. for containers."""
+    whole = generate(folder / ".all", run, n_agents)
+    try:
+        return {role: export_role(whole, role, folder / role) for role in [acl.ROUTER, *acl.roles(n_agents)]}
+    finally:
+        shutil.rmtree(whole)

@@ -12,6 +12,7 @@ credentials from a folder made beforehand (``python -m orchestrator credentials`
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,8 +32,9 @@ def add_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
                    help="no credentials, no TLS, no access control: anyone who reaches the network may join, "
                         "publish and command (for experiments only)")
     p.add_argument("--credentials", default=None, metavar="DIR",
-                   help="use this credentials folder (made by `python -m orchestrator credentials` or `compose`) "
-                        "instead of fresh ones in OUT/secrets; needed with --connect or --join")
+                   help="use this credentials folder (made by `python -m orchestrator credentials` or `compose`; "
+                        f"default ${agent_credentials.ENV}) instead of fresh ones in OUT/secrets; needed with "
+                        "--connect or --join")
 
 
 @dataclass(frozen=True)
@@ -61,12 +63,13 @@ class RunSecurity:
 def prepare(args: argparse.Namespace, run: str, out: Path, n_agents: int) -> RunSecurity:
     """The run's security from ``up``'s flags; fresh credentials in ``out/secrets`` unless told otherwise."""
     mesh = args.network == "mesh" and args.connect is None
+    given = args.credentials or os.environ.get(agent_credentials.ENV)
     if args.insecure:
         if args.credentials:
             raise ValueError("--insecure and --credentials contradict each other: give one of them")
         return RunSecurity(None, mesh)
-    if args.credentials:
-        folder = Path(args.credentials)
+    if given:
+        folder = Path(given)
         agent_credentials.Credential.load(folder, "orchestrator")  # a one-line error if it is not one
         return RunSecurity(folder, mesh)
     if args.connect or args.join:

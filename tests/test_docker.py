@@ -110,6 +110,27 @@ def test_cli_writes_the_compose_file_its_scenario_and_the_data_folder(tmp_path, 
     assert (len(sc.agents), sc.duration, sc.clock) == (6, 2.0, "realtime")
 
 
+def test_cli_makes_one_credentials_folder_per_container_and_mounts_it_read_only(tmp_path):
+    out = tmp_path / "sec" / "compose.yaml"
+    assert compose.main(["--agents", "2", "--topology", "ring", "--run", "sec", "--out", str(out)]) == 0
+    text = out.read_text()
+    secrets = out.parent / "compose.secrets"
+    roles = ["router", "orchestrator", "recorder", "agent-0", "agent-1", "agent-2"]
+    for role in roles:
+        assert f'"./compose.secrets/{role}:/credentials:ro"' in text
+        files = sorted(p.name for p in (secrets / role).iterdir())
+        assert f"{role}.key" in files and not [f for f in files if f.endswith(".key") and f != f"{role}.key"]
+        assert all((secrets / role / f).stat().st_mode & 0o777 == 0o600 for f in files)
+    assert sorted(p.name for p in (secrets / "router").iterdir()) == sorted(
+        ["access_control.json", "ca.pem", "passwords", "router.json", "router.key", "router.pem", "salt"])
+    assert "tcp/" not in text and '"tls/router:7447"' in text and "--insecure" not in text
+    assert "${SWARM_RUN" not in text  # the access rules name the run
+    plain = tmp_path / "plain" / "compose.yaml"
+    assert compose.main(["--agents", "2", "--topology", "ring", "--run", "sec", "--out", str(plain), "--insecure"]) == 0
+    assert "tls/" not in plain.read_text() and "--insecure" in plain.read_text()
+    assert not (plain.parent / "compose.secrets").exists()
+
+
 def test_cli_reads_the_scenarios_docker_netem_table_and_flags_win(tmp_path):
     scenario = tmp_path / "s.toml"
     scenario.write_text((REPO / "scenarios" / "paper.toml").read_text()
