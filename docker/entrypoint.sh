@@ -17,8 +17,8 @@
 # ZENOH_CONFIG_OVERRIDE (which agents/session.py applies last, so it beats --connect).
 #
 # Start-up barrier: SWARM_WAIT_FOR=<key> waits (SWARM_WAIT_TIMEOUT s, default 60) until some
-# subscriber to that key is reachable through SWARM_WAIT_CONNECT (default tcp/router:7447, or
-# SWARM_ROUTER) before the command starts; compose uses it to start the agents once the recorder
+# subscriber to that key is reachable through SWARM_WAIT_CONNECT (default tcp/router:7447, tls/...
+# with SWARM_CREDENTIALS, or SWARM_ROUTER) before the command starts; compose uses it to start the agents once the recorder
 # listens.
 #
 # SWARM_TERM_GRACE=<s>: on SIGTERM/SIGINT the command gets that many seconds to end by itself
@@ -182,7 +182,9 @@ own_credentials() {
 wait_for() {
   [ -n "${SWARM_WAIT_FOR:-}" ] || return 0
   local t0=$SECONDS
-  python3 /usr/local/lib/swarm/wait_for_subscriber.py --connect "${SWARM_WAIT_CONNECT:-tcp/router:7447}" \
+  local scheme=tcp
+  [ -z "${SWARM_CREDENTIALS:-}" ] || scheme=tls
+  python3 /usr/local/lib/swarm/wait_for_subscriber.py --connect "${SWARM_WAIT_CONNECT:-$scheme/router:7447}" \
     --key "$SWARM_WAIT_FOR" --timeout "${SWARM_WAIT_TIMEOUT:-60}" || die "no subscriber for $SWARM_WAIT_FOR"
   log "$SWARM_WAIT_FOR has a subscriber (waited $((SECONDS - t0)) s)"
 }

@@ -277,6 +277,7 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
     assert summary["per_message"]["Stop"] == 1
     metrics = json.loads((run.data / "metrics.json").read_text())
     assert metrics["run"] == "paper"
+    assert metrics["security"] == "mtls+usrpwd+acl" and metrics["rejected"] == []
     assert (run.data / "trajectories.csv").stat().st_size > 0
     return {a: statistics.median(v) for a, v in latencies.items()}
 
@@ -328,8 +329,8 @@ def test_netem_delay_on_every_agent_shows_in_the_recorded_latency(compose_run, d
 @pytest.mark.timeout(600)
 def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, docker_image):
     """Follower 3 runs outside the compose network (as on another host): it reaches the router by
-    its address through ZENOH_CONFIG_OVERRIDE alone; its `--connect tcp/router:7447` does not even
-    resolve there."""
+    its address through ZENOH_CONFIG_OVERRIDE alone; its `--connect tls/router:7447` does not even
+    resolve there. It brings its own credential (the folder the generator made for agent 3)."""
     run = compose_run
     hostb = f"{run.project}-hostb"
     follower = f"{run.project}-follower-3"
@@ -347,11 +348,13 @@ def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, d
         ip = _run(["docker", "inspect", "-f", f'{{{{(index .NetworkSettings.Networks "{hostb}").IPAddress}}}}',
                    router], 60).stdout.strip()
         agent = _run(["docker", "run", "--rm", "--name", follower, "--network", hostb, "--cap-add", "NET_ADMIN",
-                      "-e", f'ZENOH_CONFIG_OVERRIDE=connect/endpoints=["tcp/{ip}:7447"]',
+                      "-e", f'ZENOH_CONFIG_OVERRIDE=connect/endpoints=["tls/{ip}:7447"]',
                       "-e", "SWARM_WAIT_FOR=swarm/paper/event/compose-probe",
+                      "-e", "SWARM_CREDENTIALS=/credentials",
+                      "-v", f"{run.folder / 'compose.secrets' / 'agent-3'}:/credentials:ro",
                       "-v", f"{run.folder / 'compose.scenario.toml'}:/scenario/scenario.toml:ro",
                       docker_image, "python", "-m", "agents", "follower", "--id", "3", "--run", "paper",
-                      "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447",
+                      "--scenario", "/scenario/scenario.toml", "--connect", "tls/router:7447",
                       "--clock", "realtime"], 240)
         assert agent.returncode == 0, agent.stderr[-2000:]
         orchestrator = _run([*run.tool, "ps", "-q", "orchestrator"], 60).stdout.strip()
@@ -361,7 +364,7 @@ def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, d
 
         states = recording.per_agent_states(run.data / "run.mcap")
         assert {a: len(v) for a, v in states.items()} == dict.fromkeys(range(4), N_STEPS)
-        _say(f"follower 3 on network {hostb} joined through tcp/{ip}:7447 (ZENOH_CONFIG_OVERRIDE)")
+        _say(f"follower 3 on network {hostb} joined through tls/{ip}:7447 (ZENOH_CONFIG_OVERRIDE)")
     finally:
         _run(["docker", "rm", "-f", follower], 60)
         _run([*run.tool, "stop", "-t", "5"], 120)
