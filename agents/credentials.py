@@ -9,8 +9,9 @@ one certificate, key and password per role. A process names the folder (``--cred
 - user/password authentication (``transport/auth/usrpwd``): a client presents its role's user name
   and password, the router checks them against the run's dictionary;
 - the run's ``access_control`` rules on the router, and in a mesh on every peer (each peer enforces
-  them on its own ingress; a mesh has no user/password step, so there the rules match the
-  certificate's common name alone).
+  them on its own ingress, and checks the passwords of those who dial it like a router; there the
+  rules match the certificate's common name alone, since a peer learns no user name of the peers
+  it dialled itself).
 
 Missing or unreadable files are one-line errors naming the file.
 """
@@ -23,7 +24,6 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import zenoh
 
@@ -87,7 +87,9 @@ class Credential:
         except (ValueError, KeyError, TypeError):
             raise CredentialError(f"{path}: not a credential file (JSON with user and password)") from None
 
-    def access_control(self, certificates_only: bool) -> dict[str, Any]:
+    def access_control(self, certificates_only: bool) -> dict[str, object]:
+        """The run's rules; ``certificates_only`` for a peer, which learns the user name only of the
+        peers that dialled it, not of those it dialled (their certificates it always has)."""
         path = self.file(ACL_FILE)
         try:
             doc = json.loads(_read(path))
@@ -117,12 +119,14 @@ class Credential:
         # Identity is the certificate's chain to the run's CA and its common name, not a host name
         # (containers and other hosts reach the router under names no certificate could list).
         cfg.insert_json5("transport/link/tls/verify_name_on_connect", "false")
-        if mode == "router":
+        # A client logs in; a router checks; a peer of a mesh does both (the peers of one ``up`` share
+        # the run's folder, dictionary included).
+        usrpwd: dict[str, str] = {} if mode == "router" else self._user()
+        if mode != "client":
             _read(self.file(DICTIONARY_FILE))
-            cfg.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": str(self.file(DICTIONARY_FILE))}))
-        elif mode == "client":
-            cfg.insert_json5("transport/auth/usrpwd", json.dumps(self._user()))
-        if mode in ("router", "peer"):
+            usrpwd["dictionary_file"] = str(self.file(DICTIONARY_FILE))
+        cfg.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
+        if mode != "client":
             cfg.insert_json5("access_control", json.dumps(self.access_control(certificates_only=mode == "peer")))
 
 

@@ -56,7 +56,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, ImpairmentError, ValueError) as exc:  # CredentialError is a ValueError
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    with zenoh.open(cfg) as session:
+    try:
+        session = zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        print(f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
+              file=sys.stderr)
+        return 3
+    with session:
         pub = session.declare_publisher(keys.ctl(args.run, "impair"), congestion_control=zenoh.CongestionControl.BLOCK)
         deadline = time.monotonic() + 5.0
         while not pub.matching_status.matching:

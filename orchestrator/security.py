@@ -23,7 +23,7 @@ from orchestrator import credentials
 from swarm import keys
 
 SECURE = "mutual TLS + user/password + access control (default deny)"
-MESH = "mutual TLS + access control on every peer's ingress (no user/password in a mesh)"
+MESH = "mutual TLS + user/password + access control on every peer's ingress (a mesh, no router)"
 INSECURE = "INSECURE: no authentication, no access control (--insecure)"
 
 
@@ -57,7 +57,7 @@ class RunSecurity:
         return MESH if self.mesh else SECURE
 
     def metadata(self) -> str:
-        return "insecure" if self.folder is None else ("mtls+acl" if self.mesh else "mtls+usrpwd+acl")
+        return "insecure" if self.folder is None else ("mtls+usrpwd+acl-mesh" if self.mesh else "mtls+usrpwd+acl")
 
 
 def prepare(args: argparse.Namespace, run: str, out: Path, n_agents: int) -> RunSecurity:
