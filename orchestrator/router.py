@@ -79,7 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     stopped_at: list[float] = []
-    zenoh.init_log_from_env_or("error")  # RUST_LOG=zenoh=debug shows, e.g., what access control denies
+    # RUST_LOG=zenoh::net::routing::interceptor::access_control=trace shows what the rules drop.
+    zenoh.init_log_from_env_or("error")
     with zenoh.open(cfg) as session:
         if args.run and args.exit_after_stop > 0:
             session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))
