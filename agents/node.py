@@ -18,8 +18,10 @@ never held back, and nothing is held at a hold.
 Realtime step ``k``: drain what has arrived (never wait), publish, use the newest released
 sample per link (zero-order hold), step, sleep to the next deadline; misses are counted.
 
-Robustness: malformed or foreign samples are counted and dropped; a sample out of sequence is
-dropped; a NaN state or an FMU error ends the run with an ``ERROR`` status naming the agent;
+Robustness: every control message and state sample passes :mod:`agents.admission` (decoded,
+from the right sender and session, in sequence) before anything acts on it; a rejected one is
+counted per key and reason, recorded as a ``rejected`` Event and dropped; a NaN state or an FMU
+error ends the run with an ``ERROR`` status naming the agent;
 a watchdog thread ends the process if it cannot finish within a grace period after a stop.
 """
 
@@ -37,11 +39,14 @@ from types import FrameType
 
 import zenoh
 
+from agents import admission
+from agents.admission import Admission
+from agents.credentials import zid_of
 from agents.inbox import Inbox
 from agents.profile import LoopProfile, TimedPlant
 from agents.robot import AgentFault, Robot, StepRecord, open_plant
 from plant_fmu.errors import PlantError
-from swarm import keys, wire
+from swarm import acl, keys, wire
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
 
@@ -125,7 +130,7 @@ class AgentNode:
     """The Zenoh I/O around one :class:`Robot`."""
 
     def __init__(self, scenario: Scenario, agent_id: int, run: str, session: zenoh.Session,
-                 clock: str = "lockstep") -> None:
+                 clock: str = "lockstep", zid_of_role: Callable[[str], str] | None = None) -> None:
         self.scenario = scenario
         self.id = agent_id
         self.run = run
@@ -150,10 +155,10 @@ class AgentNode:
         self.k = 0  # the step being computed
         self.finished = False  # every step of the run computed
         self.subs: dict[int, zenoh.Subscriber] = {}
-        self.malformed = 0
+        self.admission = Admission(run, zid_of_role or (lambda role: zid_of(role, run)), len(self.robot.z))
         self.misses = 0
         self.telemetry = TelemetryBuffer(agent_id, scenario.h)
-        self._ctl: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
+        self._ctl: queue.SimpleQueue[object] = queue.SimpleQueue()
         self.stop_requested = threading.Event()
         block = zenoh.CongestionControl.BLOCK
         self._pub_state = session.declare_publisher(keys.state(run, agent_id), congestion_control=block,
@@ -164,15 +169,24 @@ class AgentNode:
         self._ctl_sub = session.declare_subscriber(keys.ctl(run, "**"), self._on_ctl)
         self._token = session.liveliness().declare_token(keys.alive(run, agent_id))
         self._ping = session.declare_queryable(keys.ping(run, agent_id), self._on_ping)
+        self._source = self._pub_state.id  # carried in every state sample's source info
+
+    @property
+    def malformed(self) -> int:
+        """Messages rejected so far (every reason; per key and reason in ``admission.rejected``)."""
+        return self.admission.total
 
     # --- control plane --------------------------------------------------------------------------
 
     def _on_ctl(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        payload = sample.payload.to_bytes()
-        if key.endswith("/stop"):
+        if str(sample.key_expr) == keys.ctl(self.run, "impair"):
+            return  # a request for the orchestrator, which answers with ctl/network
+        msg = self.admission.control(sample)
+        if msg is None:
+            return
+        if isinstance(msg, pb.Stop):
             self.stop_requested.set()
-        self._ctl.put((key, payload))
+        self._ctl.put(msg)
 
     @staticmethod
     def _on_ping(query: zenoh.Query) -> None:
@@ -190,15 +204,8 @@ class AgentNode:
                 return
         raise AgentFault(f"agent {self.id}: neighbour agent {j} does not answer (is it running?)")
 
-    def _handle_ctl(self, key: str, payload: bytes) -> None:
-        if key.endswith("/impair"):
-            return  # a request for the orchestrator, which answers with ctl/network
-        name = keys.message_name(key)
-        cls = wire.message_class(name) if name else None
-        msg = wire.decode(cls, payload) if cls else None
-        if msg is None:
-            self.malformed += 1
-            return
+    def _handle_ctl(self, msg: object) -> None:
+        """Act on a control message that :meth:`_on_ctl` admitted."""
         if isinstance(msg, pb.Grant):
             self.grant = max(self.grant, int(msg.until_step))
             self.start_wall = msg.start_wall or self.start_wall
@@ -215,16 +222,16 @@ class AgentNode:
     def poll_ctl(self, block: bool) -> None:
         """Handle queued control messages; with ``block``, wait for one (in short slices)."""
         try:
-            key, payload = self._ctl.get(timeout=CTL_POLL) if block else self._ctl.get_nowait()
+            msg = self._ctl.get(timeout=CTL_POLL) if block else self._ctl.get_nowait()
         except queue.Empty:
             return
-        self._handle_ctl(key, payload)
+        self._handle_ctl(msg)
         while True:
             try:
-                key, payload = self._ctl.get_nowait()
+                msg = self._ctl.get_nowait()
             except queue.Empty:
                 return
-            self._handle_ctl(key, payload)
+            self._handle_ctl(msg)
 
     def _on_topology(self, msg: pb.Topology) -> None:
         """Subscribe to the new neighbours now (held at ``hold_step``); switch at ``step``.
@@ -277,13 +284,16 @@ class AgentNode:
         r, batch, prof = self.robot, self._batch, self.profile
         batch.add(k, r.x, r.z)
         if close or batch.count >= self.batch_size:
+            batch_first = batch.first
             data = batch.take(self.id, self.h).SerializeToString()
             prof.lap("encode")
-            self._pub_state.put(data)
+            self._pub_state.put(data, source_info=zenoh.SourceInfo(self._source, batch_first))
             prof.published += 1
             prof.lap("publish")
 
     def flush_telemetry(self) -> None:
+        for key, reason, count in self.admission.changed():
+            self.event(admission.REJECTED, self.k, admission.event_text(key, reason, count), [])
         if self.telemetry.count:
             links = [pb.LinkStat(src=j, **buf.stats.as_dict()) for j, buf in sorted(self.inbox.links.items())]
             msg = self.telemetry.take(links, self.misses, self.malformed, self.profile.message())
@@ -292,17 +302,9 @@ class AgentNode:
     # --- receiving ------------------------------------------------------------------------------
 
     def accept(self, j: int, sample: zenoh.Sample, expected: int | None) -> list[tuple[int, tuple[float, ...]]]:
-        """``(step, z)`` of every state in a sample from neighbour ``j``; none when it is malformed,
-        not from ``j``, or (with ``expected``) does not start at the step expected next."""
-        msg = wire.decode(pb.StateSample, sample.payload.to_bytes())
-        nz = self._nz
-        if (msg is None or msg.sender != j or len(msg.z) != nz * wire.state_count(msg)
-                or not all(map(math.isfinite, msg.z)) or (expected is not None and msg.step != expected)):
-            self.malformed += 1
-            return []
-        if nz == len(msg.z):
-            return [(int(msg.step), tuple(msg.z))]
-        return [(m, tuple(z)) for m, _, z in wire.state_rows(msg)]
+        """``(step, z)`` of every state in a sample from neighbour ``j`` (one, or a lookahead batch);
+        none when :mod:`agents.admission` rejects it (counted there)."""
+        return self.admission.state(j, acl.agent_role(j), sample, expected)
 
     def _receive_lockstep(self, k: int) -> None:
         """Block until every wired neighbour's samples up to ``k - L`` (and at least its link's
@@ -425,9 +427,9 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
 
 
 def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str,
-          rt_priority: int = 0) -> int:
+          zid_of_role: Callable[[str], str] | None = None, rt_priority: int = 0) -> int:
     """Run one agent until the orchestrator stops it; the process exit code."""
-    node = AgentNode(scenario, agent_id, run, session, clock)
+    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role)
     node.rt_priority = rt_priority
     threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)

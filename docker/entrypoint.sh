@@ -17,8 +17,8 @@
 # ZENOH_CONFIG_OVERRIDE (which agents/session.py applies last, so it beats --connect).
 #
 # Start-up barrier: SWARM_WAIT_FOR=<key> waits (SWARM_WAIT_TIMEOUT s, default 60) until some
-# subscriber to that key is reachable through SWARM_WAIT_CONNECT (default tcp/router:7447, or
-# SWARM_ROUTER) before the command starts; compose uses it to start the agents once the recorder
+# subscriber to that key is reachable through SWARM_WAIT_CONNECT (default tcp/router:7447, tls/...
+# with SWARM_CREDENTIALS, or SWARM_ROUTER) before the command starts; compose uses it to start the agents once the recorder
 # listens.
 #
 # SWARM_TERM_GRACE=<s>: on SIGTERM/SIGINT the command gets that many seconds to end by itself
@@ -28,6 +28,11 @@
 #
 # User: when started as root, the command runs as the owner of /data if that is not root, else as
 # `swarm` (uid 1000; /data is then handed to it), with no capabilities. SWARM_RUN_AS=root keeps root.
+#
+# Credentials: SWARM_CREDENTIALS=<dir> names this container's role's credentials (compose mounts
+# them read-only at /credentials, files 0600 owned by whoever generated them). Before dropping root
+# they are copied to /run/swarm-credentials (0700, files 0600, owned by the user the command runs
+# as) and SWARM_CREDENTIALS points there.
 set -euo pipefail
 
 log() { printf 'swarm-entrypoint: %s\n' "$*" >&2; }
@@ -158,13 +163,28 @@ run() {
     if [ -d /data ]; then chown "$uid:$gid" /data; fi
   fi
   if [ "$uid" = "$(id -u swarm)" ]; then export HOME=/home/swarm; else export HOME=/tmp; fi
+  own_credentials "$uid" "$gid"
   exec setpriv --reuid="$uid" --regid="$gid" --clear-groups --inh-caps=-all --bounding-set=-all -- "$@"
+}
+
+own_credentials() {
+  [ -n "${SWARM_CREDENTIALS:-}" ] || return 0
+  [ -d "$SWARM_CREDENTIALS" ] || die "SWARM_CREDENTIALS=$SWARM_CREDENTIALS is not a folder"
+  local copy=/run/swarm-credentials
+  rm -rf "$copy"
+  mkdir -m 0700 "$copy"
+  cp -r "$SWARM_CREDENTIALS"/. "$copy"/
+  chmod 0600 "$copy"/*
+  chown -R "$1:$2" "$copy"
+  export SWARM_CREDENTIALS=$copy
 }
 
 wait_for() {
   [ -n "${SWARM_WAIT_FOR:-}" ] || return 0
   local t0=$SECONDS
-  python3 /usr/local/lib/swarm/wait_for_subscriber.py --connect "${SWARM_WAIT_CONNECT:-tcp/router:7447}" \
+  local scheme=tcp
+  [ -z "${SWARM_CREDENTIALS:-}" ] || scheme=tls
+  python3 /usr/local/lib/swarm/wait_for_subscriber.py --connect "${SWARM_WAIT_CONNECT:-$scheme/router:7447}" \
     --key "$SWARM_WAIT_FOR" --timeout "${SWARM_WAIT_TIMEOUT:-60}" || die "no subscriber for $SWARM_WAIT_FOR"
   log "$SWARM_WAIT_FOR has a subscriber (waited $((SECONDS - t0)) s)"
 }

@@ -2,7 +2,8 @@
 
 There is no ``zenohd`` on PyPI; a Python session opened in ``router`` mode routes for every
 client of the run (``shared/notes/zenoh-python.md``). It prints ``ready <endpoint>`` once
-listening and runs until SIGINT/SIGTERM.
+listening and runs until SIGINT/SIGTERM. With ``--credentials DIR`` (a run's credentials folder)
+it admits only the run's roles (mutual TLS and user/password) and enforces the run's access rules.
 
 With ``--record PATH`` the run's recorder (:class:`orchestrator.recorder.Recorder`) lives in the
 router's own process, on the router's session: every sample the router routes reaches it by
@@ -19,6 +20,7 @@ import contextlib
 import random
 import signal
 import socket
+import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -27,9 +29,10 @@ from types import FrameType
 
 import zenoh
 
+from agents import credentials
 from agents import session as session_mod
-from orchestrator.recorder import STOP_QUIET_S, Recorder
-from swarm import keys
+from orchestrator.recorder import STOP_QUIET_S, Recorder, expected_sources
+from swarm import acl, keys
 
 
 def free_port() -> int:
@@ -68,15 +71,26 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="with --run: exit S seconds after the run's stop message (so that `docker compose up` "
                         "ends by itself); 0 = run until a signal")
     p.add_argument("--record", type=Path, default=None, metavar="PATH",
-                   help="with --run: record swarm/<run>/** into this MCAP file from inside the router")
+                   help="with --run: record swarm/<run>/** into this MCAP file from inside the router (state and "
+                        "control samples not from their role's session are recorded apart, see the recorder)")
     p.add_argument("--scenario", type=Path, default=None, help="with --record: scenario TOML to attach")
+    p.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
+                   help="with --record: extra entry of the recording's 'recording' metadata record (repeatable)")
     p.add_argument("--quiet-s", type=float, default=STOP_QUIET_S,
                    help="with --record: finish the recording this long after the last sample once a Stop came")
+    credentials.add_argument(p)
     args = p.parse_args(argv)
-    listen = args.listen or ["tcp/0.0.0.0:7447"]
     if args.record is not None and not args.run:
         p.error("--record needs --run")
-    attachments = {"scenario.toml": args.scenario.read_bytes()} if args.scenario is not None else {}
+    try:
+        cred = credentials.from_args(args.credentials, acl.ROUTER)
+        listen = args.listen or [f"{'tls' if cred else 'tcp'}/0.0.0.0:7447"]
+        cfg = session_mod.config("router", listen=listen, credential=cred)
+        attachments = {"scenario.toml": args.scenario.read_bytes()} if args.scenario is not None else {}
+    except (credentials.CredentialError, zenoh.ZError, OSError) as exc:
+        print(f"router: {exc}", file=sys.stderr)
+        return 2
+    meta = dict(item.partition("=")[::2] for item in args.meta)
     stop = threading.Event()
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -85,12 +99,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     stopped_at: list[float] = []
-    with zenoh.open(session_mod.config("router", listen=listen)) as session:
+    # RUST_LOG=zenoh::net::routing::interceptor::access_control=trace shows what the rules drop.
+    zenoh.init_log_from_env_or("error")
+    with zenoh.open(cfg) as session:
         recorder: Recorder | None = None
         try:
             if args.record is not None:
                 recorder = Recorder(session, args.run, args.record, attachments=attachments,
-                                    metadata={"recording": {"host": "router"}})
+                                    metadata={"recording": {"host": "router", **meta}},
+                                    sources=expected_sources(args.run, cred))
                 recorder.start()
             if args.run and args.exit_after_stop > 0:
                 session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))

@@ -26,7 +26,7 @@ import zenoh
 
 from agents import session as session_mod
 from agents.priority import DEFAULT_RT_PRIORITY
-from orchestrator import profile_report, scenarios
+from orchestrator import profile_report, rejections, scenarios, security
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
 from orchestrator.outputs import write_run_outputs
@@ -35,7 +35,7 @@ from orchestrator.replay import from_recording
 from orchestrator.router import distinct_free_ports, free_port
 from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
-from swarm import keys, metrics
+from swarm import acl, keys, metrics
 from swarm.scenario import Scenario, ScenarioError
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
@@ -68,6 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--view", action="store_true",
                    help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)")
+    security.add_arguments(p.add_argument_group("security (default: fresh per-run credentials in OUT/secrets)"))
 
 
 def _wait_for_line(log: Path, prefix: str, timeout: float, alive: Any) -> None:
@@ -101,6 +102,7 @@ class SwarmRun:
         self.clock = scenario.clock
         self.recorder_in_router = False  # the run's own router records (see start)
         self.cpu: dict[str, float] = {}  # CPU seconds per process during the run proper (conduct)
+        self.security = security.prepare(args, self.run_id, self.out, len(scenario.agents))
 
     # --- start-up -------------------------------------------------------------------------------
 
@@ -121,9 +123,10 @@ class SwarmRun:
             # A full mesh of peers, gossip off: agent i dials every agent j < i, the recorder and the
             # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
             ports = distinct_free_ports(len(sc.agents) + 2)
-            endpoint, record_ep = f"tcp/127.0.0.1:{ports[0]}", f"tcp/127.0.0.1:{ports[1]}"
-            agent_eps = [f"tcp/127.0.0.1:{p}" for p in ports[2:]]
-            self.session = zenoh.open(session_mod.config("peer", listen=[endpoint], gossip=False))
+            scheme = self.security.scheme
+            endpoint, record_ep = f"{scheme}/127.0.0.1:{ports[0]}", f"{scheme}/127.0.0.1:{ports[1]}"
+            agent_eps = [f"{scheme}/127.0.0.1:{p}" for p in ports[2:]]
+            self.session = zenoh.open(self._config("peer", listen=[endpoint], gossip=False))
             recorder_net = ["--mode", "peer", "--listen", record_ep, "--connect", endpoint]
 
             def agent_net(i: int) -> list[str]:
@@ -131,26 +134,30 @@ class SwarmRun:
                 return ["--mode", "peer", "--listen", agent_eps[i], *(w for ep in dial for w in ("--connect", ep))]
         else:
             if endpoint is None:
-                endpoint = f"tcp/127.0.0.1:{free_port()}"
+                endpoint = f"{self.security.scheme}/127.0.0.1:{free_port()}"
                 # The recorder lives in the router's process: it sees every routed sample by local
                 # delivery (no socket hop, one process fewer; measured with `bench`).
                 in_router = self.own_recorder and self.args.recorder == "router"
-                record = ["--record", str(self.record), "--scenario", str(resolved)] if in_router else []
+                record = ["--record", str(self.record), "--scenario", str(resolved),
+                          "--meta", f"security={self.security.metadata()}"] if in_router else []
                 if record:
                     assert self.record is not None
                     self.record.parent.mkdir(parents=True, exist_ok=True)
                     self.recorder_in_router = True
                 router = self.procs.start("router", ["-m", "orchestrator", "router", "--listen", endpoint,
-                                                     "--run", self.run_id, *record])
+                                                     "--run", self.run_id, *record, *self.security.flags()])
                 _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
-            self.session = zenoh.open(session_mod.config("client", connect=[endpoint]))
+            self.session = zenoh.open(self._config("client", connect=[endpoint]))
             recorder_net = ["--connect", endpoint]
 
             def agent_net(i: int) -> list[str]:
                 return ["--connect", endpoint]
         self.endpoint = endpoint
+        creds = " ".join(self.security.flags())
+        print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
+              flush=True)
         print(f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
-              f"{self.run_id} --connect {endpoint} --delay 20ms ...`", flush=True)
+              f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`", flush=True)
         self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
                                    hang_timeout=self.args.hang_timeout)
         if self.recorder_in_router:
@@ -158,7 +165,9 @@ class SwarmRun:
         elif self.record is not None and self.own_recorder:
             self.record.parent.mkdir(parents=True, exist_ok=True)
             self.procs.start("recorder", ["-m", "orchestrator", "record", "--run", self.run_id, *recorder_net,
-                                          "--out", str(self.record), "--scenario", str(resolved)])
+                                          "--out", str(self.record), "--scenario", str(resolved),
+                                          "--meta", f"security={self.security.metadata()}", "--check-sources",
+                                          *self.security.flags()])
             self._wait_recorder(15.0)
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
@@ -167,9 +176,14 @@ class SwarmRun:
                 self.procs.start(f"agent{agent.id}", [
                     "-m", "agents", agent.role, "--id", str(agent.id), "--run", self.run_id,
                     "--scenario", str(resolved), *agent_net(agent.id), "--clock", self.clock,
-                    "--rt-priority", str(self.args.rt_priority)],
-                    env=AGENT_ENV)
+                    "--rt-priority", str(self.args.rt_priority), *self.security.flags()], env=AGENT_ENV)
         self.conductor.wait_ready(self.args.ready_timeout)
+
+    def _config(self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
+                gossip: bool | None = None) -> zenoh.Config:
+        """The orchestrator's own session: its role's credential (if any) and fixed session id."""
+        folder = str(self.security.folder) if self.security.folder else None
+        return session_mod.for_role(acl.ORCHESTRATOR, self.run_id, folder, mode, connect, listen, gossip)[0]
 
     def _start_live_view(self, endpoint: str, scenario_file: Path, mesh: bool) -> None:
         """The live Rerun view: a process of its own, niced, fed by ring channels (never slows the swarm)."""
@@ -182,7 +196,8 @@ class SwarmRun:
             print(f"no display: the live view streams into {self.out / 'live.rrd'}; open it with "
                   f"`rerun {self.out / 'live.rrd'}`", flush=True)
         view = self.procs.start("live-view", ["-m", "orchestrator.live_view", "--run", self.run_id, "--connect",
-                                              endpoint, "--scenario", str(scenario_file), *sink])
+                                              endpoint, "--scenario", str(scenario_file), *sink,
+                                              *self.security.flags()])
         _wait_for_line(view.log, "ready", 30.0, lambda: view.proc.poll() is None)
 
     def _wait_recorder(self, timeout: float) -> None:
@@ -248,6 +263,7 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
     assert run.record is not None
     replay = from_recording(run.record, sc)
     summary = metrics.summarize(replay.trajectory)
+    rejected = rejections.from_recording(run.record)
     n = sc.n_steps
     sent = {a.id: n for a in sc.agents}
     extra = {
@@ -262,7 +278,8 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
         "profile": {str(a): profile_report.summary(p) for a, p in sorted(replay.profiles.items())},
         "recorded_states": replay.states, "published_states": sent,
         "deadline_misses": replay.deadline_misses, "malformed_recorded": replay.malformed,
-        "recording": str(run.record),
+        "recording": str(run.record), "security": run.security.metadata(),
+        "rejected": rejections.as_json(rejected),
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
     }
@@ -271,6 +288,8 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
         print(metrics.format_table(summary))
         if replay.profiles:
             print(profile_report.format_table(replay.profiles))
+        print(rejections.format_table(rejected))
+        print(f"security: {run.security.describe()}")
         rec_total, sent_total = sum(replay.states.values()), sum(sent.values())
         line = f"recorded {rec_total} of {sent_total} state samples"
         if wall:
