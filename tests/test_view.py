@@ -195,8 +195,12 @@ def test_live_view_streams_a_running_swarm_and_ends_with_it(tmp_path):
 
 def test_a_cut_recording_converts_up_to_its_last_chunk(run_dir, tmp_path):
     """A recording killed mid-run (only run.mcap.part, no summary) still converts."""
-    data = (run_dir / "run.mcap").read_bytes()
-    with open(run_dir / "run.mcap", "rb") as f:
+    # The run is short and fast (its states travel in lookahead batches), so it may fit into one
+    # chunk: write its messages again into small chunks, as a longer run would have them.
+    rechunked = tmp_path / "rechunked.mcap"
+    _rechunk(run_dir / "run.mcap", rechunked, chunk_size=32 * 1024)
+    data = rechunked.read_bytes()
+    with open(rechunked, "rb") as f:
         chunks = sorted(SeekingReader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
     assert len(chunks) >= 2
     cut = chunks[-1].chunk_start_offset + chunks[-1].chunk_length // 2  # killed while writing the last chunk
@@ -208,3 +212,28 @@ def test_a_cut_recording_converts_up_to_its_last_chunk(run_dir, tmp_path):
     finite = np.isfinite(traj.errors(1)[:, 0]).sum()
     assert 0 < rows["/errors/ex/1"] == finite < STEPS
     assert 0 < rows["/map/robots"] <= len(rerun_log.frame_steps(STEPS, H, 50.0))
+
+
+def _rechunk(src: Path, dst: Path, chunk_size: int) -> None:
+    """Copy an MCAP file's attachments, metadata and messages into one with ``chunk_size`` chunks."""
+    from mcap.writer import CompressionType, Writer
+
+    with open(src, "rb") as f, open(dst, "wb") as out:
+        reader = SeekingReader(f)
+        writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        writer.start()
+        for meta in reader.iter_metadata():
+            writer.add_metadata(meta.name, meta.metadata)
+        for att in reader.iter_attachments():
+            writer.add_attachment(att.create_time, att.log_time, att.name, att.media_type, att.data)
+        schemas: dict[int, int] = {0: 0}
+        channels: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
+                                                               schemas[channel.schema_id], channel.metadata)
+            writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time,
+                               message.sequence)
+        writer.finish()
