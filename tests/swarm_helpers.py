@@ -46,6 +46,23 @@ def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:
     raise AssertionError(f"no process matching {pattern!r} within {timeout} s")
 
 
+def wait_for_recorded_states(record: Path, agents: int, steps: int = 1, timeout: float = 120.0) -> None:
+    """Wait until the recording (``PATH`` or its ``PATH.part`` while it is written) holds at least
+    ``steps`` state samples of each of ``agents`` agents: the run has really started stepping."""
+    from orchestrator import recording
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            states = recording.per_agent_states(record)
+        except FileNotFoundError:
+            states = {}
+        if len(states) >= agents and all(len(v) >= steps for v in states.values()):
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"{record}: fewer than {steps} state samples of {agents} agents within {timeout} s")
+
+
 def kill_run(run: str) -> None:
     for pid in processes_of(run):
         with contextlib.suppress(ProcessLookupError):

@@ -38,6 +38,7 @@ from tests.swarm_helpers import (
     up,
     up_background,
     wait_for_pid,
+    wait_for_recorded_states,
 )
 
 pytestmark = pytest.mark.slow
@@ -180,15 +181,16 @@ def test_realtime_clock_runs_and_reports_deadline_misses(tmp_path: Path) -> None
 
 
 def _signal_mid_run(run: str, target: str, sig: int, tmp_path: Path) -> tuple[int, str, float, Path]:
-    """Start a long run, send ``sig`` 2 s into it to ``target`` ("up" or an agent's command line
-    pattern), and return (exit code, output, seconds from the signal to the exit, output folder)."""
+    """Start a long run, send ``sig`` to ``target`` ("up" or an agent's command line pattern) once
+    every agent's states are in the recording, and return (exit code, output, seconds from the
+    signal to the exit, output folder)."""
     out = tmp_path / run
     proc = up_background("--duration", "60", "--run", run, "--out", str(out), "--no-figures")
     try:
         pid = wait_for_pid(f"agents follower --id 3 --run {run}")
         if target != "up":
             pid = wait_for_pid(f"{target} --run {run}")
-        time.sleep(2.0)
+        wait_for_recorded_states(out / "run.mcap", agents=4, steps=200)
         sent = time.monotonic()
         (proc.send_signal if target == "up" else lambda s: os.kill(pid, s))(sig)
         text, _ = proc.communicate(timeout=60)
