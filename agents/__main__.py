@@ -2,6 +2,10 @@
 
 import sys
 
-from agents.cli import main
+from agents import parent_watch
+
+parent_watch.arm_from_environment()  # first: a robot started by `up` ends when `up` is gone
+
+from agents.cli import main  # noqa: E402 (after the parent watch, before the slow imports)
 
 sys.exit(main())

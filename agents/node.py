@@ -33,6 +33,7 @@ import zenoh
 
 from agents.inbox import Inbox
 from agents.robot import AgentFault, Robot, StepRecord, open_plant
+from agents.run_watch import OrchestratorWatch, terminate_self
 from plant_fmu.errors import PlantError
 from swarm import keys, wire
 from swarm.proto import swarm_pb2 as pb
@@ -345,6 +346,7 @@ class Terminated(Exception):
 
 
 def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second one must not cut the clean-up short
     raise Terminated()
 
 
@@ -353,6 +355,7 @@ def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, c
     node = AgentNode(scenario, agent_id, run, session, clock)
     threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)
+    orchestrator = OrchestratorWatch(session, run, terminate_self(f"agent {agent_id}"))
     try:
         if clock == "realtime":
             from agents.realtime import run_realtime
@@ -373,5 +376,6 @@ def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, c
         return 2
     finally:
         time.sleep(LINGER)  # let the last samples leave before the session goes
+        orchestrator.close()
         node.close()
     return 0

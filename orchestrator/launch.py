@@ -4,6 +4,12 @@ Every child gets its own session (process group), so a Ctrl-C in the terminal re
 orchestrator, which then stops the children in order. Output goes to ``<log_dir>/<name>.log``.
 :meth:`Processes.terminate_all` sends SIGTERM, waits, then SIGKILLs what is left; it also runs
 at interpreter exit.
+
+When the orchestrator dies without cleaning up (SIGKILL, a crash), every child still ends itself
+within ~2 s: each gets the read end of a pipe whose write end only this process holds, and the
+parent-death signal when it is started from the main thread (:mod:`agents.parent_watch`).
+SIGINT/SIGTERM are held back while a child is started and registered, so an interrupt during a
+launch never leaves a child that nobody knows about.
 """
 
 from __future__ import annotations
@@ -14,9 +20,13 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from agents import parent_watch
+from orchestrator import signals
 
 
 @dataclass
@@ -40,22 +50,29 @@ class Processes:
     def __init__(self, log_dir: Path) -> None:
         self.log_dir = log_dir
         self.children: dict[str, Child] = {}
+        # The children's lifeline: they read the end-of-file of this pipe when this process is gone.
+        self._lifeline_r, self._lifeline_w = os.pipe()
         atexit.register(self.terminate_all)
 
     def start(self, name: str, args: list[str], env: dict[str, str] | None = None) -> Child:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log = self.log_dir / f"{name}.log"
-        with log.open("wb") as out:
+        # The parent-death signal fires when the *thread* that started the child ends: only the
+        # main thread lives as long as this process.
+        pdeathsig = threading.current_thread() is threading.main_thread()
+        lifeline = parent_watch.child_environment(self._lifeline_r, pdeathsig)
+        with signals.deferred(), log.open("wb") as out:
             proc = subprocess.Popen(
                 [sys.executable, *args],
                 stdin=subprocess.DEVNULL,
                 stdout=out,
                 stderr=subprocess.STDOUT,
                 start_new_session=True,
-                env={**os.environ, **(env or {}), "PYTHONUNBUFFERED": "1"},
+                pass_fds=(self._lifeline_r,),
+                env={**os.environ, **(env or {}), **lifeline, "PYTHONUNBUFFERED": "1"},
             )
-        child = Child(name, proc, log)
-        self.children[name] = child
+            child = Child(name, proc, log)
+            self.children[name] = child
         return child
 
     def exited(self) -> list[Child]:

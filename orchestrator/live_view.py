@@ -337,4 +337,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    from agents import parent_watch
+
+    parent_watch.arm_from_environment()  # started by `up --view`: end when `up` is gone
     sys.exit(main())

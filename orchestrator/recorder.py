@@ -352,6 +352,11 @@ class Recorder:
         with self._keys_lock:
             return {k: info.malformed for k, info in self._keys.items() if info.malformed}
 
+    @property
+    def error(self) -> str | None:
+        """The first write error (disk full, file removed), or None: the file is then incomplete."""
+        return self._error
+
     def backlog(self) -> int:
         """Samples received by the callback and not yet written."""
         return len(self._queue)
@@ -451,8 +456,9 @@ class Recorder:
             self._fail(exc)
 
     def _fail(self, exc: BaseException) -> None:
-        self._error = f"{type(exc).__name__}: {exc}"
-        log.error("recorder %s: writing %s failed: %s (still counting)", self.run, self.path, self._error)
+        error = f"{type(exc).__name__}: {exc}"
+        self._error = self._error or error  # the first error is the cause; later ones follow from it
+        log.error("recorder %s: writing %s failed: %s (still counting)", self.run, self.path, error)
 
     def _record(self, writer: Writer, key: str, payload: bytes | None, recv_ns: int) -> None:
         info = self._keys.get(key)
@@ -645,6 +651,7 @@ def main(argv: list[str] | None = None) -> int:
     previous = {}
     if threading.current_thread() is threading.main_thread():  # signals only reach the main thread
         previous = {sig: signal.signal(sig, flag) for sig in (signal.SIGINT, signal.SIGTERM)}
+    from agents.run_watch import OrchestratorWatch
     from agents.session import config
 
     session: zenoh.Session | None = None
@@ -665,18 +672,27 @@ def main(argv: list[str] | None = None) -> int:
             print(f"swarm record: cannot write {opts.out}: {exc}", file=sys.stderr)
             return 1
         print(f"swarm record [{opts.run}]: recording {keys.everything(opts.run)} -> {opts.out}", flush=True)
+        # A run whose orchestrator is gone (killed, its host lost) is over as if it had sent Stop.
+        orchestrator = OrchestratorWatch(session, opts.run, lambda: None)
         deadline = time.monotonic() + opts.max_s if opts.max_s > 0 else float("inf")
         reason = "time limit"
         while time.monotonic() < deadline:
             if flag.signal is not None:
                 reason = signal.Signals(flag.signal).name
                 break
-            if recorder.stop_message is not None and recorder.idle_s() >= opts.quiet_s:
-                reason = "stop message"
+            if recorder.error:  # a recording that cannot be written is a fault of the run: stop now
+                reason = "write error"
+                break
+            over = recorder.stop_message is not None or orchestrator.gone.is_set()
+            if over and recorder.idle_s() >= opts.quiet_s:
+                reason = "stop message" if recorder.stop_message is not None else "orchestrator gone"
                 break
             time.sleep(0.05)
+        orchestrator.close()
         stats = recorder.stop()
         print(f"swarm record [{opts.run}, {reason}]: {stats.summary_line()}", flush=True)
+        if stats.error:
+            print(f"swarm record: cannot write {opts.out}: {stats.error}", file=sys.stderr, flush=True)
         return 1 if stats.error else 0
     finally:
         if recorder is not None:

@@ -21,6 +21,7 @@ from types import FrameType
 import zenoh
 
 from agents import session as session_mod
+from agents.run_watch import OrchestratorWatch
 from swarm import keys
 
 
@@ -57,8 +58,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--listen", action="append", default=[], help="endpoint(s), default tcp/0.0.0.0:7447")
     p.add_argument("--run", default="", help="the run this router serves (a label for logs and process lists)")
     p.add_argument("--exit-after-stop", type=float, default=0.0, metavar="S",
-                   help="with --run: exit S seconds after the run's stop message (so that `docker compose up` "
-                        "ends by itself); 0 = run until a signal")
+                   help="with --run: exit S seconds after the run's stop message or after its orchestrator is "
+                        "gone (so that `docker compose up` ends by itself); 0 = run until a signal")
     args = p.parse_args(argv)
     listen = args.listen or ["tcp/0.0.0.0:7447"]
     stop = threading.Event()
@@ -72,9 +73,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     with zenoh.open(session_mod.config("router", listen=listen)) as session:
         if args.run and args.exit_after_stop > 0:
             session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))
+            _watch = OrchestratorWatch(session, args.run, lambda: stopped_at.append(time.monotonic()))
         print("ready " + " ".join(listen), flush=True)
         while not stop.wait(0.5):
             if stopped_at and time.monotonic() - stopped_at[0] >= args.exit_after_stop:
-                print(f"run {args.run} stopped {args.exit_after_stop:g} s ago: exiting", flush=True)
+                print(f"run {args.run} stopped (or its orchestrator is gone) {args.exit_after_stop:g} s ago: "
+                      "exiting", flush=True)
                 break
     return 0

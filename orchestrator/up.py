@@ -7,7 +7,11 @@ realtime). At the end it stops everything, waits for the recording to be finaliz
 the trajectory from the recording — from what crossed the wire — for the metrics table,
 ``trajectories.csv``, ``metrics.json`` and the figures.
 
-Exit codes: 0 done, 2 bad input, 3 a fault during the run (named in the message), 130 Ctrl-C.
+SIGTERM is handled like Ctrl-C: the swarm is stopped and the recording finalized. Every child
+ends itself within ~2 s if this process dies without cleaning up (even SIGKILL).
+
+Exit codes: 0 done, 2 bad input, 3 a fault during the run (named in the message), 130 Ctrl-C,
+143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
-from orchestrator import scenarios
+from orchestrator import scenarios, signals
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
 from orchestrator.outputs import write_run_outputs
@@ -90,6 +94,7 @@ class SwarmRun:
         self.procs = Processes(self.out / "logs")
         self.session: zenoh.Session | None = None
         self.conductor: Conductor | None = None
+        self.token: zenoh.LivelinessToken | None = None
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
 
@@ -132,6 +137,8 @@ class SwarmRun:
             def agent_net(i: int) -> list[str]:
                 return ["--connect", endpoint]
         self.endpoint = endpoint
+        # The roles that are not our children (containers, other hosts) end when this token is gone.
+        self.token = self.session.liveliness().declare_token(keys.orchestrator_alive(self.run_id))
         print(f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
               f"{self.run_id} --connect {endpoint} --delay 20ms ...`", flush=True)
         self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
@@ -258,6 +265,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(p)
     args = p.parse_args(argv)
+    signals.stop_on_signals()
     try:
         scenario = scenarios.resolve(args)
         run = SwarmRun(scenario, args)
@@ -278,12 +286,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PlantError as exc:
         code, reason = 2, str(exc)
         print(f"error: {exc}", file=sys.stderr)
-    except KeyboardInterrupt:
-        code, reason = 130, "interrupted (Ctrl-C)"
-        print("interrupted: stopping the swarm", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        code = signals.exit_code(exc)
+        reason = "terminated (SIGTERM)" if isinstance(exc, signals.Terminated) else "interrupted (Ctrl-C)"
+        print(f"{reason.split()[0]}: stopping the swarm", file=sys.stderr)
     finally:
-        run.close(reason, error=code != 0)
-    if code == 130:
+        with signals.deferred(deliver=False):  # a second signal does not cut the clean-up short
+            run.close(reason, error=code != 0)
+    if code in (130, 143):
         print(f"stopped; the recording is {run.record}" if run.record else "stopped", file=sys.stderr)
         return code
     if run.record is not None and not run.own_recorder:

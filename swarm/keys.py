@@ -15,6 +15,9 @@ key                            message (``swarm.v1``)        publisher
 ``swarm/<run>/alive/<id>``      liveliness token             agent ``id``
 ``swarm/<run>/ping/<id>``       queryable (empty reply)      agent ``id``
 =============================  ===========================  ==========================
+
+The run's orchestrator holds the liveliness token ``swarm/<run>/alive/orchestrator``
+(:func:`orchestrator_alive`): the roles of a run end when it is gone (:mod:`agents.run_watch`).
 """
 
 from __future__ import annotations
@@ -61,6 +64,11 @@ def event(run: str, agent: int | str = "*") -> str:
 
 def alive(run: str, agent: int | str = "*") -> str:
     return f"{root(run)}/alive/{agent}"
+
+
+def orchestrator_alive(run: str) -> str:
+    """The orchestrator's liveliness token: the roles of a run end when it is gone."""
+    return f"{root(run)}/alive/orchestrator"
 
 
 def ping(run: str, agent: int | str = "*") -> str:

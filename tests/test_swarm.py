@@ -44,8 +44,8 @@ from tests.swarm_helpers import (
 pytestmark = pytest.mark.slow
 
 
-def _no_orphans(run: str) -> None:
-    deadline = time.monotonic() + 3.0
+def _no_orphans(run: str, within: float = 3.0) -> None:
+    deadline = time.monotonic() + within
     while processes_of(run) and time.monotonic() < deadline:
         time.sleep(0.1)
     left = processes_of(run)
@@ -199,7 +199,7 @@ def _signal_mid_run(run: str, target: str, sig: int, tmp_path: Path) -> tuple[in
         if proc.poll() is None:
             proc.kill()
         kill_run(run)
-    _no_orphans(run)
+    _no_orphans(run, within=5.0)
     assert recording.is_finished(out / "run.mcap")
     return proc.returncode, text, took, out
 
@@ -217,6 +217,75 @@ def test_ctrl_c_stops_everything_cleanly(tmp_path: Path) -> None:
     assert code == 130, text
     assert "interrupted" in text
     assert took < 10, f"Ctrl-C took {took:.1f} s"
+
+
+def test_sigterm_of_up_is_a_clean_stop(tmp_path: Path) -> None:
+    """What `timeout`, `docker stop`, systemd and CI send: handled like Ctrl-C (recording finalized)."""
+    code, text, took, _ = _signal_mid_run("t-term", "up", signal.SIGTERM, tmp_path)
+    assert code == 143, text
+    assert "terminated" in text
+    assert took < 10, f"SIGTERM took {took:.1f} s"
+
+
+def test_sigkill_of_up_leaves_no_process_and_a_finished_recording(tmp_path: Path) -> None:
+    """up killed outright: every child ends itself (parent-death signal, lifeline pipe); the
+    recorder's clean stop still finalizes the file (checked by the helper)."""
+    code, text, _, _ = _signal_mid_run("t-kill-up", "up", signal.SIGKILL, tmp_path)
+    assert code == -signal.SIGKILL, text
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_a_signal_while_the_agents_start_leaks_nothing(tmp_path: Path, sig: int) -> None:
+    run = f"t-launch-{sig}"
+    proc = up_background("--topology", "ring", "--agents", "6", "--duration", "30", "--run", run,
+                         "--out", str(tmp_path / "launch"), "--no-figures")
+    try:
+        wait_for_pid(f"agents follower --id 1 --run {run}")  # the launch is under way
+        proc.send_signal(sig)
+        text, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    _no_orphans(run, within=5.0)
+    assert proc.returncode == (130 if sig == signal.SIGINT else -sig), text
+
+
+def test_roles_that_are_not_children_of_up_end_when_it_is_killed(tmp_path: Path) -> None:
+    """The compose layout on loopback: router, recorder and agents started by hand, `up --join`
+    killed outright. They watch the orchestrator's liveliness token and end by themselves."""
+    from orchestrator.router import free_port
+
+    run, out = "t-gone", tmp_path / "gone"
+    out.mkdir()
+    scenario = out / "scenario-in.toml"
+    scenario.write_text((REPO / "scenarios" / "paper.toml").read_text().replace("duration = 10.0", "duration = 60.0"))
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    py = [sys.executable, "-m"]
+    roles = [subprocess.Popen([*py, "orchestrator", "router", "--listen", endpoint, "--run", run,
+                               "--exit-after-stop", "1"], cwd=REPO)]
+    orchestrator = None
+    try:
+        roles.append(subprocess.Popen([*py, "orchestrator", "record", "--run", run, "--connect", endpoint,
+                                       "--out", str(out / "run.mcap"), "--scenario", str(scenario)], cwd=REPO))
+        roles += [subprocess.Popen([*py, "agents", "leader" if i == 0 else "follower", "--id", str(i), "--run", run,
+                                    "--scenario", str(scenario), "--connect", endpoint], cwd=REPO) for i in range(4)]
+        orchestrator = up_background("--join", "--connect", endpoint, "--run", run, "--scenario", str(scenario),
+                                     "--no-record", "--record", str(out / "run.mcap"), "--out", str(out),
+                                     "--no-figures")
+        wait_for_recorded_states(out / "run.mcap", agents=4, steps=200)
+        orchestrator.kill()
+        orchestrator.wait(10)
+        deadline = time.monotonic() + 5.0
+        while any(p.poll() is None for p in roles) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        alive = [p.args[3:5] for p in roles if p.poll() is None]
+        assert not alive, f"still running 5 s after the orchestrator was killed: {alive}"
+    finally:
+        for p in [*roles, orchestrator]:
+            if p is not None and p.poll() is None:
+                p.kill()
+        kill_run(run)
+    assert recording.is_finished(out / "run.mcap")
 
 
 def test_a_hung_follower_is_noticed_and_named(tmp_path: Path) -> None:
