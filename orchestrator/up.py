@@ -29,7 +29,7 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
-from orchestrator import scenarios, signals
+from orchestrator import output_paths, scenarios, signals
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
 from orchestrator.outputs import write_run_outputs
@@ -104,7 +104,9 @@ class SwarmRun:
         for child in self.procs.exited():
             if child.name not in self.expected_exit:
                 self.expected_exit.add(child.name)
-                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {child.tail(3)}")
+                # The recorder's last line says which file it cannot write and why.
+                tail = child.tail(1 if child.name == "recorder" else 3)
+                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}")
 
     def start(self) -> None:
         sc = self.scenario
@@ -269,6 +271,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scenario = scenarios.resolve(args)
         run = SwarmRun(scenario, args)
+        output_paths.check_folder(run.out, "--out")
+        if run.record is not None and run.own_recorder:
+            output_paths.check_file(run.record, "--record" if args.record else "--out")
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -301,6 +306,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if run.record is not None and (run.record.exists() or run.record.with_name(run.record.name + ".part").exists()):
         try:
             report(run, wall if code == 0 else None)
+        except OSError as exc:  # e.g. the output folder's disk is full
+            print(f"error: cannot write {exc.filename or run.out}: {exc.strerror or exc}", file=sys.stderr)
+            code = code or 3
         except Exception as exc:  # the run's own error matters more than a failed report
             print(f"error: could not build the report from {run.record}: {exc}", file=sys.stderr)
             code = code or 3
