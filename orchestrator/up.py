@@ -29,7 +29,7 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
-from orchestrator import output_paths, scenarios, signals
+from orchestrator import guards, output_paths, scenarios, signals
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
 from orchestrator.outputs import write_run_outputs
@@ -63,6 +63,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--ready-timeout", type=float, default=60.0, help="seconds to wait for every agent")
     r.add_argument("--hang-timeout", type=float, default=5.0, help="seconds without progress that are a fault")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--force", action="store_true",
+                   help="launch even when the resource guards (memory, file descriptors, threads, ports) refuse")
     r.add_argument("--view", action="store_true",
                    help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)")
 
@@ -255,6 +257,16 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
     return extra
 
 
+def _guard(run: SwarmRun) -> None:
+    """Refuse (GuardError) a launch this machine cannot hold, unless --force."""
+    args, n = run.args, len(run.scenario.agents)
+    mesh = args.network == "mesh" and args.connect is None
+    launch = guards.Launch(agents=0 if args.join else n, run_agents=n, router=args.connect is None and not mesh,
+                           recorder=run.own_recorder, view=args.view, mesh=mesh)
+    for problem in guards.check(launch, force=args.force):
+        print(f"warning: --force: {problem}", file=sys.stderr)
+
+
 def _wait_finished(path: Path, timeout: float) -> None:
     """Wait for an external recorder to finish ``path`` (it renames PATH.part when done)."""
     deadline = time.monotonic() + timeout
@@ -271,6 +283,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scenario = scenarios.resolve(args)
         run = SwarmRun(scenario, args)
+        _guard(run)
         output_paths.check_folder(run.out, "--out")
         if run.record is not None and run.own_recorder:
             output_paths.check_file(run.record, "--record" if args.record else "--out")
