@@ -18,7 +18,7 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import zenoh
@@ -32,7 +32,16 @@ ORCH = keys.ORCHESTRATOR_ID
 
 
 class RunFault(RuntimeError):
-    """The run cannot go on; the message names the agent(s) at fault."""
+    """The run cannot go on; the message names the agent(s) at fault (also in ``agents``)."""
+
+    def __init__(self, message: str, agents: Sequence[int] = ()) -> None:
+        super().__init__(message)
+        self.agents = tuple(agents)
+
+
+def _named(agent: int, text: str) -> str:
+    """``text`` prefixed with ``agent <id>: `` unless it names the agent already."""
+    return text if text.startswith((f"agent {agent}:", f"agent {agent} (")) else f"agent {agent}: {text}"
 
 
 @dataclass
@@ -152,14 +161,14 @@ class Conductor:
 
     # --- waiting --------------------------------------------------------------------------------
 
-    def _faults(self) -> str | None:
-        errors = [f"agent {i}: {st.error}" for i, st in self.agents.items() if st.error]
+    def _faults(self) -> RunFault | None:
+        errors = {i: _named(i, st.error) for i, st in self.agents.items() if st.error}
         if errors:
-            return "; ".join(errors)
+            return RunFault("; ".join(errors.values()), list(errors))
         gone = [i for i, st in self.agents.items() if st.was_alive and not st.alive and not st.done]
         if gone:
-            return ", ".join(f"agent {i} ({'leader' if i == 0 else 'follower'})" for i in gone) + \
-                " stopped responding (its liveliness token is gone)"
+            return RunFault(", ".join(f"agent {i} ({'leader' if i == 0 else 'follower'})" for i in gone)
+                            + " stopped responding (its liveliness token is gone)", gone)
         return None
 
     def _progress(self) -> tuple[int, ...]:
@@ -171,7 +180,7 @@ class Conductor:
         with self._changed:
             fault = self._faults()
         if fault:
-            raise RunFault(fault)
+            raise fault
 
     def wait_for(self, what: str, done: Callable[[], bool], timeout: float | None = None) -> None:
         """Wait until ``done()``; raise RunFault on a fault, a dead child, or a stall."""

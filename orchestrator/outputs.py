@@ -78,10 +78,12 @@ def write_run_outputs(
     *,
     with_figures: bool = True,
     dpi: int = figures.DPI,
+    banner: str = "",
 ) -> dict[str, Path]:
     """Write CSV, metrics (JSON and text table) and figures of a run; return what was written.
 
-    ``summary`` defaults to :func:`swarm.metrics.summarize` with its defaults.
+    ``summary`` defaults to :func:`swarm.metrics.summarize` with its defaults; ``banner`` (e.g.
+    "INVALID RESULT: ...") goes above the table in ``metrics.txt``.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -92,7 +94,7 @@ def write_run_outputs(
     written["trajectory_meta"] = meta_path_for(written["trajectories"])
     written["metrics"] = write_json(out / "metrics.json", doc)
     table = out / "metrics.txt"
-    table.write_text(metrics.format_table(summary), encoding="utf-8")
+    table.write_text(banner + metrics.format_table(summary), encoding="utf-8")
     written["table"] = table
     if with_figures:
         for path in figures.write_figures(traj, out / "figures", dpi=dpi):

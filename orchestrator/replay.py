@@ -28,6 +28,30 @@ class Replay:
     malformed: int
     deadline_misses: dict[int, int]
     links: dict[int, list[pb.LinkStat]]  # the last link statistics each follower reported
+    received: dict[int, int]  # neighbour states each agent received, over every link it ever had
+    rejected: dict[int, int]  # malformed or foreign samples each agent counted and dropped
+
+
+class _LinkCounts:
+    """Per (receiver, sender): a link's ``received`` count is cumulative over the life of its buffer
+    and starts again at 0 when the link is wired anew; a drop banks the previous life's count."""
+
+    def __init__(self) -> None:
+        self._banked: dict[tuple[int, int], int] = {}
+        self._current: dict[tuple[int, int], int] = {}
+
+    def add(self, agent: int, links: list[pb.LinkStat]) -> None:
+        for lk in links:
+            key, n = (agent, int(lk.src)), int(lk.received)
+            if n < self._current.get(key, 0):
+                self._banked[key] = self._banked.get(key, 0) + self._current[key]
+            self._current[key] = n
+
+    def per_agent(self, agents: list[int]) -> dict[int, int]:
+        out = dict.fromkeys(agents, 0)
+        for (agent, _), n in [*self._banked.items(), *self._current.items()]:
+            out[agent] += n
+        return out
 
 
 def from_recording(path: str | Path, scenario: Scenario) -> Replay:
@@ -37,6 +61,8 @@ def from_recording(path: str | Path, scenario: Scenario) -> Replay:
     tel_steps = {a.id: 0 for a in scenario.agents}
     misses: dict[int, int] = {}
     links: dict[int, list[pb.LinkStat]] = {}
+    counts = _LinkCounts()
+    rejected = {a.id: 0 for a in scenario.agents}
     malformed = 0
     for rec in iter_messages(path, kinds=("state", "telemetry")):
         agent = keys.agent_of(rec.topic)
@@ -64,9 +90,11 @@ def from_recording(path: str | Path, scenario: Scenario) -> Replay:
                 traj.sigma[k0:k0 + c] = np.asarray(msg.sigma[:c], dtype=np.int64)
             tel_steps[agent] += c
             misses[agent] = int(msg.deadline_misses)
+            rejected[agent] = max(rejected[agent], int(msg.malformed))
+            counts.add(agent, list(msg.links))
             if msg.links:
                 links[agent] = list(msg.links)
-    return Replay(traj, states, tel_steps, malformed, misses, links)
+    return Replay(traj, states, tel_steps, malformed, misses, links, counts.per_agent(list(states)), rejected)
 
 
 def network_from_recording(path: str | Path, scenario: Scenario) -> NetworkSpec:

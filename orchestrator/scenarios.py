@@ -140,12 +140,55 @@ def base_table(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     return data, f"{topology}-{n}"
 
 
+# The flag behind each key of network_overrides(), for error messages.
+_NETWORK_FLAGS = {"delay": "delay", "jitter": "jitter", "loss": "loss", "self_delay": "self_delay",
+                  "burst": "burst", "links": "link"}
+
+
 def resolve(args: argparse.Namespace) -> Scenario:
-    """The validated scenario of a command line."""
+    """The validated scenario of a command line; an override that makes it invalid is named by
+    its flag (``--h 0: must be > 0``), not by the scenario file it was applied to."""
     data, source = base_table(args)
     run = {key: getattr(args, key, None) for key in ("h", "duration", "seed", "clock", "rtf")}
-    data = scenario_mod.with_overrides(data, run=run, controller=args.controller, network=network_overrides(args))
-    return scenario_mod.from_dict(data, source)
+    network = network_overrides(args)
+    try:
+        return scenario_mod.from_dict(
+            scenario_mod.with_overrides(data, run=run, controller=args.controller, network=network), source)
+    except ScenarioError as exc:
+        raise _blame_flags(exc, data, source, _flags(args, run, network)) from None
+
+
+def _flags(args: argparse.Namespace, run: dict[str, Any], network: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """Each override given, as (``--flag value`` as typed, its with_overrides arguments)."""
+    out = [(f"--{key} {value:g}" if isinstance(value, float) else f"--{key} {value}", {"run": {key: value}})
+           for key, value in run.items() if value is not None]
+    if args.controller is not None:
+        out.append((f"--controller {args.controller}", {"controller": args.controller}))
+    for key, value in network.items():
+        flag = _NETWORK_FLAGS[key]
+        typed = getattr(args, flag)
+        out.append((f"--{flag.replace('_', '-')} {' '.join(typed) if isinstance(typed, list) else typed}",
+                    {"network": {key: value}}))
+    return out
+
+
+def _blame_flags(exc: ScenarioError, data: dict[str, Any], source: str,
+                 flags: list[tuple[str, dict[str, Any]]]) -> ScenarioError:
+    """The error of ``exc`` named by the override flag(s) that cause it (the file's own error as is)."""
+    if not flags:
+        return exc
+    try:
+        scenario_mod.from_dict(data, source)
+    except ScenarioError:
+        return exc  # the scenario is invalid without any override
+    for typed, overrides in flags:
+        try:
+            scenario_mod.from_dict(scenario_mod.with_overrides(data, **overrides), source)
+        except ScenarioError as one:
+            problem = str(one).removeprefix(f"{source}: ").split(": ", 1)[-1]  # drop "file: field: "
+            return ScenarioError(f"{typed}: {problem}")
+    together = ", ".join(typed for typed, _ in flags)
+    return ScenarioError(f"{together} together: {str(exc).removeprefix(f'{source}: ')}")
 
 
 def write_resolved(scenario: Scenario, path: Path) -> Path:

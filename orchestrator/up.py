@@ -10,8 +10,11 @@ the trajectory from the recording — from what crossed the wire — for the met
 SIGTERM is handled like Ctrl-C: the swarm is stopped and the recording finalized. Every child
 ends itself within ~2 s if this process dies without cleaning up (even SIGKILL).
 
-Exit codes: 0 done, 2 bad input, 3 a fault during the run (named in the message), 130 Ctrl-C,
-143 SIGTERM.
+A realtime run whose late steps exceed ``--max-late`` (default 1 %) of any agent's steps is not
+a result: it is reported as invalid (table, ``metrics.json``'s ``outcome``) and exits with 4.
+
+Exit codes: 0 done, 2 bad input, 3 a fault during the run (named in the message), 4 an invalid
+result (realtime deadlines missed), 130 Ctrl-C, 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -29,9 +32,10 @@ from typing import Any
 import zenoh
 
 from agents import session as session_mod
-from orchestrator import guards, output_paths, scenarios, signals
+from orchestrator import guards, output_paths, recording, scenarios, signals
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
+from orchestrator.outcome import DEFAULT_MAX_LATE, Outcome, existing, realtime_check
 from orchestrator.outputs import write_run_outputs
 from orchestrator.progress import RunProgress
 from orchestrator.replay import from_recording
@@ -51,6 +55,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r = p.add_argument_group("run")
     r.add_argument("--clock", choices=["lockstep", "realtime"], default=None, help="default: the scenario's")
     r.add_argument("--rtf", type=float, default=None, help="real-time factor of the realtime clock")
+    r.add_argument("--max-late", type=float, default=DEFAULT_MAX_LATE, metavar="FRACTION",
+                   help="realtime: the largest share of late steps of any agent for the run to count as a result "
+                        f"(default {DEFAULT_MAX_LATE:g}; above it the run is invalid, exit code 4)")
     r.add_argument("--run", default=None, help="run id (default: <scenario>-<random>)")
     r.add_argument("--out", default=None, help="output folder (default runs/<run>)")
     r.add_argument("--record", default=None, help="MCAP path (default <out>/run.mcap)")
@@ -108,7 +115,9 @@ class SwarmRun:
                 self.expected_exit.add(child.name)
                 # The recorder's last line says which file it cannot write and why.
                 tail = child.tail(1 if child.name == "recorder" else 3)
-                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}")
+                agent = child.name.removeprefix("agent")
+                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
+                               [int(agent)] if agent.isdigit() else [])
 
     def start(self) -> None:
         sc = self.scenario
@@ -222,39 +231,49 @@ class SwarmRun:
         self.procs.terminate_all(grace=2.0)
 
 
-def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, Any]:
-    """Metrics from the recording, the output files, and a summary printed to the terminal."""
+def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = False) -> Outcome:
+    """Metrics from the recording, the output files, and a summary printed to the terminal; the
+    run's outcome, judged invalid here when a realtime run missed too many deadlines."""
     sc = run.scenario
     assert run.record is not None
     replay = from_recording(run.record, sc)
     summary = metrics.summarize(replay.trajectory)
     n = sc.n_steps
-    sent = {a.id: n for a in sc.agents}
+    if run.clock == "realtime" and outcome.status == "ok":
+        outcome = realtime_check(replay.deadline_misses, replay.telemetry_steps, run.args.max_late) or outcome
+    in_recording = sum(recording.recorder_stats(run.record)[1].values()) or replay.malformed
+    # Published: each agent publishes its state before computing a step, so at least the steps its
+    # telemetry reports (the last batch is lost when it is killed) and at least what was recorded.
+    published = {i: max(n, replay.states[i]) for i, n in replay.telemetry_steps.items()}
     extra = {
         "run": run.run_id, "scenario": sc.name, "clock": run.clock, "seed": sc.seed, "h": sc.h,
         "controller": sc.controller.kind, "network": {"default": sc.network.default.describe(),
                                                       "self_delay": sc.network.self_delay},
+        **outcome.as_json(),
         "wall_time_s": wall, "real_time_factor": (sc.duration / wall) if wall else None,
         "steps_per_s": (n / wall) if wall else None,
-        "recorded_states": replay.states, "published_states": sent,
-        "deadline_misses": replay.deadline_misses, "malformed_recorded": replay.malformed,
+        "recorded_states": replay.states, "published_states": published,
+        "received_states": replay.received,
+        "deadline_misses": replay.deadline_misses, "max_late": run.args.max_late if run.clock == "realtime" else None,
+        "malformed_recorded": in_recording + sum(replay.rejected.values()),
+        "malformed": {"in_recording": in_recording, "rejected_by_agents": replay.rejected},
         "recording": str(run.record),
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
     }
-    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures)
+    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
+                                banner=outcome.banner())
     if not quiet:
-        print(metrics.format_table(summary))
-        rec_total, sent_total = sum(replay.states.values()), sum(sent.values())
-        line = f"recorded {rec_total} of {sent_total} state samples"
+        print(outcome.banner() + metrics.format_table(summary))
+        line = f"recorded {sum(replay.states.values())} of {sum(published.values())} published state samples"
         if wall:
             line += f"; {n} steps in {wall:.2f} s wall = {n / wall:,.0f} steps/s, {sc.duration / wall:.2f}x real time"
         if run.clock == "realtime":
             line += f"; deadline misses per agent {replay.deadline_misses}"
         print(line)
-        print(f"files: {run.record}, {written['trajectories']}, {written['metrics']}"
-              + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
-    return extra
+        files = existing([run.record, written["trajectories"], written["metrics"]])
+        print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
+    return outcome
 
 
 def _guard(run: SwarmRun) -> None:
@@ -282,6 +301,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals.stop_on_signals()
     try:
         scenario = scenarios.resolve(args)
+        if not 0.0 <= args.max_late <= 1.0:
+            raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
         _guard(run)
         output_paths.check_folder(run.out, "--out")
@@ -291,6 +312,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     code, reason, wall = 0, "finished", None
+    outcome = Outcome("ok")
     progress = RunProgress(scenario, enabled=sys.stderr.isatty())
     try:
         print(f"run {run.run_id}: {scenario.name}, {len(scenario.agents)} agents, {scenario.clock}, "
@@ -299,7 +321,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with progress:
             wall = run.conduct(progress)
     except RunFault as fault:
-        code, reason = 3, str(fault)
+        code, reason, outcome = 3, str(fault), Outcome.fault(str(fault), fault.agents)
         print(f"error: {fault}", file=sys.stderr)
     except PlantError as exc:
         code, reason = 2, str(exc)
@@ -318,13 +340,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         _wait_finished(run.record, 30.0)
     if run.record is not None and (run.record.exists() or run.record.with_name(run.record.name + ".part").exists()):
         try:
-            report(run, wall if code == 0 else None)
+            outcome = report(run, wall if code == 0 else None, outcome)
         except OSError as exc:  # e.g. the output folder's disk is full
             print(f"error: cannot write {exc.filename or run.out}: {exc.strerror or exc}", file=sys.stderr)
             code = code or 3
         except Exception as exc:  # the run's own error matters more than a failed report
             print(f"error: could not build the report from {run.record}: {exc}", file=sys.stderr)
             code = code or 3
+        if code == 0 and outcome.status == "invalid":
+            print(f"error: {outcome.reason}", file=sys.stderr)
+            code = outcome.exit_code
     elif code == 0 and run.record is not None:
         print(f"error: the recording {run.record} is missing", file=sys.stderr)
         code = 3

@@ -85,3 +85,6 @@ def test_a_full_disk_stops_the_run_naming_the_recording(tmp_path: Path) -> None:
     errors = [line for line in res.stderr.splitlines() if line.startswith("error: ")]
     assert errors and str(record) in errors[0] and "No space left" in errors[0], res.stderr
     assert not processes_of("t-full")
+    # The printed file list is what exists: the unfinished recording is named as its .part.
+    files = next(line for line in res.stdout.splitlines() if line.startswith("files: "))
+    assert (f"{record}.part" in files) == (not record.exists()), files

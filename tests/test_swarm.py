@@ -169,7 +169,9 @@ def test_recording_holds_every_published_sample(tmp_path: Path) -> None:
 
 def test_realtime_clock_runs_and_reports_deadline_misses(tmp_path: Path) -> None:
     out = tmp_path / "rt"
-    res = up("--clock", "realtime", "--duration", "1.0", "--run", "t-rt", "--out", str(out), "--no-figures")
+    # --max-late 1: this test is about the clock running, whatever the load (the validity is tested below).
+    res = up("--clock", "realtime", "--duration", "1.0", "--max-late", "1", "--run", "t-rt", "--out", str(out),
+             "--no-figures")
     assert res.returncode == 0, res.stdout + res.stderr
     _no_orphans("t-rt")
     doc = json.loads((out / "metrics.json").read_text())
@@ -178,6 +180,20 @@ def test_realtime_clock_runs_and_reports_deadline_misses(tmp_path: Path) -> None
     assert "deadline misses" in res.stdout
     traj = Trajectory.from_csv(out / "trajectories.csv")
     assert np.isfinite(traj.x[1]).all()  # every step was computed
+    assert doc["outcome"] == "ok" and doc["max_late"] == 1.0
+
+
+def test_a_realtime_run_that_misses_its_deadlines_is_invalid(tmp_path: Path) -> None:
+    """20x real time at h = 1 ms (a 50 us period): nearly every step is late, whatever the machine."""
+    out = tmp_path / "late"
+    res = up("--clock", "realtime", "--rtf", "20", "--duration", "1.0", "--run", "t-late", "--out", str(out),
+             "--no-figures")
+    assert res.returncode == 4, res.stdout + res.stderr
+    _no_orphans("t-late")
+    assert "INVALID RESULT" in res.stdout and "--max-late" in res.stderr
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["outcome"] == "invalid" and "deadlines missed" in doc["outcome_reason"], doc["outcome_reason"]
+    assert doc["outcome_agents"] and (out / "metrics.txt").read_text().startswith("INVALID RESULT")
 
 
 def _signal_mid_run(run: str, target: str, sig: int, tmp_path: Path) -> tuple[int, str, float, Path]:
@@ -333,6 +349,10 @@ def test_rogue_publisher_garbage_is_counted_and_dropped(tmp_path: Path) -> None:
     tele = recording.telemetry(out / "run.mcap")
     assert max(t.malformed for i in (1, 2, 3) for t in tele[i]) > 0  # followers counted garbage
     assert any(m.malformed for m in recording.iter_messages(out / "run.mcap"))
+    doc = json.loads((out / "metrics.json").read_text())
+    rejected = sum(doc["malformed"]["rejected_by_agents"].values())
+    assert rejected > 0 and doc["malformed"]["in_recording"] > 0
+    assert doc["malformed_recorded"] == doc["malformed"]["in_recording"] + rejected
 
 
 def test_nan_state_stops_the_run_with_a_clear_message(tmp_path: Path) -> None:
@@ -346,8 +366,15 @@ def test_nan_state_stops_the_run_with_a_clear_message(tmp_path: Path) -> None:
     res = up("--scenario", str(path), "--run", "t-nan", "--out", str(tmp_path / "nan"), "--no-figures")
     assert res.returncode == 3, res.stdout + res.stderr
     assert "agent 2" in res.stderr and ("non-finite" in res.stderr or "plant" in res.stderr.lower()), res.stderr
+    assert "agent 2: agent 2" not in res.stderr, res.stderr
     _no_orphans("t-nan")
     assert recording.is_finished(tmp_path / "nan" / "run.mcap")
+    doc = json.loads((tmp_path / "nan" / "metrics.json").read_text())
+    assert doc["outcome"] == "fault" and doc["outcome_agents"] == [2] and "non-finite" in doc["outcome_reason"]
+    assert "FAULTED RUN" in res.stdout
+    # What was really published: nobody got far past the blow-up at 0.2 s of 1 s.
+    assert all(n < 1000 for n in doc["published_states"].values()), doc["published_states"]
+    assert all(doc["recorded_states"][i] <= n for i, n in doc["published_states"].items())
 
 
 def test_readme_main_command(tmp_path: Path) -> None:
