@@ -3,7 +3,11 @@
 The generated file runs the swarm as separate containers on one compose network, each with its
 own address: the Zenoh ``router``, the ``recorder``, the ``leader``, ``follower-1`` ..
 ``follower-N`` and the ``orchestrator`` (``up --join``: it finds the agents by their liveliness
-tokens, conducts the run in the realtime clock, stops them and writes the outputs). The scenario
+tokens, conducts the run, stops them and writes the outputs). The clock is lockstep unless
+realtime is asked for (``--clock realtime``): lockstep reproduces the paper on any machine, while
+the realtime clock at h = 1 ms misses most deadlines on a 2-core machine running 7 containers (such a
+run is reported invalid, exit code 4). Every role ends by itself when the run's orchestrator is
+gone (:mod:`agents.run_watch`). The scenario
 the agents run is written next to the compose file and mounted read-only; the recording and the
 metrics land in a host folder mounted at ``/data``. Every agent container may impair its own
 egress with ``tc netem`` (``docker/entrypoint.sh``; ``cap_add: [NET_ADMIN]``): from the
@@ -142,7 +146,7 @@ def generate(
     out_dir: str = "./runs/compose",
     netem: Mapping[str, Any] | None = None,
     *,
-    clock: str = "realtime",
+    clock: str = "lockstep",
     router_port: int = ROUTER_PORT,
     publish_router: str | None = None,
     variables: bool = True,
@@ -292,7 +296,9 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--image", default="swarm", help="image of every service (default swarm)")
     c.add_argument("--data", default=None,
                    help="host folder mounted at /data for the outputs (default runs/<run> next to the file)")
-    c.add_argument("--clock", choices=["realtime", "lockstep"], default="realtime", help="default realtime")
+    c.add_argument("--clock", choices=["realtime", "lockstep"], default="lockstep",
+                   help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
+                        "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)")
     c.add_argument("--publish-router", default=None, metavar="[IP:]PORT",
                    help="publish the router's port on the host, for agents on other hosts")
     c.add_argument("--no-variables", action="store_true",

@@ -3,7 +3,7 @@
 The first tests need nothing but Python (the generator, the checked-in compose file, the netem
 parsing). The ``docker`` ones build the image (the offline path, ``docker/build-offline-base.sh``,
 when ``python:3.11-slim`` is not already on the machine: no registry is ever asked), bring the paper
-swarm up with compose (3 s of realtime at h = 10 ms), check every container's exit code, the MCAP
+swarm up with compose (3 s of the default lockstep clock at h = 10 ms), check every container's exit code, the MCAP
 recording and the orchestrator's outputs, run it again with a real 20 ms delay on every agent's
 own egress and check that the latency measured in the recording (the recorder's receive time
 against the sender's ``wall_time``, one host, one clock) grew by about that much; then they tear
@@ -107,7 +107,7 @@ def test_cli_writes_the_compose_file_its_scenario_and_the_data_folder(tmp_path, 
     from swarm.scenario import load
 
     sc = load(out.parent / "compose.scenario.toml")
-    assert (len(sc.agents), sc.duration, sc.clock) == (6, 2.0, "realtime")
+    assert (len(sc.agents), sc.duration, sc.clock) == (6, 2.0, "lockstep")  # compose's default clock
 
 
 def test_cli_reads_the_scenarios_docker_netem_table_and_flags_win(tmp_path):
@@ -274,7 +274,7 @@ def compose_run(docker_image, tmp_path_factory):
 def test_paper_swarm_runs_in_containers_and_is_recorded(compose_run):
     done, wall = compose_run.up()
     medians = _check_run(compose_run, done)
-    _say(f"compose run ({DURATION:g} s realtime, h = {H:g} s): {wall:.1f} s wall; "
+    _say(f"compose run ({DURATION:g} s lockstep, h = {H:g} s): {wall:.1f} s wall; "
          f"median latency per agent {', '.join(f'{a}: {m:.2f} ms' for a, m in medians.items())}")
     compose_run.baseline = medians
 
@@ -331,7 +331,7 @@ def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, d
                       "-v", f"{run.folder / 'compose.scenario.toml'}:/scenario/scenario.toml:ro",
                       docker_image, "python", "-m", "agents", "follower", "--id", "3", "--run", "paper",
                       "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447",
-                      "--clock", "realtime"], 240)
+                      "--clock", "lockstep"], 240)
         assert agent.returncode == 0, agent.stderr[-2000:]
         orchestrator = _run([*run.tool, "ps", "-q", "orchestrator"], 60).stdout.strip()
         waited = _run(["docker", "wait", orchestrator], 120)
