@@ -355,7 +355,7 @@ def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, c
     node = AgentNode(scenario, agent_id, run, session, clock)
     threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)
-    orchestrator = OrchestratorWatch(session, run, terminate_self(f"agent {agent_id}"))
+    orchestrator = OrchestratorWatch(session, run, terminate_self(f"agent {agent_id}", node.stop_requested))
     try:
         if clock == "realtime":
             from agents.realtime import run_realtime

@@ -41,10 +41,13 @@ class OrchestratorWatch:
         self._sub.undeclare()
 
 
-def terminate_self(who: str) -> Callable[[], None]:
-    """An ``on_gone`` that asks this process for its clean stop (SIGTERM to itself)."""
+def terminate_self(who: str, unless: threading.Event | None = None) -> Callable[[], None]:
+    """An ``on_gone`` that asks this process for its clean stop (SIGTERM to itself), unless the
+    process is stopping already (``unless`` is set: e.g. the orchestrator sent Stop, then left)."""
 
     def gone() -> None:
+        if unless is not None and unless.is_set():
+            return
         print(f"{who}: the run's orchestrator is gone: ending", file=sys.stderr, flush=True)
         os.kill(os.getpid(), signal.SIGTERM)
 
