@@ -244,7 +244,7 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
     in_recording = sum(recording.recorder_stats(run.record)[1].values()) or replay.malformed
     # Published: each agent publishes its state before computing a step, so at least the steps its
     # telemetry reports (the last batch is lost when it is killed) and at least what was recorded.
-    published = {i: max(n, replay.states[i]) for i, n in replay.telemetry_steps.items()}
+    published = {i: max(steps, replay.states[i]) for i, steps in replay.telemetry_steps.items()}
     extra = {
         "run": run.run_id, "scenario": sc.name, "clock": run.clock, "seed": sc.seed, "h": sc.h,
         "controller": sc.controller.kind, "network": {"default": sc.network.default.describe(),
