@@ -32,8 +32,11 @@ def up_background(*args: str) -> subprocess.Popen[str]:
 
 def processes_of(run: str) -> list[int]:
     """PIDs of every process whose command line names the run id (agents, recorder) or its router."""
-    out = subprocess.run(["pgrep", "-f", f"--run {run}"], text=True, capture_output=True).stdout.split()
-    return [int(p) for p in out if int(p) != os.getpid()]
+    # "--" ends pgrep's options: without it the pattern "--run ..." is an unknown option, pgrep fails
+    # and every process would look gone.
+    found = subprocess.run(["pgrep", "-f", "--", f"--run {run}"], text=True, capture_output=True)
+    assert found.returncode in (0, 1), f"pgrep failed: {found.stderr.strip()}"
+    return [int(p) for p in found.stdout.split() if int(p) != os.getpid()]
 
 
 def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:

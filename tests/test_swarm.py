@@ -211,11 +211,11 @@ def _signal_mid_run(run: str, target: str, sig: int, tmp_path: Path) -> tuple[in
         (proc.send_signal if target == "up" else lambda s: os.kill(pid, s))(sig)
         text, _ = proc.communicate(timeout=60)
         took = time.monotonic() - sent
+        _no_orphans(run, within=5.0)  # they end by themselves (before the clean-up below kills them)
     finally:
         if proc.poll() is None:
             proc.kill()
         kill_run(run)
-    _no_orphans(run, within=5.0)
     assert recording.is_finished(out / "run.mcap")
     return proc.returncode, text, took, out
 
