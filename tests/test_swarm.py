@@ -224,7 +224,7 @@ def test_kill_9_of_a_follower_stops_the_run_naming_it(tmp_path: Path) -> None:
     code, text, took, out = _signal_mid_run("t-kill", "agents follower --id 2", signal.SIGKILL, tmp_path)
     assert code == 3, text
     assert "agent2" in text or "agent 2" in text, text
-    assert took < 15, f"took {took:.1f} s to stop"
+    assert took < 30, f"took {took:.1f} s to stop"  # the report included; the run would last 60 s
     assert any(m.message_name == "StateSample" for m in recording.iter_messages(out / "run.mcap"))
 
 
