@@ -31,6 +31,7 @@ import zenoh
 
 from agents import credentials
 from agents import session as session_mod
+from agents.run_watch import OrchestratorWatch
 from orchestrator.recorder import STOP_QUIET_S, Recorder, expected_sources
 from swarm import acl, keys
 
@@ -68,8 +69,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--listen", action="append", default=[], help="endpoint(s), default tcp/0.0.0.0:7447")
     p.add_argument("--run", default="", help="the run this router serves (a label for logs and process lists)")
     p.add_argument("--exit-after-stop", type=float, default=0.0, metavar="S",
-                   help="with --run: exit S seconds after the run's stop message (so that `docker compose up` "
-                        "ends by itself); 0 = run until a signal")
+                   help="with --run: exit S seconds after the run's stop message or after its orchestrator is "
+                        "gone (so that `docker compose up` ends by itself); 0 = run until a signal")
     p.add_argument("--record", type=Path, default=None, metavar="PATH",
                    help="with --run: record swarm/<run>/** into this MCAP file from inside the router (state and "
                         "control samples not from their role's session are recorded apart, see the recorder)")
@@ -101,25 +102,42 @@ def main(argv: Sequence[str] | None = None) -> int:
     stopped_at: list[float] = []
     # RUST_LOG=zenoh::net::routing::interceptor::access_control=trace shows what the rules drop.
     zenoh.init_log_from_env_or("error")
+    code = 0
     with zenoh.open(cfg) as session:
         recorder: Recorder | None = None
+        watch: OrchestratorWatch | None = None
         try:
             if args.record is not None:
                 recorder = Recorder(session, args.run, args.record, attachments=attachments,
                                     metadata={"recording": {"host": "router", **meta}},
                                     sources=expected_sources(args.run, cred))
                 recorder.start()
+            if args.run and (args.exit_after_stop > 0 or recorder is not None):
+                # A run whose orchestrator is gone is over as if it had sent Stop.
+                watch = OrchestratorWatch(session, args.run, lambda: stopped_at.append(time.monotonic()))
             if args.run and args.exit_after_stop > 0:
                 session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))
             print("ready " + " ".join(listen), flush=True)
             while not stop.wait(0.1):
-                if recorder is not None and recorder.stop_message is not None and recorder.idle_s() >= args.quiet_s:
+                if recorder is not None and recorder.error:
+                    # A recording that cannot be written is a fault of the run: the router ends, and
+                    # with it the run (the orchestrator names the file from this line).
+                    print(f"recording failed: cannot write {args.record}: {recorder.error}", flush=True)
+                    recorder.stop()
+                    recorder, code = None, 1
+                    break
+                over = recorder is not None and (recorder.stop_message is not None or (watch and watch.gone.is_set()))
+                if over and recorder is not None and recorder.idle_s() >= args.quiet_s:
                     print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
                     recorder = None
-                if stopped_at and time.monotonic() - stopped_at[0] >= args.exit_after_stop:
-                    print(f"run {args.run} stopped {args.exit_after_stop:g} s ago: exiting", flush=True)
+                if args.exit_after_stop > 0 and stopped_at and \
+                        time.monotonic() - stopped_at[0] >= args.exit_after_stop:
+                    print(f"run {args.run} stopped (or its orchestrator is gone) {args.exit_after_stop:g} s ago: "
+                          "exiting", flush=True)
                     break
         finally:
             if recorder is not None:
                 print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
-    return 0
+            if watch is not None:
+                watch.close()
+    return code

@@ -7,7 +7,14 @@ realtime). At the end it stops everything, waits for the recording to be finaliz
 the trajectory from the recording — from what crossed the wire — for the metrics table,
 ``trajectories.csv``, ``metrics.json`` and the figures.
 
-Exit codes: 0 done, 2 bad input, 3 a fault during the run (named in the message), 130 Ctrl-C.
+SIGTERM is handled like Ctrl-C: the swarm is stopped and the recording finalized. Every child
+ends itself within ~2 s if this process dies without cleaning up (even SIGKILL).
+
+A realtime run whose late steps exceed ``--max-late`` (default 1 %) of any agent's steps is not
+a result: it is reported as invalid (table, ``metrics.json``'s ``outcome``) and exits with 4.
+
+Exit codes: 0 done, 2 bad input, 3 a fault during the run (named in the message), 4 an invalid
+result (realtime deadlines missed), 130 Ctrl-C, 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -26,9 +33,10 @@ import zenoh
 
 from agents import session as session_mod
 from agents.priority import DEFAULT_RT_PRIORITY
-from orchestrator import profile_report, rejections, scenarios, security
+from orchestrator import guards, output_paths, profile_report, recording, rejections, scenarios, security, signals
 from orchestrator.conductor import Conductor, RunFault
 from orchestrator.launch import Processes
+from orchestrator.outcome import DEFAULT_MAX_LATE, Outcome, existing, realtime_check
 from orchestrator.outputs import write_run_outputs
 from orchestrator.progress import RunProgress
 from orchestrator.replay import from_recording
@@ -51,6 +59,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
                    help="realtime clock: the agents' control loops run at SCHED_FIFO priority N where permitted "
                         f"(root or CAP_SYS_NICE), else at nice -N (default {DEFAULT_RT_PRIORITY}; 0 = off)")
+    r.add_argument("--max-late", type=float, default=DEFAULT_MAX_LATE, metavar="FRACTION",
+                   help="realtime: the largest share of late steps of any agent for the run to count as a result "
+                        f"(default {DEFAULT_MAX_LATE:g}; above it the run is invalid, exit code 4)")
     r.add_argument("--run", default=None, help="run id (default: <scenario>-<random>)")
     r.add_argument("--out", default=None, help="output folder (default runs/<run>)")
     r.add_argument("--record", default=None, help="MCAP path (default <out>/run.mcap)")
@@ -66,6 +77,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--ready-timeout", type=float, default=60.0, help="seconds to wait for every agent")
     r.add_argument("--hang-timeout", type=float, default=5.0, help="seconds without progress that are a fault")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--force", action="store_true",
+                   help="launch even when the resource guards (memory, file descriptors, threads, ports) refuse")
     r.add_argument("--view", action="store_true",
                    help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)")
     security.add_arguments(p.add_argument_group("security (default: fresh per-run credentials in OUT/secrets)"))
@@ -98,6 +111,7 @@ class SwarmRun:
         self.procs = Processes(self.out / "logs")
         self.session: zenoh.Session | None = None
         self.conductor: Conductor | None = None
+        self.token: zenoh.LivelinessToken | None = None
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
         self.recorder_in_router = False  # the run's own router records (see start)
@@ -110,7 +124,11 @@ class SwarmRun:
         for child in self.procs.exited():
             if child.name not in self.expected_exit:
                 self.expected_exit.add(child.name)
-                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {child.tail(3)}")
+                # The recorder's (or its host router's) last line says which file it cannot write and why.
+                tail = child.tail(1 if child.name in ("recorder", "router") else 3)
+                agent = child.name.removeprefix("agent")
+                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
+                               [int(agent)] if agent.isdigit() else [])
 
     def start(self) -> None:
         sc = self.scenario
@@ -156,6 +174,8 @@ class SwarmRun:
         creds = " ".join(self.security.flags())
         print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
               flush=True)
+        # The roles that are not our children (containers, other hosts) end when this token is gone.
+        self.token = self.session.liveliness().declare_token(keys.orchestrator_alive(self.run_id))
         print(f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
               f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`", flush=True)
         self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
@@ -257,41 +277,51 @@ class SwarmRun:
         self.procs.terminate_all(grace=2.0)
 
 
-def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, Any]:
-    """Metrics from the recording, the output files, and a summary printed to the terminal."""
+def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = False) -> Outcome:
+    """Metrics from the recording, the output files, and a summary printed to the terminal; the
+    run's outcome, judged invalid here when a realtime run missed too many deadlines."""
     sc = run.scenario
     assert run.record is not None
     replay = from_recording(run.record, sc)
     summary = metrics.summarize(replay.trajectory)
     rejected = rejections.from_recording(run.record)
     n = sc.n_steps
-    sent = {a.id: n for a in sc.agents}
+    if run.clock == "realtime" and outcome.status == "ok":
+        outcome = realtime_check(replay.deadline_misses, replay.telemetry_steps, run.args.max_late) or outcome
+    in_recording = sum(recording.recorder_stats(run.record)[1].values()) or replay.malformed
+    # Published: each agent publishes its state before computing a step, so at least the steps its
+    # telemetry reports (the last batch is lost when it is killed) and at least what was recorded.
+    published = {i: max(steps, replay.states[i]) for i, steps in replay.telemetry_steps.items()}
     extra = {
         "run": run.run_id, "scenario": sc.name, "clock": run.clock, "seed": sc.seed, "h": sc.h,
         "controller": sc.controller.kind, "network": {"default": sc.network.default.describe(),
                                                       "self_delay": sc.network.self_delay},
+        **outcome.as_json(),
         "wall_time_s": wall, "real_time_factor": (sc.duration / wall) if wall else None,
         "steps_per_s": (n / wall) if wall else None,
         # CPU of every process of the run while it ran (own children from /proc, launch excluded).
         "cpu_s": run.cpu or None,
         "cpu_per_step_us": (1e6 * sum(run.cpu.values()) / n) if run.cpu and wall else None,
         "profile": {str(a): profile_report.summary(p) for a, p in sorted(replay.profiles.items())},
-        "recorded_states": replay.states, "published_states": sent,
-        "deadline_misses": replay.deadline_misses, "malformed_recorded": replay.malformed,
+        "recorded_states": replay.states, "published_states": published,
+        "received_states": replay.received,
+        "deadline_misses": replay.deadline_misses, "max_late": run.args.max_late if run.clock == "realtime" else None,
+        "malformed_recorded": in_recording + sum(replay.rejected.values()),
+        "malformed": {"in_recording": in_recording, "rejected_by_agents": replay.rejected},
         "recording": str(run.record), "security": run.security.metadata(),
         "rejected": rejections.as_json(rejected),
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
     }
-    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures)
+    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
+                                banner=outcome.banner())
     if not quiet:
-        print(metrics.format_table(summary))
+        print(outcome.banner() + metrics.format_table(summary))
         if replay.profiles:
             print(profile_report.format_table(replay.profiles))
         print(rejections.format_table(rejected))
         print(f"security: {run.security.describe()}")
-        rec_total, sent_total = sum(replay.states.values()), sum(sent.values())
-        line = f"recorded {rec_total} of {sent_total} state samples"
+        line = f"recorded {sum(replay.states.values())} of {sum(published.values())} published state samples"
         if wall:
             line += f"; {n} steps in {wall:.2f} s wall = {n / wall:,.0f} steps/s, {sc.duration / wall:.2f}x real time"
         if wall and run.cpu:
@@ -299,9 +329,19 @@ def report(run: SwarmRun, wall: float | None, quiet: bool = False) -> dict[str, 
         if run.clock == "realtime":
             line += f"; deadline misses per agent {replay.deadline_misses}"
         print(line)
-        print(f"files: {run.record}, {written['trajectories']}, {written['metrics']}"
-              + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
-    return extra
+        files = existing([run.record, written["trajectories"], written["metrics"]])
+        print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
+    return outcome
+
+
+def _guard(run: SwarmRun) -> None:
+    """Refuse (GuardError) a launch this machine cannot hold, unless --force."""
+    args, n = run.args, len(run.scenario.agents)
+    mesh = args.network == "mesh" and args.connect is None
+    launch = guards.Launch(agents=0 if args.join else n, run_agents=n, router=args.connect is None and not mesh,
+                           recorder=run.own_recorder, view=args.view, mesh=mesh)
+    for problem in guards.check(launch, force=args.force):
+        print(f"warning: --force: {problem}", file=sys.stderr)
 
 
 def _wait_finished(path: Path, timeout: float) -> None:
@@ -316,13 +356,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(p)
     args = p.parse_args(argv)
+    signals.stop_on_signals()
     try:
         scenario = scenarios.resolve(args)
+        if not 0.0 <= args.max_late <= 1.0:
+            raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
+        _guard(run)
+        output_paths.check_folder(run.out, "--out")
+        if run.record is not None and run.own_recorder:
+            output_paths.check_file(run.record, "--record" if args.record else "--out")
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     code, reason, wall = 0, "finished", None
+    outcome = Outcome("ok")
     progress = RunProgress(scenario, enabled=sys.stderr.isatty())
     try:
         print(f"run {run.run_id}: {scenario.name}, {len(scenario.agents)} agents, {scenario.clock}, "
@@ -331,27 +379,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         with progress:
             wall = run.conduct(progress)
     except RunFault as fault:
-        code, reason = 3, str(fault)
+        code, reason, outcome = 3, str(fault), Outcome.fault(str(fault), fault.agents)
         print(f"error: {fault}", file=sys.stderr)
     except PlantError as exc:
         code, reason = 2, str(exc)
         print(f"error: {exc}", file=sys.stderr)
-    except KeyboardInterrupt:
-        code, reason = 130, "interrupted (Ctrl-C)"
-        print("interrupted: stopping the swarm", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        code = signals.exit_code(exc)
+        reason = "terminated (SIGTERM)" if isinstance(exc, signals.Terminated) else "interrupted (Ctrl-C)"
+        print(f"{reason.split()[0]}: stopping the swarm", file=sys.stderr)
     finally:
-        run.close(reason, error=code != 0)
-    if code == 130:
+        with signals.deferred(deliver=False):  # a second signal does not cut the clean-up short
+            run.close(reason, error=code != 0)
+    if code in (130, 143):
         print(f"stopped; the recording is {run.record}" if run.record else "stopped", file=sys.stderr)
         return code
     if run.record is not None and not run.own_recorder:
         _wait_finished(run.record, 30.0)
     if run.record is not None and (run.record.exists() or run.record.with_name(run.record.name + ".part").exists()):
         try:
-            report(run, wall if code == 0 else None)
+            outcome = report(run, wall if code == 0 else None, outcome)
+        except OSError as exc:  # e.g. the output folder's disk is full
+            print(f"error: cannot write {exc.filename or run.out}: {exc.strerror or exc}", file=sys.stderr)
+            code = code or 3
         except Exception as exc:  # the run's own error matters more than a failed report
             print(f"error: could not build the report from {run.record}: {exc}", file=sys.stderr)
             code = code or 3
+        if code == 0 and outcome.status == "invalid":
+            print(f"error: {outcome.reason}", file=sys.stderr)
+            code = outcome.exit_code
     elif code == 0 and run.record is not None:
         print(f"error: the recording {run.record} is missing", file=sys.stderr)
         code = 3

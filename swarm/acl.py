@@ -13,12 +13,15 @@ role                  may
                       ``alive/*``; subscribe to ``state/*`` and ``ctl/**``
 ``orchestrator``      put ``ctl/grant``, ``ctl/topology``, ``ctl/network``, ``ctl/stop`` and
                       ``event/orchestrator``; subscribe to ``status/*``, ``telemetry/*``,
-                      ``ctl/impair`` and the liveliness of ``alive/*``
+                      ``ctl/impair`` and the liveliness of ``alive/*``; hold ``alive/orchestrator``
 ``operator``          put ``ctl/impair`` only (``python -m orchestrator impair``); the orchestrator
                       validates the request and announces it on ``ctl/network``
 ``recorder``,         subscribe to ``swarm/<run>/**``; put nothing
 ``live-view``
 ====================  =========================================================================
+
+Agents, the recorder and the live view may also watch ``alive/orchestrator`` (they end when the
+orchestrator is gone, ``agents.run_watch``).
 
 Declarations (subscribers, queryables, liveliness tokens) may flow *out* to every role: in a mesh a
 peer only sends to peers whose subscriptions it has seen, and a publisher's matching status needs
@@ -85,6 +88,10 @@ def _shared_rules(run: str) -> list[dict[str, Any]]:
               [keys.status(run), keys.telemetry(run, "*"), keys.ctl(run, "impair")]),  # type: ignore[arg-type]
         _rule("orchestrator-liveliness", ["declare_liveliness_subscriber", "liveliness_query"], "ingress",
               [keys.alive(run)]),
+        _rule("orchestrator-token", ["liveliness_token"], "ingress", [keys.orchestrator_alive(run)]),
+        # the roles that end when the orchestrator is gone watch its token (agents.run_watch)
+        _rule("watch-orchestrator", ["declare_liveliness_subscriber", "liveliness_query"], "ingress",
+              [keys.orchestrator_alive(run)]),
         # the operator's live impairment requests
         _rule("operator-put", ["put"], "ingress", [keys.ctl(run, "impair")]),
         # observers: the recorder and the live view read everything
@@ -94,12 +101,13 @@ def _shared_rules(run: str) -> list[dict[str, Any]]:
 
 
 _SHARED_POLICY = {
-    ORCHESTRATOR: ["orchestrator-put", "orchestrator-subscribe", "orchestrator-receive", "orchestrator-liveliness"],
+    ORCHESTRATOR: ["orchestrator-put", "orchestrator-subscribe", "orchestrator-receive", "orchestrator-liveliness",
+                   "orchestrator-token"],
     OPERATOR: ["operator-put"],
-    RECORDER: ["observe-subscribe", "observe-receive"],
-    LIVE_VIEW: ["observe-subscribe", "observe-receive"],
+    RECORDER: ["observe-subscribe", "observe-receive", "watch-orchestrator"],
+    LIVE_VIEW: ["observe-subscribe", "observe-receive", "watch-orchestrator"],
 }
-_AGENT_POLICY = ["agent-subscribe", "agent-receive", "agent-ask", "agent-answers", "agent-peers"]
+_AGENT_POLICY = ["agent-subscribe", "agent-receive", "agent-ask", "agent-answers", "agent-peers", "watch-orchestrator"]
 
 
 def access_control(run: str, n_agents: int, usernames: bool = True, certificates: bool = True) -> dict[str, Any]:
