@@ -6,7 +6,9 @@ kernel put behind the others. :func:`raise_priority` moves the calling thread (t
 loop; Zenoh's threads keep theirs) to ``SCHED_FIFO`` at ``level`` when the process may (root, or
 ``CAP_SYS_NICE`` in a container), else lowers its nice value, else leaves it. The loop sleeps
 every period, so it leaves the CPU to the others; the kernel's real-time throttling
-(``/proc/sys/kernel/sched_rt_runtime_us``) bounds it if it ever does not.
+(``/proc/sys/kernel/sched_rt_runtime_us``) bounds it if it ever does not. In a container
+(no SCHED_FIFO under Docker's cgroups, no capabilities after the entrypoint drops them) the
+entrypoint sets the agent's nice value instead (``SWARM_NICE``, what compose sets for realtime).
 """
 
 from __future__ import annotations
@@ -30,4 +32,5 @@ def raise_priority(level: int) -> str:
         os.setpriority(os.PRIO_PROCESS, 0, -min(level, 19))
         return f"nice -{min(level, 19)}"
     except (PermissionError, OSError):
-        return "normal priority (not permitted to raise it)"
+        nice = os.getpriority(os.PRIO_PROCESS, 0)
+        return "normal priority (not permitted to raise it)" if nice == 0 else f"nice {nice} (set by the launcher)"

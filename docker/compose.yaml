@@ -60,7 +60,7 @@ services:
       NETEM_JITTER: "${NETEM_JITTER:-}"
       NETEM_LOSS: "${NETEM_LOSS:-}"
       NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN"]
+    cap_add: ["NET_ADMIN", "SYS_NICE"]
     depends_on: ["router", "recorder"]
     stop_grace_period: "10s"
   follower-1:
@@ -78,7 +78,7 @@ services:
       NETEM_JITTER: "${NETEM_JITTER:-}"
       NETEM_LOSS: "${NETEM_LOSS:-}"
       NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN"]
+    cap_add: ["NET_ADMIN", "SYS_NICE"]
     depends_on: ["router", "recorder"]
     stop_grace_period: "10s"
   follower-2:
@@ -96,7 +96,7 @@ services:
       NETEM_JITTER: "${NETEM_JITTER:-}"
       NETEM_LOSS: "${NETEM_LOSS:-}"
       NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN"]
+    cap_add: ["NET_ADMIN", "SYS_NICE"]
     depends_on: ["router", "recorder"]
     stop_grace_period: "10s"
   follower-3:
@@ -114,7 +114,7 @@ services:
       NETEM_JITTER: "${NETEM_JITTER:-}"
       NETEM_LOSS: "${NETEM_LOSS:-}"
       NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN"]
+    cap_add: ["NET_ADMIN", "SYS_NICE"]
     depends_on: ["router", "recorder"]
     stop_grace_period: "10s"
 networks:

@@ -164,6 +164,12 @@ run() {
   fi
   if [ "$uid" = "$(id -u swarm)" ]; then export HOME=/home/swarm; else export HOME=/tmp; fi
   own_credentials "$uid" "$gid"
+  # SWARM_NICE (the realtime clock's agents): a higher CPU priority, set while still root (it needs
+  # CAP_SYS_NICE) and kept across the switch to the unprivileged user.
+  if [ -n "${SWARM_NICE:-}" ]; then
+    if renice -n "$SWARM_NICE" -p $$ >/dev/null 2>&1; then log "running at nice $SWARM_NICE"
+    else log "could not set nice $SWARM_NICE (needs cap_add SYS_NICE): normal priority"; fi
+  fi
   exec setpriv --reuid="$uid" --regid="$gid" --clear-groups --inh-caps=-all --bounding-set=-all -- "$@"
 }
 

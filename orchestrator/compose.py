@@ -250,6 +250,8 @@ def generate(
         name = "leader" if agent == 0 else f"follower-{agent}"
         impaired = netem and ("agents" not in netem or agent in netem["agents"])
         env: dict[str, Any] = {**router_env, **wait_env, "SWARM_TERM_GRACE": "5"}
+        if clock == "realtime":
+            env["SWARM_NICE"] = "-10"  # the entrypoint raises the agent's priority (see agents.priority)
         for key in _NETEM_KEYS:
             default = str(netem.get(key, "")) if impaired else ""
             if variables or default:
@@ -262,7 +264,9 @@ def generate(
                         "--scenario", scenario, "--connect", endpoint, "--clock", clock],
             "volumes": [scenario_mount],
             "environment": env,
-            "cap_add": ["NET_ADMIN"],
+            # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.priority;
+            # Docker's cgroups allow no SCHED_FIFO here, so the loop runs at nice -10).
+            "cap_add": ["NET_ADMIN", "SYS_NICE"],
             "depends_on": ["router", "recorder"],
             "stop_grace_period": "10s",
         }, f"agent-{agent}")

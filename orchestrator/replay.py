@@ -30,6 +30,7 @@ class Replay:
     links: dict[int, list[pb.LinkStat]]  # the last link statistics each follower reported
     received: dict[int, int]  # neighbour states each agent received, over every link it ever had
     rejected: dict[int, int]  # malformed or foreign samples each agent counted and dropped
+    profiles: dict[int, pb.Profile]  # the last (cumulative) loop profile each agent reported
 
 
 class _LinkCounts:
@@ -52,7 +53,6 @@ class _LinkCounts:
         for (agent, _), n in [*self._banked.items(), *self._current.items()]:
             out[agent] += n
         return out
-    profiles: dict[int, pb.Profile]  # the last (cumulative) loop profile each agent reported
 
 
 def from_recording(path: str | Path, scenario: Scenario) -> Replay:

@@ -116,7 +116,12 @@ class SwarmRun:
         self.clock = scenario.clock
         self.recorder_in_router = False  # the run's own router records (see start)
         self.cpu: dict[str, float] = {}  # CPU seconds per process during the run proper (conduct)
-        self.security = security.prepare(args, self.run_id, self.out, len(scenario.agents))
+        # Made by secure(), once the guards and the output checks have passed (nothing is written before).
+        self.security: security.RunSecurity
+
+    def secure(self) -> None:
+        """The run's credentials (fresh ones in OUT/secrets unless told otherwise) or --insecure."""
+        self.security = security.prepare(self.args, self.run_id, self.out, len(self.scenario.agents))
 
     # --- start-up -------------------------------------------------------------------------------
 
@@ -366,6 +371,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         output_paths.check_folder(run.out, "--out")
         if run.record is not None and run.own_recorder:
             output_paths.check_file(run.record, "--record" if args.record else "--out")
+        run.secure()
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

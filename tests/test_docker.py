@@ -56,7 +56,7 @@ def test_generate_has_one_service_per_role_and_agent():
     text = generate("./s.toml", 5, "ring", "r1", "img", "./out", {"delay": "20ms", "agents": [2, 4]})
     assert list(compose.services(text)) == [
         "router", "orchestrator", "recorder", "leader", *(f"follower-{i}" for i in range(1, 6))]
-    assert text.count('cap_add: ["NET_ADMIN"]') == 6
+    assert text.count('cap_add: ["NET_ADMIN", "SYS_NICE"]') == 6
     assert text.count('NETEM_DELAY: "${NETEM_DELAY:-20ms}"') == 2  # agents 2 and 4 only
     assert text.count('NETEM_DELAY: "${NETEM_DELAY:-}"') == 4
     assert '"--join", "--no-record", "--record", "/data/run.mcap"' in text
@@ -270,8 +270,9 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
     assert codes == dict.fromkeys(services, 0), codes
     mcap = run.data / "run.mcap"
     assert recording.is_finished(mcap)
-    latencies = _latencies_ms(mcap)
-    assert {a: len(v) for a, v in latencies.items()} == dict.fromkeys(range(4), N_STEPS)
+    latencies = _latencies_ms(mcap)  # per message (the leader sends lookahead batches)
+    states = recording.per_agent_states(mcap)
+    assert {a: len(v) for a, v in states.items()} == dict.fromkeys(range(4), N_STEPS)
     summary = recording.summary(mcap)
     assert summary["malformed"] == {}
     assert summary["per_message"]["Stop"] == 1
@@ -299,6 +300,33 @@ def test_paper_swarm_runs_in_containers_and_is_recorded(compose_run):
     _say(f"compose run ({DURATION:g} s lockstep, h = {H:g} s): {wall:.1f} s wall; "
          f"median latency per agent {', '.join(f'{a}: {m:.2f} ms' for a, m in medians.items())}")
     compose_run.baseline = medians
+
+
+@pytest.mark.docker
+@pytest.mark.timeout(900)
+def test_the_checked_in_compose_file_reproduces_the_paper(docker_image, tmp_path):
+    """`docker compose -f docker/compose.yaml up`: the paper's 10 s at h = 1 ms in containers, and its
+    numbers: every follower's position errors inside +-0.05 by 0.8 s and within 0.03 over [3, 10] s."""
+    project = f"swarmpaper{os.getpid()}"
+    tool = [*(compose.compose_command() or []), "-p", project, "-f", str(REPO / "docker" / "compose.yaml")]
+    env = {**os.environ, "SWARM_IMAGE": docker_image, "SWARM_OUT": str(tmp_path / "data")}
+    try:
+        t0 = time.monotonic()
+        done = _run([*tool, "up", "--exit-code-from", "orchestrator"], 800, env=env)
+        wall = time.monotonic() - t0
+        assert done.returncode == 0, f"compose up exited {done.returncode}:\n{done.stdout[-4000:]}"
+    finally:
+        _run([*tool, "down", "-v", "--remove-orphans", "-t", "5"], 120, env=env)
+    doc = json.loads((tmp_path / "data" / "metrics.json").read_text())
+    assert doc["outcome"] == "ok" and doc["clock"] == "lockstep" and doc["n_steps"] == 10000
+    assert doc["recorded_states"] == dict.fromkeys(map(str, range(4)), 10000)
+    for i, f in doc["followers"].items():
+        assert f["position"]["settle_time"] <= 0.8, (i, f["position"])
+        assert f["ex"]["steady_max"] <= 0.03 and f["ey"]["steady_max"] <= 0.03, (i, f["ex"], f["ey"])
+        assert f["consensus_reached"], i
+    worst = max(max(f["ex"]["steady_max"], f["ey"]["steady_max"]) for f in doc["followers"].values())
+    _say(f"docker/compose.yaml: the paper in {wall:.0f} s wall ({doc['steps_per_s']:,.0f} steps/s); worst settle "
+         f"{max(f['position']['settle_time'] for f in doc['followers'].values()):.3f} s, worst steady {worst:.3f}")
 
 
 @pytest.mark.docker
