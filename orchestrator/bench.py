@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from orchestrator import reference, scenarios
+from orchestrator import procfs, reference, scenarios, soak
 from swarm.scenario import Scenario
 
 SHARE_GROUPS = (("compute", ("controller", "plant")), ("enc+pub", ("encode", "publish")), ("decode", ("decode",)),
@@ -69,30 +69,6 @@ class Result:
         return self.swarm_steps_per_s / self.ref_steps_per_s
 
 
-def _status_mb(pid: int, path: str, key: str) -> float:
-    try:
-        for line in Path(f"/proc/{pid}/{path}").read_text().splitlines():
-            if line.startswith(key):
-                return int(line.split()[1]) / 1024.0
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0.0
-
-
-def _children_by_role(run: str) -> dict[int, str]:
-    out = subprocess.run(["pgrep", "-af", "--", f"--run {run}"], text=True, capture_output=True).stdout
-    roles = {}
-    for line in out.splitlines():
-        pid, _, cmd = line.partition(" ")
-        if " -m agents " in cmd:
-            roles[int(pid)] = "agent"
-        elif " record " in cmd:
-            roles[int(pid)] = "recorder"
-        elif " router " in cmd:
-            roles[int(pid)] = "router"
-    return roles
-
-
 def _scenario(flags: list[str], duration: float) -> Scenario:
     p = argparse.ArgumentParser()
     scenarios.add_arguments(p)
@@ -117,10 +93,11 @@ def measure(case: Case, workdir: Path) -> Result:
     peak: dict[str, float] = {"agent": 0.0, "recorder": 0.0, "router": 0.0}
     pss = 0.0
     while proc.poll() is None:
-        for pid, role in _children_by_role(run_id).items():
-            peak[role] = max(peak[role], _status_mb(pid, "status", "VmRSS:"))
+        for pid, name in procfs.run_processes(run_id).items():
+            role = "agent" if name.startswith("agent") else name
+            peak[role] = max(peak[role], procfs.memory_mb(pid))
             if role == "agent":
-                pss = max(pss, _status_mb(pid, "smaps_rollup", "Pss:"))
+                pss = max(pss, procfs.memory_mb(pid, "Pss:", "smaps_rollup"))
         time.sleep(0.25)
     text = proc.communicate()[0]
     doc_path = out / "metrics.json"
@@ -199,7 +176,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--ring", type=int, default=30, help="followers of the ring case (default 30)")
     p.add_argument("--only", action="append", default=[],
                    help="run only the cases whose label contains this text (repeatable)")
+    p.add_argument("--soak", type=float, default=0.0, metavar="SECONDS",
+                   help="instead: a realtime soak of SECONDS (ring, h = 10 ms): RSS growth and lost samples")
+    p.add_argument("--soak-agents", type=int, default=10, help="followers of the soak (default 10)")
+    p.add_argument("--soak-growth", type=float, default=0.10, help="largest RSS growth the soak accepts (0.10)")
     args = p.parse_args(argv)
+    if args.soak > 0:
+        return soak.soak(args.soak, args.soak_agents, args.soak_growth)
     cases = default_cases(args.duration, args.realtime_duration, args.ring)
     if args.only:
         cases = [c for c in cases if any(text in c.label for text in args.only)]

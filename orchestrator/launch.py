@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from agents import parent_watch
-from orchestrator import signals
+from orchestrator import procfs, signals
 
 
 @dataclass
@@ -114,20 +114,8 @@ class Processes:
         """CPU time (user + system, every thread) used so far by each running child (``/proc``)."""
         out = {}
         for name, child in self.children.items():
-            cpu = process_cpu_seconds(child.proc.pid)
+            cpu = procfs.cpu_seconds(child.proc.pid)
             if cpu is not None:
                 out[name] = cpu
         return out
 
-
-_TICKS = os.sysconf("SC_CLK_TCK")
-
-
-def process_cpu_seconds(pid: int) -> float | None:
-    """User + system CPU seconds of process ``pid`` (all its threads), None if it is gone."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = stat[stat.rindex(")") + 2:].split()  # after "pid (comm) "; utime, stime are fields 14, 15
-    return (int(fields[11]) + int(fields[12])) / _TICKS
