@@ -35,6 +35,9 @@ from agents.run_watch import OrchestratorWatch
 from orchestrator.recorder import STOP_QUIET_S, Recorder, expected_sources
 from swarm import acl, keys
 
+RECORDING_FAILED = "recording failed:"
+"""How the router's log line starts when its recorder cannot write (``up`` watches for it)."""
+
 
 def free_port() -> int:
     """A free TCP port on 127.0.0.1 below the kernel's ephemeral range (an ephemeral port can be
@@ -120,12 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print("ready " + " ".join(listen), flush=True)
             while not stop.wait(0.1):
                 if recorder is not None and recorder.error:
-                    # A recording that cannot be written is a fault of the run: the router ends, and
-                    # with it the run (the orchestrator names the file from this line).
-                    print(f"recording failed: cannot write {args.record}: {recorder.error}", flush=True)
+                    # A recording that cannot be written is a fault of the run: the orchestrator reads
+                    # this line, names the file and stops the run (the router goes on routing until then).
+                    print(f"{RECORDING_FAILED} cannot write {args.record}: {recorder.error}", flush=True)
                     recorder.stop()
                     recorder, code = None, 1
-                    break
                 over = recorder is not None and (recorder.stop_message is not None or (watch and watch.gone.is_set()))
                 if over and recorder is not None and recorder.idle_s() >= args.quiet_s:
                     print(f"recording finished: {recorder.stop().summary_line()}", flush=True)

@@ -40,7 +40,7 @@ from orchestrator.outcome import DEFAULT_MAX_LATE, Outcome, existing, realtime_c
 from orchestrator.outputs import write_run_outputs
 from orchestrator.progress import RunProgress
 from orchestrator.replay import from_recording
-from orchestrator.router import distinct_free_ports, free_port
+from orchestrator.router import RECORDING_FAILED, distinct_free_ports, free_port
 from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
 from swarm import acl, keys, metrics
@@ -115,6 +115,7 @@ class SwarmRun:
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
         self.recorder_in_router = False  # the run's own router records (see start)
+        self._router_log_seen = 0  # bytes of the router's log already read
         self.cpu: dict[str, float] = {}  # CPU seconds per process during the run proper (conduct)
         # Made by secure(), once the guards and the output checks have passed (nothing is written before).
         self.security: security.RunSecurity
@@ -126,6 +127,8 @@ class SwarmRun:
     # --- start-up -------------------------------------------------------------------------------
 
     def _check_children(self) -> None:
+        if self.recorder_in_router:
+            self._check_router_recording()
         for child in self.procs.exited():
             if child.name not in self.expected_exit:
                 self.expected_exit.add(child.name)
@@ -134,6 +137,20 @@ class SwarmRun:
                 agent = child.name.removeprefix("agent")
                 raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
                                [int(agent)] if agent.isdigit() else [])
+
+    def _check_router_recording(self) -> None:
+        """A recorder inside the router that cannot write says so in the router's log: a fault."""
+        log = self.procs.children["router"].log
+        try:
+            with log.open("rb") as f:
+                f.seek(self._router_log_seen)
+                new = f.read()
+        except OSError:
+            return
+        self._router_log_seen += len(new)
+        for line in new.decode(errors="replace").splitlines():
+            if line.startswith(RECORDING_FAILED):
+                raise RunFault(line.removeprefix(RECORDING_FAILED).strip())
 
     def start(self) -> None:
         sc = self.scenario

@@ -303,7 +303,7 @@ def test_roles_that_are_not_children_of_up_end_when_it_is_killed(tmp_path: Path)
                                     "--scenario", str(scenario), "--connect", endpoint], cwd=REPO) for i in range(4)]
         orchestrator = up_background("--join", "--connect", endpoint, "--run", run, "--scenario", str(scenario),
                                      "--no-record", "--record", str(out / "run.mcap"), "--out", str(out),
-                                     "--no-figures")
+                                     "--no-figures", "--insecure")
         wait_for_recorded_states(out / "run.mcap", agents=4, steps=200)
         orchestrator.kill()
         orchestrator.wait(10)
