@@ -180,9 +180,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="instead: a realtime soak of SECONDS (ring, h = 10 ms): RSS growth and lost samples")
     p.add_argument("--soak-agents", type=int, default=10, help="followers of the soak (default 10)")
     p.add_argument("--soak-growth", type=float, default=0.10, help="largest RSS growth the soak accepts (0.10)")
+    p.add_argument("--soak-up", action="append", default=[], metavar="FLAG",
+                   help="with --soak: a flag for up (repeatable, e.g. --soak-up=--recorder --soak-up=process)")
     args = p.parse_args(argv)
     if args.soak > 0:
-        return soak.soak(args.soak, args.soak_agents, args.soak_growth)
+        return soak.soak(args.soak, args.soak_agents, args.soak_growth, args.soak_up)
     cases = default_cases(args.duration, args.realtime_duration, args.ring)
     if args.only:
         cases = [c for c in cases if any(text in c.label for text in args.only)]

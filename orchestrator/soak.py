@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,14 +34,15 @@ class Trace:
         return next((mb for s, mb in self.samples if s >= t), self.samples[-1][1])
 
 
-def soak(seconds: float, followers: int, max_growth: float) -> int:
+def soak(seconds: float, followers: int, max_growth: float, extra: Sequence[str] = ()) -> int:
+    """The soak; ``extra``: more flags for ``up`` (e.g. ``--recorder process``)."""
     run_id = f"soak-{int(time.time()) % 10**6}"
     settle = min(60.0, seconds / 6)
     with tempfile.TemporaryDirectory(prefix="swarm-soak-") as tmp:
         out = Path(tmp) / run_id
         cmd = [sys.executable, "-m", "orchestrator", "up", "--topology", "ring", "--agents", str(followers),
                "--h", "0.01", "--duration", str(seconds), "--clock", "realtime", "--run", run_id, "--out", str(out),
-               "--no-figures"]
+               "--no-figures", *extra]
         print(f"soak: {' '.join(cmd[1:])}", file=sys.stderr, flush=True)
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         traces: dict[str, Trace] = {}
@@ -73,5 +75,6 @@ def soak(seconds: float, followers: int, max_growth: float) -> int:
           "at the end, peak (MB):")
     print("| process | RSS at settle | RSS at end | peak | growth |\n|---|---|---|---|---|\n" + "\n".join(rows))
     print(f"states: {rec} recorded of {pub} published; worst agent late on {100 * late:.2f} % of steps; "
-          f"outcome {doc.get('outcome')}; worst RSS growth {worst:+.1f} %")
+          f"outcome {doc.get('outcome')}{': ' + doc['outcome_reason'] if doc.get('outcome_reason') else ''}; "
+          f"worst RSS growth {worst:+.1f} %")
     return 0 if worst <= 100.0 * max_growth and rec == pub else 1
