@@ -10,8 +10,8 @@ import zenoh
 
 from agents import credentials
 from agents import session as session_mod
-from agents.node import serve
 from agents.priority import DEFAULT_RT_PRIORITY
+from agents.serve import serve
 from plant_fmu.errors import PlantError
 from swarm import acl, keys
 from swarm.scenario import ScenarioError, load

@@ -2,7 +2,9 @@
 
 Both the Zenoh agent process and the in-process reference runner push the samples they receive
 into an :class:`Inbox` and ask it for the neighbour states to use at step ``k``; the link models
-(:mod:`swarm.impairments`) decide delay and loss identically in both.
+(:mod:`swarm.impairments`) decide delay and loss identically in both. The realtime clock hands
+samples over as they arrive (:meth:`Inbox.arrive`) and uses what is released by the wall clock
+(:meth:`Inbox.released`).
 """
 
 from __future__ import annotations
@@ -56,10 +58,6 @@ class Inbox:
     def push(self, src: int, m: int, z: tuple[float, ...]) -> None:
         self.links[src].push(m, z)
 
-    def missing(self, k: int) -> list[int]:
-        """Wired senders whose sample ``k`` has not been pushed yet."""
-        return [src for src, buf in self.links.items() if buf.last_pushed < k]
-
     def neighbours(self, k: int, row: Iterable[tuple[int, float]]) -> list[Neighbour]:
         """The neighbour states to use at step ``k`` for the graph row ``((j, a_ij), ...)``."""
         out = []
@@ -67,6 +65,22 @@ class Inbox:
             _, z = self.links[j].select(k)
             out.append(self.neighbour(j, weight, z))
         return out
+
+    def arrive(self, src: int, m: int, z: tuple[float, ...], now: float) -> None:
+        """Realtime: sample ``m`` of ``src`` came off the wire at wall time ``now``."""
+        self.links[src].arrive(m, z, now, self._h)
+
+    def released(self, k: int, row: Iterable[tuple[int, float]], now: float) -> tuple[list[Neighbour], int]:
+        """Realtime: the newest sample released by ``now`` of every neighbour in ``row`` (zero-order
+        hold), and how many of them have had none released yet (left out of the sum)."""
+        out, absent = [], 0
+        for j, weight in row:
+            got = self.links[j].latest(k, now) if j in self.links else None
+            if got is None:
+                absent += 1
+                continue
+            out.append(self.neighbour(j, weight, got[1]))
+        return out, absent
 
     def neighbour(self, j: int, weight: float, z: tuple[float, ...]) -> Neighbour:
         """The controller's view of sender ``j`` with state ``z`` and weight ``a_ij``."""

@@ -18,24 +18,23 @@ never held back, and nothing is held at a hold.
 Realtime step ``k``: drain what has arrived (never wait), publish, use the newest released
 sample per link (zero-order hold), step, sleep to the next deadline; misses are counted.
 
+The loops are :mod:`agents.lockstep` and :mod:`agents.realtime`; the process around them
+(watchdog, SIGTERM, exit code) is :mod:`agents.serve`. This module is the I/O they share.
+
 Robustness: every control message and state sample passes :mod:`agents.admission` (decoded,
 from the right sender and session, in sequence) before anything acts on it; a rejected one is
 counted per key and reason, recorded as a ``rejected`` Event and dropped; a NaN state or an FMU
 error ends the run with an ``ERROR`` status naming the agent;
-a watchdog thread ends the process if it cannot finish within a grace period after a stop.
+a watchdog thread (:mod:`agents.serve`) ends the process if it cannot finish within a grace period
+after a stop.
 """
 
 from __future__ import annotations
 
-import math
-import os
 import queue
-import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from types import FrameType
 
 import zenoh
 
@@ -44,19 +43,16 @@ from agents.admission import Admission
 from agents.credentials import zid_of
 from agents.inbox import Inbox
 from agents.profile import LoopProfile, TimedPlant
-from agents.robot import AgentFault, Robot, StepRecord, open_plant
-from agents.run_watch import OrchestratorWatch, terminate_self
-from plant_fmu.errors import PlantError
+from agents.robot import AgentFault, Robot, open_plant
+from agents.state_batch import StateBatch
+from agents.telemetry import TelemetryBuffer
 from swarm import acl, keys, wire
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
 
-TELEMETRY_BATCH = 100  # steps per Telemetry message
 LEADER_BATCH = 50  # lockstep: states per message of the leader (it waits for nobody)
 CTL_POLL = 0.05  # s between control-plane checks while held
 READY_REPEAT = 0.5  # s between READY announcements while waiting to be wired
-STOP_GRACE = 2.0  # s the process may take to finish after a stop before the watchdog ends it
-LINGER = 0.1  # s to wait after the last publication before closing the session
 
 
 class Stopped(Exception):
@@ -65,66 +61,6 @@ class Stopped(Exception):
     def __init__(self, reason: str, error: bool) -> None:
         super().__init__(reason)
         self.error = error
-
-
-@dataclass
-class TelemetryBuffer:
-    """Accumulates per-step controller signals into Telemetry batches."""
-
-    sender: int
-    h: float
-    first: int = 0
-    u: list[float] = field(default_factory=list)
-    s: list[float] = field(default_factory=list)
-    v: list[float] = field(default_factory=list)
-    gain: list[float] = field(default_factory=list)
-    sigma: list[int] = field(default_factory=list)
-    count: int = 0
-    m: int = 0
-
-    def add(self, rec: StepRecord, sigma: int) -> None:
-        if self.count == 0:
-            self.first = rec.k
-        out = rec.out
-        self.m = len(out.u)
-        self.u.extend(out.u)
-        self.s.extend(out.s)
-        self.v.extend(out.v)
-        self.gain.extend(out.gain or (math.nan,) * self.m)
-        self.sigma.append(sigma)
-        self.count += 1
-
-    def take(self, links: list[pb.LinkStat], misses: int, malformed: int, profile: pb.Profile) -> pb.Telemetry:
-        msg = pb.Telemetry(sender=self.sender, first_step=self.first, time=self.first * self.h, count=self.count,
-                           m=self.m, u=self.u, s=self.s, v=self.v, gain=self.gain, sigma=self.sigma, links=links,
-                           deadline_misses=misses, malformed=malformed, profile=profile)
-        self.u, self.s, self.v, self.gain, self.sigma, self.count = [], [], [], [], [], 0
-        return msg
-
-
-@dataclass
-class StateBatch:
-    """Consecutive states of one agent not yet published (one ``StateSample`` when sent)."""
-
-    first: int = 0
-    count: int = 0
-    x: list[float] = field(default_factory=list)
-    z: list[float] = field(default_factory=list)
-
-    def add(self, k: int, x: Sequence[float], z: Sequence[float]) -> None:
-        if self.count == 0:
-            self.first = k
-        self.x.extend(x)
-        self.z.extend(z)
-        self.count += 1
-
-    def take(self, sender: int, h: float) -> pb.StateSample:
-        """The batch as one message (a single state stays a v1 message: no count, no h), emptied."""
-        batch = self.count > 1
-        msg = pb.StateSample(sender=sender, step=self.first, time=self.first * h, x=self.x, z=self.z,
-                             wall_time=time.time(), count=self.count if batch else 0, h=h if batch else 0.0)
-        self.x, self.z, self.count = [], [], 0
-        return msg
 
 
 class AgentNode:
@@ -146,7 +82,7 @@ class AgentNode:
         self.batch_size = 1  # states per StateSample
         self._batch = StateBatch()
         self._nz = len(self.robot.z)
-        self._wired: list[int] = []  # sorted ids of the wired neighbours
+        self.wired: list[int] = []  # sorted ids of the wired neighbours
         self.inbox = Inbox(scenario, agent_id)
         self.row: list[tuple[int, float]] = []
         self.sigma = 0
@@ -247,7 +183,7 @@ class AgentNode:
         for j in added:
             self.subs[j] = self.session.declare_subscriber(keys.state(self.run, j), zenoh.handlers.FifoChannel(4096))
             self.event("subscribe", hold, f"epoch {msg.epoch}: subscribed to agent {j}", [j])
-        self._wired = sorted(self.inbox.links)
+        self.wired = sorted(self.inbox.links)
         for j in added:
             self._sync_with(j)
         self.pending.append((int(msg.step), row, int(msg.graph_index)))
@@ -267,7 +203,7 @@ class AgentNode:
             for j in self.inbox.unwire([j for j, _ in row]):
                 self.subs.pop(j).undeclare()
                 self.event("unsubscribe", k, f"unsubscribed from agent {j}", [j])
-            self._wired = sorted(self.inbox.links)
+            self.wired = sorted(self.inbox.links)
 
     # --- publishing -----------------------------------------------------------------------------
 
@@ -307,45 +243,7 @@ class AgentNode:
         none when :mod:`agents.admission` rejects it (counted there)."""
         return self.admission.state(j, acl.agent_role(j), sample, expected)
 
-    def _receive_lockstep(self, k: int) -> None:
-        """Block until every wired neighbour's samples up to ``k - L`` (and at least its link's
-        first sample) are in the inbox."""
-        need = k - self.lookahead
-        links, prof = self.inbox.links, self.profile
-        for j in self._wired:
-            buf = links[j]
-            target = need if need > buf.start else buf.start
-            if buf.last_pushed >= target:
-                continue
-            handler = self.subs[j].handler
-            while buf.last_pushed < target:
-                sample = handler.recv()
-                prof.lap("wait_neighbours")
-                prof.received += 1
-                for m, z in self.accept(j, sample, max(buf.last_pushed + 1, buf.start)):
-                    buf.push(m, z)
-                prof.lap("decode")
-
     # --- loops ----------------------------------------------------------------------------------
-
-    def step_once(self, k: int, close: bool = True) -> None:
-        """One lockstep step; ``close`` sends the state batch with ``x_k`` in it."""
-        prof = self.profile
-        self.k = k
-        self.apply_due_switches(k)
-        prof.lap("control")
-        self.publish_state(k, close)
-        if self._wired:
-            self._receive_lockstep(k)
-        nbrs = self.inbox.neighbours(k, self.row)
-        prof.lap("other")
-        rec = self.robot.step(k, nbrs)
-        prof.lap("controller")
-        prof.steps += 1
-        self.telemetry.add(rec, self.sigma)
-        if self.telemetry.count >= TELEMETRY_BATCH:
-            self.flush_telemetry()
-        prof.lap("telemetry")
 
     def _wait_for_peers(self, timeout: float = 60.0) -> None:
         """Wait until every agent's liveliness token is visible from here: with a full mesh of
@@ -373,35 +271,6 @@ class AgentNode:
                 last = time.monotonic()
             self.poll_ctl(block=True)
 
-    def run_lockstep(self) -> None:
-        n = self.scenario.n_steps
-        k = 0
-        self.announce_ready(lambda: self.grant > 0)
-        prof = self.profile
-        prof.start()
-        first = True  # the first step of a granted window
-        while k < n:
-            if k >= self.grant:
-                while k >= self.grant:
-                    self.poll_ctl(block=True)
-                prof.lap("wait_grant")
-                first = True
-            self.poll_ctl(block=False)
-            prof.lap("control")
-            self.step_once(k, close=first or k + 1 >= self.grant)
-            first = False
-            k += 1
-            if k == self.grant:
-                self.flush_telemetry()
-                self.status(pb.AgentStatus.REACHED, k)
-                prof.lap("telemetry")
-        self.flush_telemetry()
-        self.status(pb.AgentStatus.DONE, n)
-        self.finished = True
-        # Wait for the orchestrator's stop so nothing is torn down while others still read us.
-        while True:
-            self.poll_ctl(block=True)
-
     def close(self) -> None:
         for sub in self.subs.values():
             sub.undeclare()
@@ -410,52 +279,3 @@ class AgentNode:
         self._ping.undeclare()
         self._token.undeclare()
         self.robot.close()
-
-
-def _watchdog(node: AgentNode) -> None:
-    """End the process if it cannot finish within STOP_GRACE of a stop (e.g. blocked on a dead peer)."""
-    node.stop_requested.wait()
-    time.sleep(STOP_GRACE)
-    os._exit(0 if node.finished else 3)
-
-
-class Terminated(Exception):
-    """SIGTERM: the process is asked to end (``docker stop``, the orchestrator's clean-up)."""
-
-
-def _on_sigterm(signum: int, frame: FrameType | None) -> None:
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second one must not cut the clean-up short
-    raise Terminated()
-
-
-def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str,
-          zid_of_role: Callable[[str], str] | None = None, rt_priority: int = 0) -> int:
-    """Run one agent until the orchestrator stops it; the process exit code."""
-    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role)
-    node.rt_priority = rt_priority
-    threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
-    signal.signal(signal.SIGTERM, _on_sigterm)
-    orchestrator = OrchestratorWatch(session, run, terminate_self(f"agent {agent_id}", node.stop_requested))
-    try:
-        if clock == "realtime":
-            from agents.realtime import run_realtime
-
-            run_realtime(node)
-        else:
-            node.run_lockstep()
-    except Stopped as stop:
-        node.flush_telemetry()
-        return 1 if stop.error else 0
-    except Terminated:
-        node.stop_requested.set()  # the watchdog ends a process that cannot close in time
-        return 0 if node.finished else 143
-    except (AgentFault, PlantError) as fault:
-        node.flush_telemetry()
-        node.status(pb.AgentStatus.ERROR, node.k, message=str(fault))
-        node.event("fault", node.k, str(fault), [agent_id])
-        return 2
-    finally:
-        time.sleep(LINGER)  # let the last samples leave before the session goes
-        orchestrator.close()
-        node.close()
-    return 0

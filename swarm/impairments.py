@@ -225,14 +225,26 @@ class LinkStats:
             "max_age_steps": self.age_max,
         }
 
+    def used(self, age: int) -> None:
+        """A step used a sample ``age`` steps old."""
+        self.steps += 1
+        self.age_sum += age
+        self.age_max = max(self.age_max, age)
+
 
 class LinkBuffer:
-    """Receiver-side buffer of one wired link applying a :class:`LinkModel` (lockstep)."""
+    """Receiver-side buffer of one wired link applying a :class:`LinkModel`.
+
+    Lockstep: :meth:`push` every sample in order, :meth:`select` at step ``k`` (delay in steps).
+    Realtime: :meth:`arrive` a sample when it comes off the wire at wall time ``now``, released
+    ``d(m) h`` seconds later; :meth:`latest` is the newest released one (zero-order hold). One
+    buffer serves one clock; both count into the same :class:`LinkStats`.
+    """
 
     def __init__(self, model: LinkModel, start: int) -> None:
         self.model = model
         self.start = start
-        self._pending: list[tuple[int, int, Any]] = []  # heap of (arrival step, m, payload)
+        self._pending: list[tuple[float, int, Any]] = []  # heap of (arrival step or wall time, m, payload)
         self._current: tuple[int, Any] | None = None
         self.stats = LinkStats()
         self.last_pushed = start - 1
@@ -257,17 +269,35 @@ class LinkBuffer:
 
         Needs every sample ``m <= k`` to have been pushed already.
         """
+        best = self._release(k)
+        if best is None:
+            raise RuntimeError(f"link {self.model.src}->{self.model.dst}: no sample at step {k}")
+        self.stats.used(k - best[0])
+        return best
+
+    def arrive(self, m: int, payload: Any, now: float, h: float) -> None:
+        """Realtime: the sample sent at step ``m`` came off the wire at wall time ``now``."""
+        self.stats.received += 1
+        delivered, delay = self.model.fate(m)
+        if not delivered and m != self.start:
+            self.stats.lost += 1
+            return
+        heapq.heappush(self._pending, (now + delay * h, m, payload))
+
+    def latest(self, k: int, now: float) -> tuple[int, Any] | None:
+        """Realtime: ``(m, payload)`` of the newest sample released by wall time ``now``, or None yet."""
+        best = self._release(now)
+        if best is not None:
+            self.stats.used(max(0, k - best[0]))  # a sender ahead of us gives age 0
+        return best
+
+    def _release(self, until: float) -> tuple[int, Any] | None:
+        """The newest sample of those due by ``until`` and the current one; it becomes current."""
         best = self._current
         pending = self._pending
-        while pending and pending[0][0] <= k:  # arrived by now; an older one than best is stale
+        while pending and pending[0][0] <= until:  # arrived by now; an older one than best is stale
             _, m, payload = heapq.heappop(pending)
             if best is None or m > best[0]:
                 best = (m, payload)
-        if best is None:
-            raise RuntimeError(f"link {self.model.src}->{self.model.dst}: no sample at step {k}")
         self._current = best
-        age = k - best[0]
-        self.stats.steps += 1
-        self.stats.age_sum += age
-        self.stats.age_max = max(self.stats.age_max, age)
         return best

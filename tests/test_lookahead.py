@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from agents.node import StateBatch
+from agents.state_batch import StateBatch
 from swarm import wire
 from swarm.impairments import LinkParams, NetworkChange, NetworkSpec
 from swarm.proto import swarm_pb2 as pb

@@ -1,0 +1,84 @@
+"""The lockstep clock: an agent computes step ``k`` as soon as its links have the samples they promise.
+
+Step ``k``: publish ``x_k``; read every wired neighbour's samples up to ``k - L`` (blocking, in
+neighbour order; Zenoh keeps each publisher's order); let the link models pick what arrives;
+compute and step. The data is the synchronisation: no barrier per step, only grants at events.
+``L`` is the grant's lookahead (see :mod:`agents.node` for the batching it allows).
+"""
+
+from __future__ import annotations
+
+from agents.node import AgentNode
+from agents.telemetry import TELEMETRY_BATCH
+from swarm.proto import swarm_pb2 as pb
+
+
+def run_lockstep(node: AgentNode) -> None:
+    """Compute the steps the orchestrator grants, as soon as the neighbours' samples are in."""
+    n = node.scenario.n_steps
+    k = 0
+    node.announce_ready(lambda: node.grant > 0)
+    prof = node.profile
+    prof.start()
+    first = True  # the first step of a granted window
+    while k < n:
+        if k >= node.grant:
+            while k >= node.grant:
+                node.poll_ctl(block=True)
+            prof.lap("wait_grant")
+            first = True
+        node.poll_ctl(block=False)
+        prof.lap("control")
+        step_once(node, k, close=first or k + 1 >= node.grant)
+        first = False
+        k += 1
+        if k == node.grant:
+            node.flush_telemetry()
+            node.status(pb.AgentStatus.REACHED, k)
+            prof.lap("telemetry")
+    node.flush_telemetry()
+    node.status(pb.AgentStatus.DONE, n)
+    node.finished = True
+    # Wait for the orchestrator's stop so nothing is torn down while others still read us.
+    while True:
+        node.poll_ctl(block=True)
+
+
+def step_once(node: AgentNode, k: int, close: bool = True) -> None:
+    """One lockstep step; ``close`` sends the state batch with ``x_k`` in it."""
+    prof = node.profile
+    node.k = k
+    node.apply_due_switches(k)
+    prof.lap("control")
+    node.publish_state(k, close)
+    if node.wired:
+        _receive(node, k)
+    nbrs = node.inbox.neighbours(k, node.row)
+    prof.lap("other")
+    rec = node.robot.step(k, nbrs)
+    prof.lap("controller")
+    prof.steps += 1
+    node.telemetry.add(rec, node.sigma)
+    if node.telemetry.count >= TELEMETRY_BATCH:
+        node.flush_telemetry()
+    prof.lap("telemetry")
+
+
+def _receive(node: AgentNode, k: int) -> None:
+    """Block until every wired neighbour's samples up to ``k - L`` (and at least its link's
+    first sample) are in the inbox."""
+    need = k - node.lookahead
+    links, prof = node.inbox.links, node.profile
+    for j in node.wired:
+        buf = links[j]
+        target = need if need > buf.start else buf.start
+        if buf.last_pushed >= target:
+            continue
+        handler = node.subs[j].handler
+        while buf.last_pushed < target:
+            sample = handler.recv()
+            prof.lap("wait_neighbours")
+            prof.received += 1
+            for m, z in node.accept(j, sample, max(buf.last_pushed + 1, buf.start)):
+                buf.push(m, z)
+            prof.lap("decode")

@@ -1,0 +1,71 @@
+"""One agent process's life: its node and loop (lockstep or realtime), a stop watchdog, SIGTERM, the exit code."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from types import FrameType
+
+import zenoh
+
+from agents.lockstep import run_lockstep
+from agents.node import AgentNode, Stopped
+from agents.realtime import run_realtime
+from agents.robot import AgentFault
+from agents.run_watch import OrchestratorWatch, terminate_self
+from plant_fmu.errors import PlantError
+from swarm.proto import swarm_pb2 as pb
+from swarm.scenario import Scenario
+
+STOP_GRACE = 2.0  # s the process may take to finish after a stop before the watchdog ends it
+LINGER = 0.1  # s to wait after the last publication before closing the session
+
+
+def _watchdog(node: AgentNode) -> None:
+    """End the process if it cannot finish within STOP_GRACE of a stop (e.g. blocked on a dead peer)."""
+    node.stop_requested.wait()
+    time.sleep(STOP_GRACE)
+    os._exit(0 if node.finished else 3)
+
+
+class Terminated(Exception):
+    """SIGTERM: the process is asked to end (``docker stop``, the orchestrator's clean-up)."""
+
+
+def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second one must not cut the clean-up short
+    raise Terminated()
+
+
+def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str,
+          zid_of_role: Callable[[str], str] | None = None, rt_priority: int = 0) -> int:
+    """Run one agent until the orchestrator stops it; the process exit code."""
+    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role)
+    node.rt_priority = rt_priority
+    threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    orchestrator = OrchestratorWatch(session, run, terminate_self(f"agent {agent_id}", node.stop_requested))
+    try:
+        if clock == "realtime":
+            run_realtime(node)
+        else:
+            run_lockstep(node)
+    except Stopped as stop:
+        node.flush_telemetry()
+        return 1 if stop.error else 0
+    except Terminated:
+        node.stop_requested.set()  # the watchdog ends a process that cannot close in time
+        return 0 if node.finished else 143
+    except (AgentFault, PlantError) as fault:
+        node.flush_telemetry()
+        node.status(pb.AgentStatus.ERROR, node.k, message=str(fault))
+        node.event("fault", node.k, str(fault), [agent_id])
+        return 2
+    finally:
+        time.sleep(LINGER)  # let the last samples leave before the session goes
+        orchestrator.close()
+        node.close()
+    return 0

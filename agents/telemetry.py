@@ -1,0 +1,46 @@
+"""An agent's controller signals, batched: ``TELEMETRY_BATCH`` steps per ``Telemetry`` message."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from agents.robot import StepRecord
+from swarm.proto import swarm_pb2 as pb
+
+TELEMETRY_BATCH = 100  # steps per Telemetry message
+
+
+@dataclass
+class TelemetryBuffer:
+    """Accumulates per-step controller signals into Telemetry batches."""
+
+    sender: int
+    h: float
+    first: int = 0
+    u: list[float] = field(default_factory=list)
+    s: list[float] = field(default_factory=list)
+    v: list[float] = field(default_factory=list)
+    gain: list[float] = field(default_factory=list)
+    sigma: list[int] = field(default_factory=list)
+    count: int = 0
+    m: int = 0
+
+    def add(self, rec: StepRecord, sigma: int) -> None:
+        if self.count == 0:
+            self.first = rec.k
+        out = rec.out
+        self.m = len(out.u)
+        self.u.extend(out.u)
+        self.s.extend(out.s)
+        self.v.extend(out.v)
+        self.gain.extend(out.gain or (math.nan,) * self.m)
+        self.sigma.append(sigma)
+        self.count += 1
+
+    def take(self, links: list[pb.LinkStat], misses: int, malformed: int, profile: pb.Profile) -> pb.Telemetry:
+        msg = pb.Telemetry(sender=self.sender, first_step=self.first, time=self.first * self.h, count=self.count,
+                           m=self.m, u=self.u, s=self.s, v=self.v, gain=self.gain, sigma=self.sigma, links=links,
+                           deadline_misses=misses, malformed=malformed, profile=profile)
+        self.u, self.s, self.v, self.gain, self.sigma, self.count = [], [], [], [], [], 0
+        return msg
