@@ -1,6 +1,6 @@
 """A process's per-run credential: read from the run's credentials folder, applied to its Zenoh config.
 
-The folder (made by ``orchestrator.credentials.generate``; ``up`` puts it in ``OUT/secrets``) holds
+The folder (made by ``orchestrator.run.credentials.generate``; ``up`` puts it in ``OUT/secrets``) holds
 one certificate, key and password per role. A process names the folder (``--credentials DIR`` or
 ``SWARM_CREDENTIALS``) and knows its own role; :meth:`Credential.apply` then sets
 

@@ -38,9 +38,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import zenoh  # noqa: E402
 
 from agents.session import config  # noqa: E402
-from orchestrator.recorder import Recorder  # noqa: E402
-from orchestrator.recording import iter_messages, read_metadata  # noqa: E402
-from orchestrator.router import free_port  # noqa: E402
+from orchestrator.record.recorder import Recorder  # noqa: E402
+from orchestrator.record.recording import iter_messages, read_metadata  # noqa: E402
+from orchestrator.run.router import free_port  # noqa: E402
 from swarm import keys  # noqa: E402
 from swarm.proto import swarm_pb2 as pb  # noqa: E402
 
@@ -167,7 +167,8 @@ def run_once(intake: str, opts: argparse.Namespace, workdir: Path) -> dict[str, 
             sub = router.declare_subscriber(keys.everything(run), count)
         elif intake == "process":
             rec_proc = subprocess.Popen(
-                [sys.executable, "-m", "orchestrator.recorder", "--run", run, "--connect", endpoint, "--out", str(out)],
+                [sys.executable, "-m", "orchestrator", "record", "--run", run, "--connect", endpoint,
+                 "--out", str(out)],
                 stdout=subprocess.PIPE,
                 text=True,
                 cwd=Path(__file__).resolve().parent.parent,
@@ -261,7 +262,7 @@ def main() -> int:
         "--intake",
         default="all",
         choices=("fifo", "callback", "process", "all"),
-        help="fifo/callback: Recorder on the router session; process: `python -m orchestrator.recorder` as a client",
+        help="fifo/callback: Recorder on the router session; process: `python -m orchestrator record` as a client",
     )
     p.add_argument("--rate", type=float, default=0.0, help="total publish rate (msg/s), 0 = flat out")
     p.add_argument("--repeat", type=int, default=1)

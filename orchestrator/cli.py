@@ -11,18 +11,18 @@ import sys
 from collections.abc import Sequence
 
 COMMANDS = {
-    "up": ("orchestrator.up", "run the swarm: one process per robot over Zenoh, recorded to MCAP"),
-    "reference": ("orchestrator.reference_cli", "run the whole loop in one process (the yardstick)"),
-    "check": ("orchestrator.check_cli", "report the paper's design conditions for a scenario"),
-    "impair": ("orchestrator.impair", "change a running swarm's emulated impairments"),
-    "record": ("orchestrator.recorder", "record swarm/<run>/** to MCAP (a process of its own)"),
-    "router": ("orchestrator.router", "a Zenoh router for a run"),
-    "bench": ("orchestrator.bench", "measure steps/s, real-time factor, memory, recorder throughput"),
-    "view": ("orchestrator.view", "turn a recording into a Rerun .rrd and open/serve it"),
-    "sweep": ("orchestrator.sweep", "the delay study: a grid of lockstep runs in parallel"),
-    "report": ("orchestrator.report", "metrics and paper-style figures of a recording or a sweep"),
-    "compose": ("orchestrator.compose", "generate a docker compose file for a scenario"),
-    "credentials": ("orchestrator.security", "make a run's credentials for processes started by hand"),
+    "up": ("orchestrator.run.up", "run the swarm: one process per robot over Zenoh, recorded to MCAP"),
+    "reference": ("orchestrator.run.reference_cli", "run the whole loop in one process (the yardstick)"),
+    "check": ("orchestrator.study.check_cli", "report the paper's design conditions for a scenario"),
+    "impair": ("orchestrator.run.impair", "change a running swarm's emulated impairments"),
+    "record": ("orchestrator.record.recorder", "record swarm/<run>/** to MCAP (a process of its own)"),
+    "router": ("orchestrator.run.router", "a Zenoh router for a run"),
+    "bench": ("orchestrator.run.bench", "measure steps/s, real-time factor, memory, recorder throughput"),
+    "view": ("orchestrator.view.view", "turn a recording into a Rerun .rrd and open/serve it"),
+    "sweep": ("orchestrator.study.sweep", "the delay study: a grid of lockstep runs in parallel"),
+    "report": ("orchestrator.study.report", "metrics and paper-style figures of a recording or a sweep"),
+    "compose": ("orchestrator.containers.compose", "generate a docker compose file for a scenario"),
+    "credentials": ("orchestrator.run.security", "make a run's credentials for processes started by hand"),
 }
 
 

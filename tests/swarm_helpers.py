@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator import reference
+from orchestrator.run import reference
 from swarm.scenario import Scenario, load
 from swarm.trajectory import Trajectory
 
@@ -57,7 +57,7 @@ def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:
 def wait_for_recorded_states(record: Path, agents: int, steps: int = 1, timeout: float = 120.0) -> None:
     """Wait until the recording (``PATH`` or its ``PATH.part`` while it is written) holds at least
     ``steps`` state samples of each of ``agents`` agents: the run has really started stepping."""
-    from orchestrator import recording
+    from orchestrator.record import recording
 
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import compose
-from orchestrator.compose import ComposeError, generate, paper_compose
+from orchestrator.containers import compose
+from orchestrator.containers.compose import ComposeError, generate, paper_compose
 
 REPO = Path(__file__).resolve().parents[1]
 IMAGE = os.environ.get("SWARM_DOCKER_IMAGE", "swarm")
@@ -48,7 +48,7 @@ def _load(name: str):
 def test_checked_in_compose_file_is_the_generators_output():
     assert (REPO / "docker" / "compose.yaml").read_text() == paper_compose(), (
         "docker/compose.yaml is stale: regenerate it with "
-        "python -c 'from orchestrator.compose import paper_compose; print(paper_compose(), end=\"\")' "
+        "python -c 'from orchestrator.containers.compose import paper_compose; print(paper_compose(), end=\"\")' "
         "> docker/compose.yaml")
 
 
@@ -251,7 +251,7 @@ class ComposeRun:
 
 
 def _latencies_ms(path: Path) -> dict[int, list[float]]:
-    from orchestrator import recording
+    from orchestrator.record import recording
 
     out: dict[int, list[float]] = {}
     for m in recording.iter_messages(path, kinds={"state"}):
@@ -262,7 +262,7 @@ def _latencies_ms(path: Path) -> dict[int, list[float]]:
 
 def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[int, float]:
     """Exit codes, the recording and the outputs of one finished compose run; median latency per agent."""
-    from orchestrator import recording
+    from orchestrator.record import recording
 
     assert done.returncode == 0, f"compose up exited {done.returncode}:\n{done.stdout[-4000:]}\n{done.stderr[-2000:]}"
     codes = run.exit_codes()
@@ -388,7 +388,7 @@ def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, d
         orchestrator = _run([*run.tool, "ps", "-q", "orchestrator"], 60).stdout.strip()
         waited = _run(["docker", "wait", orchestrator], 120)
         assert waited.stdout.strip() == "0", run.logs("orchestrator")[-3000:]
-        from orchestrator import recording
+        from orchestrator.record import recording
 
         states = recording.per_agent_states(run.data / "run.mcap")
         assert {a: len(v) for a, v in states.items()} == dict.fromkeys(range(4), N_STEPS)

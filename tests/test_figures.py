@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from orchestrator import figures
-from orchestrator.outputs import write_run_outputs
+from orchestrator.run.outputs import write_run_outputs
+from orchestrator.view import figures
 from swarm import metrics
 from swarm.trajectory import Trajectory
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import guards
+from orchestrator.run import guards
 from tests.swarm_helpers import REPO, kill_run, processes_of, up
 
 ROOMY = guards.Machine(mem_available=64 * 1024**3, nofile_soft=1024, nofile_hard=1 << 20, threads=1 << 20,

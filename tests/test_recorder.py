@@ -18,9 +18,9 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from agents.session import config
-from orchestrator import recording
-from orchestrator.recorder import Recorder, main, part_path
-from orchestrator.router import free_port
+from orchestrator.record import recording
+from orchestrator.record.recorder import Recorder, main, part_path
+from orchestrator.run.router import free_port
 from swarm import keys
 from swarm.proto import swarm_pb2 as pb
 
@@ -87,7 +87,7 @@ def _recorder_process(procs: list[subprocess.Popen[str]], endpoint: str, run: st
         [
             sys.executable,
             "-m",
-            "orchestrator.recorder",
+            "orchestrator.record.recorder",
             "--run",
             run,
             "--connect",

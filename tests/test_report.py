@@ -8,8 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import comparison, figures, reference, replay, report, scenarios, sweep, view_data
-from orchestrator.recording import read_attachments
+from orchestrator.record import replay
+from orchestrator.record.recording import read_attachments
+from orchestrator.run import reference, scenario_flags
+from orchestrator.study import comparison, report, sweep
+from orchestrator.view import figures, view_data
 from swarm import metrics
 from swarm import scenario as scenario_mod
 
@@ -52,7 +55,7 @@ def test_the_counterpart_of_a_recorded_paper_run_is_the_pt30_variant(recorded):
     table = tomllib.loads(recording_scenario_text(recorded))
     assert "variants" not in table
     rebuilt = comparison.counterpart_table(table)
-    paper = tomllib.loads(scenarios.paper_path().read_text())
+    paper = tomllib.loads(scenario_flags.paper_path().read_text())
     variant = scenario_mod.apply_variants(paper, ["pt30"], "paper.toml")
     for got, want in zip(rebuilt["followers"], variant["followers"], strict=True):
         assert got["plant"] == want["plant"] == "double-integrator"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from orchestrator.outcome import Outcome, existing, realtime_check
+from orchestrator.run.outcome import Outcome, existing, realtime_check
 from tests.swarm_helpers import up
 
 

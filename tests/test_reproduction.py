@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orchestrator import reference
-from orchestrator.scenarios import paper_path
+from orchestrator.run import reference
+from orchestrator.run.scenario_flags import paper_path
 from swarm import metrics
 from swarm.scenario import load
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import tomli_w
 
-from orchestrator.scenarios import paper_path
+from orchestrator.run.scenario_flags import paper_path
 from swarm import wiring
 from swarm.generate import generated
 from swarm.graphs import GENERATED_TOPOLOGIES

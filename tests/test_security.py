@@ -22,10 +22,10 @@ import zenoh
 
 from agents import session as session_mod
 from agents.credentials import Credential, CredentialError
-from orchestrator import recording
-from orchestrator.credentials import generate
-from orchestrator.router import free_port
-from orchestrator.security import INSECURE
+from orchestrator.record import recording
+from orchestrator.run.credentials import generate
+from orchestrator.run.router import free_port
+from orchestrator.run.security import INSECURE
 from swarm import keys
 from swarm.scenario import load
 from swarm.trajectory import Trajectory

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 import tomli_w
 
-from orchestrator import recording
-from orchestrator.replay import from_recording
+from orchestrator.record import recording
+from orchestrator.record.replay import from_recording
 from swarm import wiring
 from swarm.generate import generated
 from swarm.proto import swarm_pb2 as pb
@@ -125,7 +125,7 @@ def test_delay_jitter_and_loss_equal_reference_with_same_link_model(tmp_path: Pa
     assert all(doc["profile"][str(i)]["messages_published"] <= 2000 / 21 + 2 * 8 for i in (1, 2, 3))
     # The impairment did something: the trajectory differs from the ideal network's.
     ideal = load(out / "scenario.toml").with_overrides(network={"delay": 0.0, "jitter": 0.0, "loss": 0.0})
-    from orchestrator import reference
+    from orchestrator.run import reference
 
     assert not np.array_equal(swarm.x[1], reference.run(ideal).trajectory.x[1])
     # Followers reported emulated losses near 10 % on their links.
@@ -285,7 +285,7 @@ def test_a_signal_while_the_agents_start_leaks_nothing(tmp_path: Path, sig: int)
 def test_roles_that_are_not_children_of_up_end_when_it_is_killed(tmp_path: Path) -> None:
     """The compose layout on loopback: router, recorder and agents started by hand, `up --join`
     killed outright. They watch the orchestrator's liveliness token and end by themselves."""
-    from orchestrator.router import free_port
+    from orchestrator.run.router import free_port
 
     run, out = "t-gone", tmp_path / "gone"
     out.mkdir()
@@ -458,8 +458,8 @@ def test_scheduled_impairment_change_is_applied_recorded_and_reproducible(tmp_pa
 def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Path) -> None:
     from dataclasses import replace
 
-    from orchestrator import reference
-    from orchestrator.replay import network_from_recording
+    from orchestrator.record.replay import network_from_recording
+    from orchestrator.run import reference
 
     out = tmp_path / "live"
     proc = up_background("--duration", "4.0", "--run", "t-live", "--out", str(out), "--no-figures")
@@ -498,7 +498,7 @@ def _hand_started(run: str, scenario: Path, secrets: Path, recorder_out: Path | 
     containers would be) with credentials made by ``orchestrator credentials`` in ``secrets``;
     yields the flags that reach them (``--connect EP --credentials DIR``), checks that they exit
     with ``exit_code`` and stops whatever is left at the end."""
-    from orchestrator.router import free_port
+    from orchestrator.run.router import free_port
 
     endpoint = f"tls/127.0.0.1:{free_port()}"
     py = [sys.executable, "-m"]

@@ -6,8 +6,9 @@ import csv
 import numpy as np
 import pytest
 
-from orchestrator import critical, scenarios, sweep, sweep_grid, sweep_plots
-from orchestrator.sweep_store import COLUMNS, ResultFile, row_key
+from orchestrator.run import scenario_flags
+from orchestrator.study import critical, sweep, sweep_grid, sweep_plots
+from orchestrator.study.sweep_store import COLUMNS, ResultFile, row_key
 from swarm.scenario import ScenarioError
 
 SHORT = ["--duration", "0.3"]
@@ -131,7 +132,7 @@ def test_parallel_workers_give_the_same_rows(tmp_path, grid_dir):
 
 def test_pt30_selects_the_double_integrator_variant():
     p = argparse.ArgumentParser()
-    scenarios.add_arguments(p)
+    scenario_flags.add_arguments(p)
     args = p.parse_args(["--controller", "smc,pt30"])
     pt30, smc = sweep_grid.base_scenario(args, "pt30"), sweep_grid.base_scenario(args, "smc")
     assert {a.plant.name for a in pt30.followers} == {"double-integrator"} and pt30.controller.kind == "pt30"

@@ -11,8 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator import reference, sweep, theory
-from orchestrator.scenarios import scenario_dir
+from orchestrator.run import reference
+from orchestrator.run.scenario_flags import scenario_dir
+from orchestrator.study import sweep, theory
 from swarm.scenario import load
 
 STUDY = scenario_dir() / "delay-study.toml"

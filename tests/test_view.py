@@ -16,9 +16,11 @@ import pytest
 from mcap.reader import SeekingReader
 from rerun.chunk import RrdReader
 
-from orchestrator import recording, rerun_log, scenarios, view, view_data
-from orchestrator.rerun_layout import ERROR_NAMES
-from orchestrator.router import free_port
+from orchestrator.record import recording
+from orchestrator.run import scenario_flags
+from orchestrator.run.router import free_port
+from orchestrator.view import rerun_log, view, view_data
+from orchestrator.view.rerun_layout import ERROR_NAMES
 from swarm.scenario import load
 
 REPO = Path(__file__).resolve().parent.parent
@@ -168,10 +170,11 @@ def test_live_view_streams_a_running_swarm_and_ends_with_it(tmp_path):
         assert router.stdout.readline().startswith("ready")
         out = tmp_path / "run"
         scenario = tmp_path / "scenario.toml"
-        scenarios.write_resolved(load(scenarios.paper_path()).with_overrides(duration=1.0), scenario)
+        scenario_flags.write_resolved(load(scenario_flags.paper_path()).with_overrides(duration=1.0), scenario)
         rrd = tmp_path / "live.rrd"
-        live = subprocess.Popen([sys.executable, "-m", "orchestrator.live_view", "--run", "lv", "--connect", endpoint,
-                                 "--scenario", str(scenario), "--save", str(rrd)], cwd=REPO, text=True,
+        live = subprocess.Popen([sys.executable, "-m", "orchestrator.view.live_view", "--run", "lv",
+                                 "--connect", endpoint, "--scenario", str(scenario), "--save", str(rrd)],
+                                cwd=REPO, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         assert live.stdout.readline().startswith("ready")
         done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--duration", "1", "--connect", endpoint,

@@ -1,0 +1,1 @@
+"""Containers: the docker compose file of a scenario."""

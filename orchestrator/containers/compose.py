@@ -1,0 +1,446 @@
+"""``python -m orchestrator compose``: a docker compose file for any scenario, one container per robot.
+
+The generated file runs the swarm as separate containers on one compose network, each with its
+own address: the Zenoh ``router``, the ``recorder``, the ``leader``, ``follower-1`` ..
+``follower-N`` and the ``orchestrator`` (``up --join``: it finds the agents by their liveliness
+tokens, conducts the run, stops them and writes the outputs). The clock is lockstep unless
+realtime is asked for (``--clock realtime``): lockstep reproduces the paper on any machine, while
+the realtime clock at h = 1 ms misses most deadlines on a 2-core machine running 7 containers (such a
+run is reported invalid, exit code 4). Every role ends by itself when the run's orchestrator is
+gone (:mod:`agents.run_watch`). The scenario
+the agents run is written next to the compose file and mounted read-only; the recording and the
+metrics land in a host folder mounted at ``/data``. Every agent container may impair its own
+egress with ``tc netem`` (``docker/entrypoint.sh``; ``cap_add: [NET_ADMIN]``): from the
+``--netem-*`` flags, from the scenario's ``[docker.netem]`` table, or at ``up`` time from the
+environment (``NETEM_DELAY=20ms docker compose -f FILE up``).
+
+Security, as with ``up``: the generator makes the run's credentials in ``<name>.secrets/`` next to
+the file, one folder per role (``orchestrator.run.credentials.generate_per_role``: a container gets its
+own role's certificate, key and password and nothing else), mounted read-only at ``/credentials``
+(``SWARM_CREDENTIALS``); every link is mutual TLS, the router checks passwords and enforces the
+run's access rules. Generating again makes fresh credentials. ``--insecure`` writes a file without
+any (plain TCP)::
+
+    python -m orchestrator compose --agents 6 --topology ring --out runs/ring6/compose.yaml
+    docker compose -f runs/ring6/compose.yaml up --exit-code-from orchestrator
+    docker compose -f runs/ring6/compose.yaml down -v --remove-orphans
+
+The scenario's table ``[docker.netem]`` (``delay = "20ms"``, ``jitter = "5ms"``, ``loss = "1%"``,
+optionally ``agents = [1, 3]`` to impair only those agents) is read here; the scenario
+validation itself ignores the ``docker`` table. The flags win over the scenario.
+
+:func:`generate` is the pure text generator (the checked-in ``docker/compose.yaml`` is its output,
+see :func:`paper_compose`); :func:`main` is the command line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+ROUTER_PORT = 7447
+CREDENTIALS = "/credentials"  # where a container finds its role's credentials (read-only)
+_NETEM_TIME = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*(us|usec|ms|msec|s|sec)?\s*$")
+_NETEM_PERCENT = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*%?\s*$")
+_NETEM_KEYS = ("delay", "jitter", "loss")
+
+
+class ComposeError(ValueError):
+    """Bad input to the compose generator (the message names the culprit)."""
+
+
+# ---- a small YAML emitter for the fixed structure of a compose file ------------------------------------
+
+def _scalar(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    # A JSON string is a valid YAML double-quoted scalar.
+    return json.dumps(str(value))
+
+
+def _emit(value: Any, indent: int, out: list[str]) -> None:
+    pad = "  " * indent
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            nested = isinstance(item, list) and any(isinstance(v, Mapping | list) for v in item)
+            if (isinstance(item, Mapping) and item) or nested:
+                out.append(f"{pad}{key}:")
+                _emit(item, indent + 1, out)
+            elif isinstance(item, list):
+                out.append(f"{pad}{key}: [{', '.join(_scalar(v) for v in item)}]")
+            elif isinstance(item, Mapping):
+                out.append(f"{pad}{key}: {{}}")
+            else:
+                out.append(f"{pad}{key}: {_scalar(item)}")
+    elif isinstance(value, list):
+        for item in value:
+            if isinstance(item, Mapping):
+                sub: list[str] = []
+                _emit(item, indent + 1, sub)
+                out.append(f"{pad}- {sub[0].lstrip()}")
+                out.extend(sub[1:])
+            else:
+                out.append(f"{pad}- {_scalar(item)}")
+    else:
+        out.append(f"{pad}{_scalar(value)}")
+
+
+def to_yaml(doc: Mapping[str, Any]) -> str:
+    """YAML text of nested dicts, lists and scalars (block mappings, flow lists of scalars)."""
+    out: list[str] = []
+    _emit(doc, 0, out)
+    return "\n".join(out) + "\n"
+
+
+# ---- netem -------------------------------------------------------------------------------------------
+
+def check_netem(netem: Mapping[str, Any] | None, where: str = "netem.") -> dict[str, Any]:
+    """Validate a netem table (``delay``/``jitter`` like ``20ms``, ``loss`` like ``1%``, ``agents``).
+
+    ``where`` prefixes the key in error messages (``"docker.netem."``, or ``"--netem-"`` for flags).
+    """
+    if not netem:
+        return {}
+    if not isinstance(netem, Mapping):
+        raise ComposeError(f"{where.rstrip('.-')}: must be a table like {{delay = \"20ms\"}}, got {netem!r}")
+    unknown = set(netem) - {*_NETEM_KEYS, "agents"}
+    if unknown:
+        raise ComposeError(f"{where.rstrip('.-')}: unknown keys {sorted(unknown)}; "
+                           "allowed: delay, jitter, loss, agents")
+    out: dict[str, Any] = {}
+    for key in ("delay", "jitter"):
+        if netem.get(key) not in (None, ""):
+            text = str(netem[key])
+            if not _NETEM_TIME.match(text):
+                raise ComposeError(f"{where}{key}: {text!r} is not a netem time like 20ms, 1.5s or 500us")
+            out[key] = text.replace(" ", "")
+    if netem.get("loss") not in (None, ""):
+        text = str(netem["loss"])
+        if not _NETEM_PERCENT.match(text) or float(text.strip().rstrip("%")) > 100:
+            raise ComposeError(f"{where}loss: {text!r} is not a percentage like 1%")
+        out["loss"] = text.replace(" ", "") if text.strip().endswith("%") else f"{text.strip()}%"
+    if "jitter" in out and "delay" not in out:
+        raise ComposeError(f"{where}jitter: netem needs a delay with a jitter (e.g. delay 20ms jitter 5ms)")
+    if netem.get("agents") is not None:
+        agents = netem["agents"]
+        if not isinstance(agents, list) or not all(isinstance(a, int) and a >= 0 for a in agents):
+            raise ComposeError(f"{where}agents: must be a list of agent ids, got {agents!r}")
+        out["agents"] = sorted(set(agents))
+    return out
+
+
+# ---- the compose document ---------------------------------------------------------------------------
+
+def _env_default(name: str, default: str) -> str:
+    """``${NAME:-default}``: compose takes the value from the environment of ``up`` if set."""
+    return f"${{{name}:-{default}}}"
+
+
+def generate(
+    scenario_path: str,
+    n_followers: int,
+    topology: str = "paper",
+    run_id: str = "compose",
+    image: str = "swarm",
+    out_dir: str = "./runs/compose",
+    netem: Mapping[str, Any] | None = None,
+    *,
+    clock: str = "lockstep",
+    router_port: int = ROUTER_PORT,
+    publish_router: str | None = None,
+    variables: bool = True,
+    stop_grace_s: int = 30,
+    secrets_dir: str | None = None,
+) -> str:
+    """The YAML text of a compose file for a swarm of one leader and ``n_followers`` followers.
+
+    ``scenario_path`` and ``out_dir`` are host paths as compose resolves them (relative paths are
+    relative to the compose file's folder). ``netem`` (``delay``, ``jitter``, ``loss``, optional
+    ``agents``) becomes each agent container's default ``NETEM_*`` environment. With
+    ``variables`` the image, run id, output folder and netem settings are ``${VAR:-default}``
+    references, so ``SWARM_IMAGE``, ``SWARM_RUN``, ``SWARM_OUT``, ``NETEM_DELAY``, ... in the
+    environment of ``docker compose up`` override them. ``publish_router`` (e.g. ``"7447"`` or
+    ``"127.0.0.1:7447"``) publishes the router's port on the host, for agents on other hosts.
+    ``secrets_dir`` (a host path like ``scenario_path``) holds one credentials folder per role,
+    mounted read-only at ``/credentials`` in that role's container; None: an insecure swarm.
+    """
+    if n_followers < 1:
+        raise ComposeError(f"n_followers must be at least 1, got {n_followers}")
+    if clock not in ("realtime", "lockstep"):
+        raise ComposeError(f"clock must be realtime or lockstep, got {clock!r}")
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", run_id):
+        raise ComposeError(f"run id {run_id!r} must be 1-64 characters of A-Z a-z 0-9 _ -")
+    netem = check_netem(netem)
+    var = _env_default if variables else (lambda _name, default: default)
+    img = var("SWARM_IMAGE", image)
+    # The credentials' access rules name the run: a secure file fixes its run id.
+    run = run_id if secrets_dir else var("SWARM_RUN", run_id)
+    data = var("SWARM_OUT", out_dir)
+    scheme = "tls" if secrets_dir else "tcp"
+    endpoint = f"{scheme}/router:{router_port}"
+    scenario = "/scenario/scenario.toml"
+    scenario_mount = f"{scenario_path}:{scenario}:ro"
+    data_mount = f"{data}:/data"
+    router_env = {"SWARM_ROUTER": var("SWARM_ROUTER", "")} if variables else {}
+    common: dict[str, Any] = {"image": img, "init": True, "networks": ["swarm"]}
+
+    def secured(service: dict[str, Any], role: str) -> dict[str, Any]:
+        """The service with its role's credentials (a read-only folder), or unchanged when insecure."""
+        if secrets_dir:
+            service["volumes"] = [*service.get("volumes", []), f"{secrets_dir}/{role}:{CREDENTIALS}:ro"]
+            service["environment"] = {**service.get("environment", {}), "SWARM_CREDENTIALS": CREDENTIALS}
+        return service
+
+    services: dict[str, Any] = {}
+    router: dict[str, Any] = {
+        **common,
+        "command": ["python", "-m", "orchestrator", "router", "--listen", f"{scheme}/0.0.0.0:{router_port}",
+                    "--run", run, "--exit-after-stop", "15"],
+    }
+    if publish_router and not re.fullmatch(r"(\d{1,3}(\.\d{1,3}){3}:)?\d{1,5}", publish_router):
+        raise ComposeError(f"publish_router {publish_router!r} must be PORT or IP:PORT, e.g. 7447 or 0.0.0.0:7447")
+    if publish_router:
+        # "7447" or "127.0.0.1:7447": the host side of the mapping.
+        router["ports"] = [f"{publish_router}:{router_port}"]
+    services["router"] = secured(router, "router")
+
+    # Start-up: the router first; the orchestrator and the recorder connect as soon as it listens
+    # (their sessions wait for it); each agent waits in its entrypoint until the recorder's
+    # subscription to swarm/<run>/** reaches the router (docker/wait_for_subscriber.py, on a key
+    # that only the recorder matches), so the recording holds every agent from its first message.
+    # No healthchecks: they would `docker exec` into the containers every second of the run.
+    services["orchestrator"] = secured({
+        **common,
+        "command": ["python", "-m", "orchestrator", "up", "--join", "--no-record", "--record", "/data/run.mcap",
+                    "--run", run, "--scenario", scenario, "--connect", endpoint, "--clock", clock,
+                    "--out", "/data", *([] if secrets_dir else ["--insecure"])],
+        "volumes": [scenario_mount, data_mount],
+        # `compose up --abort-on-container-exit` stops every container once the first one exits (an agent,
+        # at the run's stop): the orchestrator still waits for the recording and writes its outputs
+        # (docker/entrypoint.sh, SWARM_TERM_GRACE), the other agents still end by themselves.
+        "environment": {**router_env, "SWARM_TERM_GRACE": str(stop_grace_s - 5)},
+        "depends_on": ["router"],
+        "stop_grace_period": f"{stop_grace_s}s",
+    }, "orchestrator")
+    services["recorder"] = secured({
+        **common,
+        "command": ["python", "-m", "orchestrator", "record", "--run", run, "--connect", endpoint,
+                    "--out", "/data/run.mcap", "--scenario", scenario, "--check-sources",
+                    "--meta", f"security={'mtls+usrpwd+acl' if secrets_dir else 'insecure'}"],
+        "volumes": [scenario_mount, data_mount],
+        # It finalizes the MCAP by itself 0.5 s after the run's stop; a SIGTERM from an abort that
+        # lands while it exits must not turn a finished recording into exit code 143.
+        "environment": {**router_env, "SWARM_TERM_GRACE": "10"},
+        "depends_on": ["router"],
+        "stop_grace_period": f"{stop_grace_s}s",
+    }, "recorder")
+    wait_env = {"SWARM_WAIT_FOR": f"swarm/{run}/event/compose-probe", "SWARM_WAIT_CONNECT": endpoint}
+
+    for agent in range(n_followers + 1):
+        role = "leader" if agent == 0 else "follower"
+        name = "leader" if agent == 0 else f"follower-{agent}"
+        impaired = netem and ("agents" not in netem or agent in netem["agents"])
+        env: dict[str, Any] = {**router_env, **wait_env, "SWARM_TERM_GRACE": "5"}
+        if clock == "realtime":
+            env["SWARM_NICE"] = "-10"  # the entrypoint raises the agent's priority (see agents.priority)
+        for key in _NETEM_KEYS:
+            default = str(netem.get(key, "")) if impaired else ""
+            if variables or default:
+                env[f"NETEM_{key.upper()}"] = var(f"NETEM_{key.upper()}", default)
+        if variables:
+            env["NETEM_MODE"] = var("NETEM_MODE", "auto")
+        services[name] = secured({
+            **common,
+            "command": ["python", "-m", "agents", role, "--id", str(agent), "--run", run,
+                        "--scenario", scenario, "--connect", endpoint, "--clock", clock],
+            "volumes": [scenario_mount],
+            "environment": env,
+            # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.priority;
+            # Docker's cgroups allow no SCHED_FIFO here, so the loop runs at nice -10).
+            "cap_add": ["NET_ADMIN", "SYS_NICE"],
+            "depends_on": ["router", "recorder"],
+            "stop_grace_period": "10s",
+        }, f"agent-{agent}")
+
+    header = [
+        f"# A swarm run in containers: Zenoh router, recorder, leader, {n_followers} follower(s), orchestrator.",
+        f"# Topology {topology}, run id {run_id}, clock {clock}. Generated by `python -m orchestrator compose`.",
+        "#",
+        "#   docker compose -f THIS_FILE up --exit-code-from orchestrator   (docker-compose v1: the same)",
+        "#   docker compose -f THIS_FILE down -v --remove-orphans",
+        "#",
+        "# The run ends by itself: the agents exit at the run's stop, --exit-code-from (which implies",
+        "# --abort-on-container-exit) then stops the router and the recorder (which finalizes the MCAP on",
+        "# SIGTERM) and returns the orchestrator's exit code. Outputs: run.mcap, metrics.json,",
+        "# trajectories.csv in the /data folder.",
+    ]
+    if variables:
+        header += [
+            "#",
+            "# Environment of `up`: SWARM_IMAGE, SWARM_RUN, SWARM_OUT (host folder for /data: an absolute path),",
+            "# NETEM_DELAY / NETEM_JITTER / NETEM_LOSS / NETEM_MODE (each agent's own egress, needs",
+            "# NET_ADMIN; auto = tc netem, or the nfqueue delayer on kernels without sch_netem), and",
+            f"# SWARM_ROUTER={scheme}/HOST:7447 to use a router elsewhere (multi-host; with --no-deps).",
+        ]
+    if secrets_dir:
+        header += ["#", "# Security: mutual TLS + user/password + access control (default deny); each container",
+                   f"# mounts its own role's credentials from {secrets_dir}/<role> (made by the generator)."]
+    else:
+        header += ["#", "# Security: NONE (generated with --insecure): anyone who reaches the router may join,",
+                   "# publish and command the swarm."]
+    doc = {
+        "services": services,
+        "networks": {"swarm": {"driver": "bridge"}},
+    }
+    return "\n".join(header) + "\n\n" + to_yaml(doc)
+
+
+def paper_compose() -> str:
+    """The checked-in ``docker/compose.yaml``: the paper scenario from the repository, insecure (a
+    repository holds no credentials; ``python -m orchestrator compose`` makes a secure file)."""
+    return generate("../scenarios/paper.toml", 3, "paper", "compose", "swarm", "../runs/compose", None)
+
+
+# ---- command line -----------------------------------------------------------------------------------
+
+def _parser() -> argparse.ArgumentParser:
+    from orchestrator.run import scenario_flags
+
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator compose",
+        description="Generate a docker compose file for a scenario: one container per robot, the Zenoh "
+        "router, the recorder and the orchestrator, on one compose network.",
+        epilog="Then: docker compose -f FILE up --exit-code-from orchestrator",
+    )
+    scenario_flags.add_arguments(p)
+    c = p.add_argument_group("compose")
+    c.add_argument("--out", required=True, help="the compose file to write (the scenario goes next to it)")
+    c.add_argument("--run", default=None, help="run id (default: <scenario name>)")
+    c.add_argument("--image", default="swarm", help="image of every service (default swarm)")
+    c.add_argument("--data", default=None,
+                   help="host folder mounted at /data for the outputs (default runs/<run> next to the file)")
+    c.add_argument("--clock", choices=["realtime", "lockstep"], default="lockstep",
+                   help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
+                        "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)")
+    c.add_argument("--publish-router", default=None, metavar="[IP:]PORT",
+                   help="publish the router's port on the host, for agents on other hosts")
+    c.add_argument("--insecure", action="store_true",
+                   help="no credentials: plain TCP, no authentication, no access control (experiments only)")
+    c.add_argument("--no-variables", action="store_true",
+                   help="write plain values instead of ${VAR:-default} environment references")
+    n = p.add_argument_group("real network impairment (tc netem in each agent container, NET_ADMIN)")
+    n.add_argument("--netem-delay", default=None, help="e.g. 20ms")
+    n.add_argument("--netem-jitter", default=None, help="e.g. 5ms (needs --netem-delay)")
+    n.add_argument("--netem-loss", default=None, help="e.g. 1%%")
+    n.add_argument("--netem-agents", default=None, metavar="IDS",
+                   help="comma-separated agent ids to impair (default: every agent)")
+    return p
+
+
+def _netem_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    netem: dict[str, Any] = {}
+    for key in _NETEM_KEYS:
+        value = getattr(args, f"netem_{key}")
+        if value is not None:
+            netem[key] = value
+    if args.netem_agents is not None:
+        try:
+            netem["agents"] = [int(a) for a in args.netem_agents.split(",") if a.strip()]
+        except ValueError:
+            raise ComposeError(f"--netem-agents: {args.netem_agents!r} must be ids like 1,3") from None
+    return netem
+
+
+def _relative(path: Path, start: Path) -> str:
+    """``path`` as compose should see it from the compose file's folder (``./x`` or absolute)."""
+    try:
+        rel = path.resolve().relative_to(start.resolve())
+    except ValueError:
+        return str(path.resolve())
+    return f"./{rel.as_posix()}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Write the compose file and its scenario; print how to run it."""
+    from orchestrator.run import scenario_flags
+    from orchestrator.run.credentials import generate_per_role
+    from swarm.scenario import ScenarioError
+
+    args = _parser().parse_args(argv)
+    try:
+        scenario = scenario_flags.resolve(args)
+        out = Path(args.out)
+        if out.suffix not in (".yaml", ".yml"):
+            raise ComposeError(f"--out {args.out}: a compose file ends in .yaml or .yml")
+        run_id = args.run or scenario.name
+        folder = out.parent
+        scenario_file = folder / f"{out.stem}.scenario.toml"
+        # The flags win over the scenario's [docker.netem], key by key.
+        netem = check_netem({**scenario_netem_from(scenario.raw), **_netem_from_args(args)}, "--netem-")
+        data = Path(args.data) if args.data else folder / "runs" / run_id
+        secrets = folder / f"{out.stem}.secrets"
+        text = generate(
+            _relative(scenario_file, folder), len(scenario.agents) - 1, args.topology or "paper", run_id,
+            args.image, _relative(data, folder), netem or None, clock=args.clock,
+            publish_router=args.publish_router, variables=not args.no_variables,
+            secrets_dir=None if args.insecure else _relative(secrets, folder),
+        )
+    except (ScenarioError, ComposeError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    folder.mkdir(parents=True, exist_ok=True)
+    scenario_flags.write_resolved(scenario, scenario_file)
+    # Created here (as the invoking user) rather than by the Docker daemon (as root).
+    data.mkdir(parents=True, exist_ok=True)
+    if not args.insecure:
+        generate_per_role(secrets, run_id, len(scenario.agents))
+    out.write_text(text)
+    print(f"wrote {out} ({len(scenario.agents)} agents, run {run_id}) and {scenario_file}")
+    tool = " ".join(compose_command() or ["docker", "compose"])
+    print(f"run:      {tool} -f {out} up --exit-code-from orchestrator")
+    print(f"clean up: {tool} -f {out} down -v --remove-orphans")
+    print(f"outputs:  {data}/run.mcap, metrics.json, trajectories.csv")
+    print("security: " + ("NONE (--insecure)" if args.insecure else
+                          f"fresh credentials in {secrets}/<role> (mutual TLS, passwords, access rules)"))
+    return 0
+
+
+def scenario_netem_from(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``[docker.netem]`` table of a parsed scenario (empty if there is none)."""
+    docker = raw.get("docker", {})
+    if not isinstance(docker, Mapping):
+        raise ComposeError("scenario: docker: must be a table")
+    return check_netem(docker.get("netem"), "scenario: docker.netem.")
+
+
+def compose_command() -> list[str] | None:
+    """The compose tool of this machine: ``docker compose`` (v2) if it works, else ``docker-compose``
+    (v1, e.g. Debian's package), else None. Both take the same ``-f FILE up/down`` arguments."""
+    if shutil.which("docker"):
+        probe = subprocess.run(["docker", "compose", "version"], capture_output=True, text=True)
+        if probe.returncode == 0:
+            return ["docker", "compose"]
+    if shutil.which("docker-compose"):
+        return ["docker-compose"]
+    return None
+
+
+def services(text: str) -> Iterable[str]:
+    """The service names of a compose file written by :func:`generate` (for tests and tools)."""
+    in_services = False
+    for line in text.splitlines():
+        if line == "services:":
+            in_services = True
+        elif in_services and re.fullmatch(r"  [A-Za-z0-9_-]+:", line):
+            yield line.strip().rstrip(":")
+        elif in_services and line and not line.startswith(" "):
+            in_services = False

@@ -1,0 +1,78 @@
+"""``python -m orchestrator impair --run ID --connect EP --delay 30ms --loss 0.1``: change a run's
+emulated impairments while it runs.
+
+The request goes to the run's orchestrator (``swarm/<run>/ctl/impair``), which applies it at the
+next window boundary in lockstep (every 0.5 s of simulated time at most) or 100 ms ahead in
+realtime, announces it to every agent as a ``NetworkUpdate`` and records it. The defaults given
+here replace the run's default link impairment as a whole (an option not given is 0); ``--link``
+entries override single directed links.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+import zenoh
+
+from agents import credentials
+from agents import session as session_mod
+from orchestrator.run import scenario_flags
+from swarm import acl, keys, wire
+from swarm.impairments import Burst, ImpairmentError, LinkParams
+from swarm.proto import swarm_pb2 as pb
+from swarm.scenario import ScenarioError
+
+
+def request(args: argparse.Namespace) -> pb.NetworkUpdate:
+    net = scenario_flags.network_overrides(args)
+    burst = Burst(net["burst"]["p_gb"], net["burst"]["p_bg"]) if "burst" in net else None
+    default = LinkParams(net.get("delay", 0.0), net.get("jitter", 0.0), net.get("loss", 0.0), burst)
+    default.validate("impair")
+    links = [wire.link_impairment(0, 0, default, is_default=True)]
+    for link in net.get("links", []):
+        params = LinkParams(link["delay"], 0.0, link.get("loss", 0.0))
+        params.validate(f"impair --link {link['from']}:{link['to']}")
+        links.append(wire.link_impairment(link["from"], link["to"], params))
+    return pb.NetworkUpdate(sender=keys.ORCHESTRATOR_ID - 1, links=links)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m orchestrator impair", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--run", required=True, help="the run id (printed by up)")
+    p.add_argument("--connect", required=True, help="the run's Zenoh router, e.g. tcp/127.0.0.1:22291")
+    for flag in ("--delay", "--jitter", "--loss", "--burst", "--self-delay"):
+        p.add_argument(flag, default=None)
+    p.add_argument("--link", action="append", default=[], metavar="SRC:DST:DELAY[:LOSS]")
+    credentials.add_argument(p)
+    args = p.parse_args(argv)
+    try:
+        keys.check_run_id(args.run)
+        msg = request(args)
+        cfg, _ = session_mod.for_role(acl.OPERATOR, args.run, args.credentials, connect=[args.connect])
+    except (ScenarioError, ImpairmentError, ValueError) as exc:  # CredentialError is a ValueError
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        session = zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        print(f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
+              file=sys.stderr)
+        return 3
+    with session:
+        pub = session.declare_publisher(keys.ctl(args.run, "impair"), congestion_control=zenoh.CongestionControl.BLOCK)
+        deadline = time.monotonic() + 5.0
+        while not pub.matching_status.matching:
+            if time.monotonic() > deadline:
+                print(f"error: no orchestrator of run {args.run} is listening at {args.connect}", file=sys.stderr)
+                return 3
+            time.sleep(0.01)
+        pub.put(msg.SerializeToString())
+        time.sleep(0.2)  # let the sample leave before the session closes
+        pub.undeclare()
+    print(f"requested for run {args.run}: default {wire.link_params(msg.links[0]).describe()}"
+          + "".join(f"; link {lk.src}->{lk.dst} {wire.link_params(lk).describe()}" for lk in msg.links[1:]))
+    return 0

@@ -1,0 +1,439 @@
+"""``python -m orchestrator up``: a real swarm of processes on Zenoh, recorded to MCAP.
+
+Starts the run's Zenoh router (unless ``--connect`` names one), the recorder process (unless
+``--no-record``), one process per agent (unless ``--join``: then the agents are already running,
+e.g. in containers, and are found by their liveliness tokens), and conducts the run (lockstep or
+realtime). At the end it stops everything, waits for the recording to be finalized and rebuilds
+the trajectory from the recording — from what crossed the wire — for the metrics table,
+``trajectories.csv``, ``metrics.json`` and the figures.
+
+SIGTERM is handled like Ctrl-C: the swarm is stopped and the recording finalized. Every child
+ends itself within ~2 s if this process dies without cleaning up (even SIGKILL).
+
+A realtime run whose late steps exceed ``--max-late`` (default 1 %) of any agent's steps is not
+a result: it is reported as invalid (table, ``metrics.json``'s ``outcome``) and exits with 4.
+
+Exit codes: 0 done, 2 bad input, 3 a fault during the run (named in the message), 4 an invalid
+result (realtime deadlines missed), 130 Ctrl-C, 143 SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import secrets
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from agents import session as session_mod
+from agents.priority import DEFAULT_RT_PRIORITY
+from orchestrator.record import recording
+from orchestrator.record.replay import from_recording
+from orchestrator.run import guards, output_paths, rejections, scenario_flags, security, signals
+from orchestrator.run.conductor import Conductor, RunFault
+from orchestrator.run.launch import Processes
+from orchestrator.run.outcome import DEFAULT_MAX_LATE, Outcome, existing, realtime_check
+from orchestrator.run.outputs import write_run_outputs
+from orchestrator.run.progress import RunProgress
+from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_port
+from orchestrator.view import profile_report
+from plant_fmu import resolve_fmu
+from plant_fmu.errors import PlantError
+from swarm import acl, keys, metrics
+from swarm.scenario import Scenario, ScenarioError
+
+# Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
+AGENT_ENV = {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")} if os.environ.get(
+    "SWARM_AGENT_ZENOH_RUNTIME") else {}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    scenario_flags.add_arguments(p)
+    r = p.add_argument_group("run")
+    r.add_argument("--clock", choices=["lockstep", "realtime"], default=None, help="default: the scenario's")
+    r.add_argument("--rtf", type=float, default=None, help="real-time factor of the realtime clock")
+    r.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
+                   help="realtime clock: the agents' control loops run at SCHED_FIFO priority N where permitted "
+                        f"(root or CAP_SYS_NICE), else at nice -N (default {DEFAULT_RT_PRIORITY}; 0 = off)")
+    r.add_argument("--max-late", type=float, default=DEFAULT_MAX_LATE, metavar="FRACTION",
+                   help="realtime: the largest share of late steps of any agent for the run to count as a result "
+                        f"(default {DEFAULT_MAX_LATE:g}; above it the run is invalid, exit code 4)")
+    r.add_argument("--run", default=None, help="run id (default: <scenario>-<random>)")
+    r.add_argument("--out", default=None, help="output folder (default runs/<run>)")
+    r.add_argument("--record", default=None, help="MCAP path (default <out>/run.mcap)")
+    r.add_argument("--no-record", action="store_true", help="do not start a recorder (an external one records)")
+    r.add_argument("--recorder", choices=["router", "process"], default="router",
+                   help="where the run's own recorder lives with the run's own router: inside the router's "
+                        "process (default, no socket hop) or in a process of its own")
+    r.add_argument("--connect", default=None, help="use this Zenoh router instead of starting one")
+    r.add_argument("--network", choices=["router", "mesh"], default="router",
+                   help="router: every process is a client of the run's router (default); mesh: a full mesh of "
+                        "peers without a router")
+    r.add_argument("--join", action="store_true", help="do not launch agents: join those already running")
+    r.add_argument("--ready-timeout", type=float, default=60.0, help="seconds to wait for every agent")
+    r.add_argument("--hang-timeout", type=float, default=5.0, help="seconds without progress that are a fault")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--force", action="store_true",
+                   help="launch even when the resource guards (memory, file descriptors, threads, ports) refuse")
+    r.add_argument("--view", action="store_true",
+                   help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)")
+    security.add_arguments(p.add_argument_group("security (default: fresh per-run credentials in OUT/secrets)"))
+
+
+def _wait_for_line(log: Path, prefix: str, timeout: float, alive: Any) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if log.exists() and any(line.startswith(prefix) for line in log.read_text(errors="replace").splitlines()):
+            return
+        if not alive():
+            break
+        time.sleep(0.02)
+    raise RunFault(f"{log.stem} did not start: {log.read_text(errors='replace').strip()[-500:]}")
+
+
+class SwarmRun:
+    """Everything one ``up`` owns; :meth:`close` leaves nothing behind."""
+
+    def __init__(self, scenario: Scenario, args: argparse.Namespace) -> None:
+        self.scenario = scenario
+        self.args = args
+        self.run_id = args.run or f"{scenario.name}-{secrets.token_hex(3)}"
+        keys.check_run_id(self.run_id)
+        self.out = Path(args.out or Path("runs") / self.run_id)
+        # With --no-record an external recorder (e.g. a container) writes --record PATH.
+        self.own_recorder = not args.no_record
+        self.record: Path | None = Path(args.record) if args.record else (
+            self.out / "run.mcap" if self.own_recorder else None)
+        self.procs = Processes(self.out / "logs")
+        self.session: zenoh.Session | None = None
+        self.conductor: Conductor | None = None
+        self.token: zenoh.LivelinessToken | None = None
+        self.expected_exit: set[str] = set()
+        self.clock = scenario.clock
+        self.recorder_in_router = False  # the run's own router records (see start)
+        self._router_log_seen = 0  # bytes of the router's log already read
+        self.cpu: dict[str, float] = {}  # CPU seconds per process during the run proper (conduct)
+        # Made by secure(), once the guards and the output checks have passed (nothing is written before).
+        self.security: security.RunSecurity
+
+    def secure(self) -> None:
+        """The run's credentials (fresh ones in OUT/secrets unless told otherwise) or --insecure."""
+        self.security = security.prepare(self.args, self.run_id, self.out, len(self.scenario.agents))
+
+    # --- start-up -------------------------------------------------------------------------------
+
+    def _check_children(self) -> None:
+        if self.recorder_in_router:
+            self._check_router_recording()
+        for child in self.procs.exited():
+            if child.name not in self.expected_exit:
+                self.expected_exit.add(child.name)
+                # The recorder's (or its host router's) last line says which file it cannot write and why.
+                tail = child.tail(1 if child.name in ("recorder", "router") else 3)
+                agent = child.name.removeprefix("agent")
+                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
+                               [int(agent)] if agent.isdigit() else [])
+
+    def _check_router_recording(self) -> None:
+        """A recorder inside the router that cannot write says so in the router's log: a fault."""
+        log = self.procs.children["router"].log
+        try:
+            with log.open("rb") as f:
+                f.seek(self._router_log_seen)
+                new = f.read()
+        except OSError:
+            return
+        self._router_log_seen += len(new)
+        for line in new.decode(errors="replace").splitlines():
+            if line.startswith(RECORDING_FAILED):
+                raise RunFault(line.removeprefix(RECORDING_FAILED).strip())
+
+    def start(self) -> None:
+        sc = self.scenario
+        resolved = scenario_flags.write_resolved(sc, self.out / "scenario.toml")
+        for fmu in sorted({a.plant.fmu for a in sc.agents}):
+            resolve_fmu(fmu)  # build once here, not in every agent at the same time
+        endpoint = self.args.connect
+        mesh = self.args.network == "mesh" and endpoint is None
+        if mesh:
+            # A full mesh of peers, gossip off: agent i dials every agent j < i, the recorder and the
+            # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
+            ports = distinct_free_ports(len(sc.agents) + 2)
+            scheme = self.security.scheme
+            endpoint, record_ep = f"{scheme}/127.0.0.1:{ports[0]}", f"{scheme}/127.0.0.1:{ports[1]}"
+            agent_eps = [f"{scheme}/127.0.0.1:{p}" for p in ports[2:]]
+            self.session = zenoh.open(self._config("peer", listen=[endpoint], gossip=False))
+            recorder_net = ["--mode", "peer", "--listen", record_ep, "--connect", endpoint]
+
+            def agent_net(i: int) -> list[str]:
+                dial = [endpoint, record_ep, *agent_eps[:i]]
+                return ["--mode", "peer", "--listen", agent_eps[i], *(w for ep in dial for w in ("--connect", ep))]
+        else:
+            if endpoint is None:
+                endpoint = f"{self.security.scheme}/127.0.0.1:{free_port()}"
+                # The recorder lives in the router's process: it sees every routed sample by local
+                # delivery (no socket hop, one process fewer; measured with `bench`).
+                in_router = self.own_recorder and self.args.recorder == "router"
+                record = ["--record", str(self.record), "--scenario", str(resolved),
+                          "--meta", f"security={self.security.metadata()}"] if in_router else []
+                if record:
+                    assert self.record is not None
+                    self.record.parent.mkdir(parents=True, exist_ok=True)
+                    self.recorder_in_router = True
+                router = self.procs.start("router", ["-m", "orchestrator", "router", "--listen", endpoint,
+                                                     "--run", self.run_id, *record, *self.security.flags()])
+                _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
+            self.session = zenoh.open(self._config("client", connect=[endpoint]))
+            recorder_net = ["--connect", endpoint]
+
+            def agent_net(i: int) -> list[str]:
+                return ["--connect", endpoint]
+        self.endpoint = endpoint
+        creds = " ".join(self.security.flags())
+        print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
+              flush=True)
+        # The roles that are not our children (containers, other hosts) end when this token is gone.
+        self.token = self.session.liveliness().declare_token(keys.orchestrator_alive(self.run_id))
+        print(f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
+              f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`", flush=True)
+        self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
+                                   hang_timeout=self.args.hang_timeout)
+        if self.recorder_in_router:
+            self._wait_recorder(15.0)
+        elif self.record is not None and self.own_recorder:
+            self.record.parent.mkdir(parents=True, exist_ok=True)
+            self.procs.start("recorder", ["-m", "orchestrator", "record", "--run", self.run_id, *recorder_net,
+                                          "--out", str(self.record), "--scenario", str(resolved),
+                                          "--meta", f"security={self.security.metadata()}", "--check-sources",
+                                          *self.security.flags()])
+            self._wait_recorder(15.0)
+        if self.args.view:
+            self._start_live_view(endpoint, resolved, mesh)
+        if not self.args.join:
+            for agent in sc.agents:
+                self.procs.start(f"agent{agent.id}", [
+                    "-m", "agents", agent.role, "--id", str(agent.id), "--run", self.run_id,
+                    "--scenario", str(resolved), *agent_net(agent.id), "--clock", self.clock,
+                    "--rt-priority", str(self.args.rt_priority), *self.security.flags()], env=AGENT_ENV)
+        self.conductor.wait_ready(self.args.ready_timeout)
+
+    def _config(self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
+                gossip: bool | None = None) -> zenoh.Config:
+        """The orchestrator's own session: its role's credential (if any) and fixed session id."""
+        folder = str(self.security.folder) if self.security.folder else None
+        return session_mod.for_role(acl.ORCHESTRATOR, self.run_id, folder, mode, connect, listen, gossip)[0]
+
+    def _start_live_view(self, endpoint: str, scenario_file: Path, mesh: bool) -> None:
+        """The live Rerun view: a process of its own, niced, fed by ring channels (never slows the swarm)."""
+        if mesh:
+            raise RunFault("--view needs the router network (peers of a mesh do not relay to the viewer)")
+        if os.environ.get("DISPLAY"):
+            sink = ["--spawn"]
+        else:
+            sink = ["--save", str(self.out / "live.rrd")]
+            print(f"no display: the live view streams into {self.out / 'live.rrd'}; open it with "
+                  f"`rerun {self.out / 'live.rrd'}`", flush=True)
+        view = self.procs.start("live-view", ["-m", "orchestrator.view.live_view", "--run", self.run_id, "--connect",
+                                              endpoint, "--scenario", str(scenario_file), *sink,
+                                              *self.security.flags()])
+        _wait_for_line(view.log, "ready", 30.0, lambda: view.proc.poll() is None)
+
+    def _wait_recorder(self, timeout: float) -> None:
+        """Wait until the recorder's subscription to swarm/<run>/** reaches the router."""
+        assert self.session is not None
+        probe = self.session.declare_publisher(keys.event(self.run_id, "orchestrator-probe"))
+        try:
+            deadline = time.monotonic() + timeout
+            while not probe.matching_status.matching:
+                self._check_children()
+                if time.monotonic() > deadline:
+                    raise RunFault(f"the recorder did not subscribe within {timeout:g} s")
+                time.sleep(0.01)
+        finally:
+            probe.undeclare()
+
+    # --- the run --------------------------------------------------------------------------------
+
+    def conduct(self, progress: RunProgress) -> float:
+        assert self.conductor is not None
+        cpu_before, own_before = self.procs.cpu_seconds(), time.process_time()
+        started = time.perf_counter()
+        if self.clock == "realtime":
+            self.conductor.run_realtime(progress.update)
+        else:
+            self.conductor.run_lockstep(progress.update)
+        wall = time.perf_counter() - started
+        cpu_after = self.procs.cpu_seconds()
+        self.cpu = {name: round(cpu_after[name] - cpu_before.get(name, 0.0), 3) for name in sorted(cpu_after)}
+        self.cpu["orchestrator"] = round(time.process_time() - own_before, 3)
+        return wall
+
+    def close(self, reason: str, error: bool) -> None:
+        """Stop the agents, let the recorder finalize, stop the router; nothing is left behind."""
+        agents = [n for n in self.procs.children if n.startswith("agent")]
+        if self.conductor is not None:
+            with contextlib.suppress(zenoh.ZError):
+                self.conductor.stop(reason, error)
+        self.expected_exit.update(self.procs.children)
+        # Healthy agents exit on the Stop at once; after a fault some may be blocked on a dead peer.
+        if not self.procs.wait(agents, 0.7 if error else 3.0):
+            self.procs.terminate(agents, grace=0.5)
+        for name in ("recorder", "live-view"):  # both end on the Stop; SIGTERM makes them finish their file
+            if name in self.procs.children and not self.procs.wait([name], 1.5 if error else 5.0):
+                self.procs.terminate([name], grace=5.0)
+        if self.recorder_in_router:
+            # The router finishes the recording on the Stop (SIGTERM makes it finish at once).
+            router = self.procs.children["router"]
+            with contextlib.suppress(RunFault):
+                _wait_for_line(router.log, "recording finished", 1.5 if error else 5.0,
+                               lambda: router.proc.poll() is None)
+        if self.conductor is not None:
+            self.conductor.close()
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+        self.procs.terminate_all(grace=2.0)
+
+
+def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = False) -> Outcome:
+    """Metrics from the recording, the output files, and a summary printed to the terminal; the
+    run's outcome, judged invalid here when a realtime run missed too many deadlines."""
+    sc = run.scenario
+    assert run.record is not None
+    replay = from_recording(run.record, sc)
+    summary = metrics.summarize(replay.trajectory)
+    rejected = rejections.from_recording(run.record)
+    n = sc.n_steps
+    if run.clock == "realtime" and outcome.status == "ok":
+        outcome = realtime_check(replay.deadline_misses, replay.telemetry_steps, run.args.max_late) or outcome
+    in_recording = sum(recording.recorder_stats(run.record)[1].values()) or replay.malformed
+    # Published: each agent publishes its state before computing a step, so at least the steps its
+    # telemetry reports (the last batch is lost when it is killed) and at least what was recorded.
+    published = {i: max(steps, replay.states[i]) for i, steps in replay.telemetry_steps.items()}
+    extra = {
+        "run": run.run_id, "scenario": sc.name, "clock": run.clock, "seed": sc.seed, "h": sc.h,
+        "controller": sc.controller.kind, "network": {"default": sc.network.default.describe(),
+                                                      "self_delay": sc.network.self_delay},
+        **outcome.as_json(),
+        "wall_time_s": wall, "real_time_factor": (sc.duration / wall) if wall else None,
+        "steps_per_s": (n / wall) if wall else None,
+        # CPU of every process of the run while it ran (own children from /proc, launch excluded).
+        "cpu_s": run.cpu or None,
+        "cpu_per_step_us": (1e6 * sum(run.cpu.values()) / n) if run.cpu and wall else None,
+        "profile": {str(a): profile_report.summary(p) for a, p in sorted(replay.profiles.items())},
+        "recorded_states": replay.states, "published_states": published,
+        "received_states": replay.received,
+        "deadline_misses": replay.deadline_misses, "max_late": run.args.max_late if run.clock == "realtime" else None,
+        "malformed_recorded": in_recording + sum(replay.rejected.values()),
+        "malformed": {"in_recording": in_recording, "rejected_by_agents": replay.rejected},
+        "recording": str(run.record), "security": run.security.metadata(),
+        "rejected": rejections.as_json(rejected),
+        "lead_steps": run.conductor.lead if run.conductor else None,
+        "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
+    }
+    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
+                                banner=outcome.banner())
+    if not quiet:
+        print(outcome.banner() + metrics.format_table(summary))
+        if replay.profiles:
+            print(profile_report.format_table(replay.profiles))
+        print(rejections.format_table(rejected))
+        print(f"security: {run.security.describe()}")
+        line = f"recorded {sum(replay.states.values())} of {sum(published.values())} published state samples"
+        if wall:
+            line += f"; {n} steps in {wall:.2f} s wall = {n / wall:,.0f} steps/s, {sc.duration / wall:.2f}x real time"
+        if wall and run.cpu:
+            line += f"; CPU {sum(run.cpu.values()):.2f} s = {1e6 * sum(run.cpu.values()) / n:,.0f} µs per step"
+        if run.clock == "realtime":
+            line += f"; deadline misses per agent {replay.deadline_misses}"
+        print(line)
+        files = existing([run.record, written["trajectories"], written["metrics"]])
+        print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
+    return outcome
+
+
+def _guard(run: SwarmRun) -> None:
+    """Refuse (GuardError) a launch this machine cannot hold, unless --force."""
+    args, n = run.args, len(run.scenario.agents)
+    mesh = args.network == "mesh" and args.connect is None
+    launch = guards.Launch(agents=0 if args.join else n, run_agents=n, router=args.connect is None and not mesh,
+                           recorder=run.own_recorder, view=args.view, mesh=mesh)
+    for problem in guards.check(launch, force=args.force):
+        print(f"warning: --force: {problem}", file=sys.stderr)
+
+
+def _wait_finished(path: Path, timeout: float) -> None:
+    """Wait for an external recorder to finish ``path`` (it renames PATH.part when done)."""
+    deadline = time.monotonic() + timeout
+    while not path.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m orchestrator up", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(p)
+    args = p.parse_args(argv)
+    signals.stop_on_signals()
+    try:
+        scenario = scenario_flags.resolve(args)
+        if not 0.0 <= args.max_late <= 1.0:
+            raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
+        run = SwarmRun(scenario, args)
+        _guard(run)
+        output_paths.check_folder(run.out, "--out")
+        if run.record is not None and run.own_recorder:
+            output_paths.check_file(run.record, "--record" if args.record else "--out")
+        run.secure()
+    except (ScenarioError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    code, reason, wall = 0, "finished", None
+    outcome = Outcome("ok")
+    progress = RunProgress(scenario, enabled=sys.stderr.isatty())
+    try:
+        print(f"run {run.run_id}: {scenario.name}, {len(scenario.agents)} agents, {scenario.clock}, "
+              f"{scenario.duration:g} s at h = {scenario.h:g} s; output in {run.out}", flush=True)
+        run.start()
+        with progress:
+            wall = run.conduct(progress)
+    except RunFault as fault:
+        code, reason, outcome = 3, str(fault), Outcome.fault(str(fault), fault.agents)
+        print(f"error: {fault}", file=sys.stderr)
+    except PlantError as exc:
+        code, reason = 2, str(exc)
+        print(f"error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        code = signals.exit_code(exc)
+        reason = "terminated (SIGTERM)" if isinstance(exc, signals.Terminated) else "interrupted (Ctrl-C)"
+        print(f"{reason.split()[0]}: stopping the swarm", file=sys.stderr)
+    finally:
+        with signals.deferred(deliver=False):  # a second signal does not cut the clean-up short
+            run.close(reason, error=code != 0)
+    if code in (130, 143):
+        print(f"stopped; the recording is {run.record}" if run.record else "stopped", file=sys.stderr)
+        return code
+    if run.record is not None and not run.own_recorder:
+        _wait_finished(run.record, 30.0)
+    if run.record is not None and (run.record.exists() or run.record.with_name(run.record.name + ".part").exists()):
+        try:
+            outcome = report(run, wall if code == 0 else None, outcome)
+        except OSError as exc:  # e.g. the output folder's disk is full
+            print(f"error: cannot write {exc.filename or run.out}: {exc.strerror or exc}", file=sys.stderr)
+            code = code or 3
+        except Exception as exc:  # the run's own error matters more than a failed report
+            print(f"error: could not build the report from {run.record}: {exc}", file=sys.stderr)
+            code = code or 3
+        if code == 0 and outcome.status == "invalid":
+            print(f"error: {outcome.reason}", file=sys.stderr)
+            code = outcome.exit_code
+    elif code == 0 and run.record is not None:
+        print(f"error: the recording {run.record} is missing", file=sys.stderr)
+        code = 3
+    return code

@@ -1,0 +1,31 @@
+"""``python -m orchestrator check``: the paper's own design conditions for a scenario.
+
+Assumption 6 per graph, Theorem 1's graph condition, the k_i bound of eqs. (20)-(21) and the
+feasibility of LMI (37), reported honestly (see :mod:`swarm.conditions`). Exit code 0 when every
+condition holds, 1 when some do not (the run may still work: they are sufficient conditions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from orchestrator.run import scenario_flags
+from swarm import conditions
+from swarm.scenario import ScenarioError
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m orchestrator check", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    scenario_flags.add_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        scenario = scenario_flags.resolve(args)
+    except (ScenarioError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    findings = conditions.check(scenario)
+    print(conditions.format_report(findings))
+    return 0 if all(f.ok for f in findings) else 1

@@ -1,0 +1,103 @@
+"""``python -m orchestrator report RUN.mcap | SWEEP_DIR``: metrics and paper-style figures.
+
+A recording: the trajectory is rebuilt from what crossed the wire
+(:func:`orchestrator.record.replay.from_recording`, the scenario being the recording's ``scenario.toml``
+attachment); the metrics table is printed and the figures of section 6 are written as PNGs:
+Fig. 2 (sigma(t)), Fig. 3 (position errors with the +-0.02 band), Fig. 4 (velocity errors),
+Fig. 5 (yaw errors), Fig. 6 (paths and formation), Fig. 7 (sliding variables) and, unless
+``--no-compare``, Figs. 8-10: each follower's position errors under the recorded run against the
+prescribed-time protocol of ref. [30] on the same scenario (:mod:`orchestrator.study.comparison`),
+which is run here with the in-process reference runner. Output: ``--out`` (default:
+``report/`` next to the recording), with ``metrics.txt``.
+
+A sweep directory (``python -m orchestrator sweep --out DIR``): the summary table of
+``DIR/sweep.csv``, the critical delays of ``DIR/critical.json`` if any, and the plots of metrics
+against delay (default ``DIR/plots``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from orchestrator.record import replay
+from orchestrator.run import reference
+from orchestrator.study import comparison, sweep_plots
+from orchestrator.study.sweep_store import StoreError, read_rows
+from orchestrator.view import figures, view_data
+from plant_fmu.errors import PlantError
+from swarm import metrics
+from swarm import scenario as scenario_mod
+from swarm.scenario import Scenario, ScenarioError
+
+
+def label(scenario: Scenario) -> str:
+    return {"smc": "SMCP", "smc-sat": "SMCP (boundary layer)", "pt30": "[30]"}.get(scenario.controller.kind,
+                                                                                 scenario.controller.kind)
+
+
+def report_recording(path: Path, out: Path | None, scenario_file: str | None, compare: bool) -> int:
+    scenario = scenario_mod.load(scenario_file) if scenario_file else view_data.scenario_from_recording(path)
+    traj = replay.from_recording(path, scenario).trajectory
+    summary = metrics.summarize(traj)
+    table = metrics.format_table(summary)
+    print(f"{path}: {scenario.name}, controller {scenario.controller.kind}, {traj.n_steps} steps rebuilt from the wire")
+    print(table)
+    out = out or path.parent / "report"
+    written = figures.write_figures(traj, out)
+    (out / "metrics.txt").write_text(table, encoding="utf-8")
+    if compare and scenario.controller.kind != comparison.KIND:
+        other = comparison.counterpart(scenario)
+        result = reference.run(other)
+        print(f"comparison: ref. [30] on the same scenario ({other.name}), run with the in-process reference runner "
+              f"in {result.wall_time:.1f} s")
+        other_table = metrics.format_table(metrics.summarize(result.trajectory))
+        print(other_table)
+        (out / "metrics_pt30.txt").write_text(other_table, encoding="utf-8")
+        written += figures.write_comparison(traj, f"{label(scenario)} (recorded)", result.trajectory,
+                                            "[30] (reference runner)", out)
+    elif compare:
+        print("comparison skipped: the recording already runs ref. [30] (pt30)")
+    print(f"{len(written)} figures in {out}: {', '.join(p.name for p in written)}")
+    return 0
+
+
+def report_sweep(directory: Path, out: Path | None) -> int:
+    rows = read_rows(directory / "sweep.csv")
+    if not rows:
+        print(f"error: {directory / 'sweep.csv'} has no rows", file=sys.stderr)
+        return 2
+    print(sweep_plots.format_summary(rows))
+    crit = directory / "critical.json"
+    doc = json.loads(crit.read_text(encoding="utf-8")) if crit.exists() else None
+    if isinstance(doc, dict) and "groups" in doc:
+        print(sweep_plots.format_critical(doc))
+    elif doc is not None:
+        print(f"({crit} is not a critical-delay document of this version; re-run the sweep with --critical)")
+        doc = None
+    out = out or directory / "plots"
+    written = sweep_plots.write_plots(rows, out, doc)
+    print(f"{len(written)} plots in {out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m orchestrator report", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("source", help="a recording (run.mcap) or a sweep directory")
+    p.add_argument("--out", default=None, help="where to write the figures")
+    p.add_argument("--scenario", default=None, help="scenario file, if the recording has no scenario attachment")
+    p.add_argument("--no-compare", action="store_true", help="skip the ref. [30] comparison (Figs. 8-10)")
+    args = p.parse_args(argv)
+    source = Path(args.source)
+    out = Path(args.out) if args.out else None
+    try:
+        if source.is_dir():
+            return report_sweep(source, out)
+        return report_recording(source, out, args.scenario, not args.no_compare)
+    except (FileNotFoundError, ScenarioError, StoreError, PlantError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

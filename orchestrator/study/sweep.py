@@ -1,0 +1,310 @@
+"""``python -m orchestrator sweep``: the delay study, a grid of lockstep runs in parallel.
+
+Example (the paper's scenario, the SMCP, its boundary-layer variant and ref. [30])::
+
+    python -m orchestrator sweep --delay 0:50ms:5ms --loss 0,0.05,0.1 --seeds 5 \\
+        --controller smc,smc-sat,pt30 --out runs/delay-study --critical
+
+Every run is a lockstep run of the in-process reference runner, which is bit-identical to the
+multi-process lockstep swarm (``up``) for the same scenario and impairments, and much cheaper;
+``--jobs`` of them run at a time (default: every core). ``pt30`` runs the scenario's ``pt30``
+variant when it has one (the paper's: double-integrator followers). The seeds vary ``run.seed``,
+i.e. the loss and jitter draws; a grid point without random impairments runs once.
+
+With ``--out DIR``: ``DIR/sweep.csv`` (one row per run, appended as runs finish; a re-run of the
+same command skips the rows already there), ``DIR/sweep.json`` (the shared settings),
+``DIR/plots/*.png`` (metrics against delay: median and min..max over seeds, one curve per
+controller and loss level) and, with ``--critical``, ``DIR/critical.csv`` (the probes) and
+``DIR/critical.json``. See :mod:`orchestrator.study.sweep_store` for the columns.
+
+``--critical`` finds, per controller, loss and jitter, the delay beyond which consensus is lost,
+by bisection on the step grid (:mod:`orchestrator.study.critical`) between the smallest and the largest
+``--delay``, to ``--tol``. ``--criterion band`` (practical consensus: the position errors enter
+the ``--band``, 0.05 m by default, and stay) or ``decay`` (asymptotic consensus: the error
+envelope decays). For a single-integrator,
+linear-consensus scenario (``scenarios/delay-study.toml``) it also prints the classical bound
+tau* = pi / (2 lambda_max(L1)) of Olfati-Saber & Murray (2004) next to the delay found.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from orchestrator.run import scenario_flags
+from orchestrator.study import critical, sweep_grid, sweep_plots, theory
+from orchestrator.study.sweep_grid import Point, Task
+from orchestrator.study.sweep_run import run_task
+from orchestrator.study.sweep_store import ResultFile, StoreError, as_bool, check_settings, row_key
+from plant_fmu import resolve_fmu
+from plant_fmu.errors import PlantError
+from swarm import metrics
+from swarm.scenario import Scenario, ScenarioError, from_dict
+
+GRID_HELP = {
+    "delay": "delays on every link: values and START:STOP:STEP ranges, e.g. 0:50ms:5ms (default: the scenario's)",
+    "jitter": "jitters: e.g. 0,5ms (default: the scenario's)",
+    "loss": "loss probabilities: e.g. 0,0.05,0.1 (default: the scenario's)",
+    "controller": "controllers: e.g. smc,smc-sat,pt30 (default: the scenario's)",
+    "seed": "first seed (default: the scenario's run.seed)",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m orchestrator sweep", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    scenario_flags.add_arguments(p)
+    for action in p._actions:  # the shared flags become grid axes here
+        if action.dest in GRID_HELP:
+            action.help = GRID_HELP[action.dest]
+    g = p.add_argument_group("sweep")
+    g.add_argument("--seeds", type=int, default=1, help="seeds per grid point (default 1)")
+    g.add_argument("--out", default=None, help="results directory (sweep.csv, plots); resumable")
+    g.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of cores)")
+    g.add_argument("--uniform-delay", action=argparse.BooleanOptionalAction, default=None,
+                   help="own-measurement delay = link delay (default: the scenario's [study] uniform_delay)")
+    g.add_argument("--band", type=float, default=metrics.DEFAULT_BANDS["position"],
+                   help="position band of practical consensus and of the settling time, m (default 0.05)")
+    g.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    c = p.add_argument_group("critical delay")
+    c.add_argument("--critical", action="store_true", help="find the critical delay by bisection")
+    c.add_argument("--tol", default="1ms", help="bisection tolerance (default 1ms, at least one step)")
+    c.add_argument("--max-doublings", type=int, default=2,
+                   help="times the range is doubled while consensus still holds at its top (default 2)")
+    c.add_argument("--criterion", choices=["band", "decay"], default=None,
+                   help="consensus = errors in the band (default) or a decaying envelope (theory)")
+    return p
+
+
+def default_jobs() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+# --- running tasks -------------------------------------------------------------------------------------
+
+
+class Runner:
+    """Runs tasks in ``jobs`` worker processes (or inline for one job), with a progress bar."""
+
+    def __init__(self, jobs: int, progress: bool) -> None:
+        self.jobs = jobs
+        self.progress = progress
+        self._pool: ProcessPoolExecutor | None = None
+        self.runs = 0
+        self.seconds = 0.0
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
+    def run(self, tasks: Sequence[Task], store: ResultFile, label: str) -> list[dict[str, Any]]:
+        """Run ``tasks``, append each row to ``store`` as it finishes; return the rows."""
+        rows: list[dict[str, Any]] = []
+        if not tasks:
+            return rows
+        started = time.perf_counter()
+        columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("{task.fields[rate]:.2f} runs/s"), TimeElapsedColumn(), TextColumn("eta"),
+                   TimeRemainingColumn())
+        with Progress(*columns, console=Console(stderr=True), disable=not self.progress, transient=False) as bar:
+            tid = bar.add_task(label, total=len(tasks), rate=0.0)
+
+            def done(row: dict[str, Any]) -> None:
+                store.append(row)
+                rows.append(row)
+                bar.update(tid, advance=1, rate=len(rows) / max(time.perf_counter() - started, 1e-9))
+
+            if self.jobs == 1:
+                for t in tasks:
+                    done(run_task(t))
+            else:
+                pool = self._executor()
+                queue = list(tasks)
+                running: set[Future[dict[str, Any]]] = set()
+                while queue or running:
+                    while queue and len(running) < 2 * self.jobs:
+                        running.add(pool.submit(run_task, queue.pop(0)))
+                    finished, running = wait(running, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        done(f.result())
+        self.runs += len(rows)
+        self.seconds += time.perf_counter() - started
+        return rows
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+# --- the study -----------------------------------------------------------------------------------------
+
+
+class Study:
+    """The grid (and the critical search) of one command line."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        probe = sweep_grid.base_scenario(args, None)
+        study = sweep_grid.study_settings(probe)
+        self.ctrls = sweep_grid.controllers(args.controller) if args.controller else [probe.controller.kind]
+        self.bases: dict[str, Scenario] = {c: sweep_grid.base_scenario(args, c) for c in self.ctrls}
+        self.h = probe.h
+        self.uniform = bool(study.get("uniform_delay", False)) if args.uniform_delay is None else args.uniform_delay
+        self.criterion = args.criterion or str(study.get("criterion", "band"))
+        if self.criterion not in ("band", "decay"):
+            raise ScenarioError(f"{probe.source}: study.criterion must be 'band' or 'decay'")
+        net = probe.network.default
+        delay_text = args.delay or study.get("delays")
+        self.delays = sweep_grid.delays(str(delay_text)) if delay_text else [net.delay]
+        self.jitters = sweep_grid.jitters(args.jitter) if args.jitter else [net.jitter]
+        self.losses = sweep_grid.losses(args.loss) if args.loss else [net.loss]
+        self.base_seed = probe.seed
+        self.seeds = sweep_grid.seeds_for(self.base_seed, args.seeds)
+        self.probe = probe
+
+    def settings(self) -> dict[str, Any]:
+        """What every row shares (sweep.json)."""
+        a = self.args
+        return {"scenario": self.probe.name, "source": self.probe.source, "topology": a.topology, "agents": a.agents,
+                "variants": list(a.variant), "h": self.h, "duration": self.probe.duration, "burst": a.burst,
+                "self_delay": "= delay" if self.uniform else self.probe.network.self_delay, "links": list(a.link),
+                "band": a.band}
+
+    def task(self, point: Point, study: str = "grid") -> Task | None:
+        """The task of ``point``; None for a repeated seed of a point without random impairments."""
+        base = self.bases[point.controller]
+        table = sweep_grid.point_table(base, point, self.uniform)
+        scenario = from_dict(table, base.source)  # bad overrides fail here, with the culprit named
+        if point.seed != self.base_seed and not sweep_grid.is_random(scenario):
+            return None
+        return Task(point, table, base.source, study, self.args.band)
+
+    def tasks(self, points: Iterable[Point], study: str = "grid") -> list[Task]:
+        out = [self.task(p, study) for p in points]
+        return [t for t in out if t is not None]
+
+    def grid(self) -> list[Task]:
+        return self.tasks(sweep_grid.grid_points(self.ctrls, self.delays, self.jitters, self.losses, self.seeds))
+
+    def consensus(self, row: Mapping[str, str]) -> bool:
+        return bool(as_bool(row.get("decaying" if self.criterion == "decay" else "consensus")))
+
+
+def _pending(tasks: Sequence[Task], store: ResultFile) -> list[Task]:
+    done = store.done()
+    return [t for t in tasks if t.point.key not in done]
+
+
+def run_critical(study: Study, runner: Runner, store: ResultFile) -> list[critical.Search]:
+    """Bisect every (controller, loss, jitter) group between the smallest and largest delay."""
+    h = study.h
+    lo, hi = round(min(study.delays) / h), round(max(study.delays) / h)
+    if hi <= lo:
+        raise ScenarioError("--critical needs a delay range: give --delay with at least two values, e.g. 0:50ms:5ms")
+    tol = max(1, round(scenario_flags.parse_seconds(study.args.tol, "--tol") / h))
+    groups = [(c, ls, j) for c in study.ctrls for ls in study.losses for j in study.jitters]
+
+    def evaluate(asked: list[tuple[critical.Group, int]]) -> dict[tuple[critical.Group, int], bool]:
+        wanted = {(g, d): study.tasks([Point(g[0], d * h, g[2], g[1], s) for s in study.seeds], "critical")
+                  for g, d in asked}
+        todo = _pending([t for ts in wanted.values() for t in ts], store)
+        runner.run(todo, store, f"critical delay ({len(asked)} probes)")
+        by_key = {row_key(r): r for r in store.rows}
+        return {gd: all(study.consensus(by_key[t.point.key]) for t in ts) for gd, ts in wanted.items()}
+
+    return critical.search(groups, lo, hi, evaluate, workers=runner.jobs, tol=tol,
+                           max_doublings=study.args.max_doublings)
+
+
+def critical_document(study: Study, searches: Sequence[critical.Search]) -> dict[str, Any]:
+    """``critical.json``: per group the bracket found, and the theory's prediction when it applies."""
+    h = study.h
+    try:
+        pred: theory.Prediction | None = theory.predict(study.bases[study.ctrls[0]])
+    except theory.TheoryError:
+        pred = None
+    groups = []
+    for s in searches:
+        ctrl, loss, jitter = s.group
+        est = s.estimate(h)
+        rec: dict[str, Any] = {"controller": ctrl, "loss": loss, "jitter_ms": jitter * 1e3, "outcome": s.outcome,
+                               "last_consensus_ms": s.lo * h * 1e3, "first_lost_ms": s.hi * h * 1e3,
+                               "critical_ms": None if est is None else est * 1e3, "non_monotone": s.non_monotone}
+        if pred is not None and study.uniform:
+            rec.update(tau_star_ms=pred.tau_star * 1e3, tau_discrete_ms=[x * 1e3 for x in pred.tau_discrete],
+                       lambda_max=pred.lambda_max, relative_error=critical.relative_error(est, pred.tau_star))
+        groups.append(rec)
+    doc: dict[str, Any] = {"criterion": study.criterion, "uniform_delay": study.uniform, "h": h, "groups": groups}
+    if pred is not None:
+        doc["theory"] = {"tau_star_ms": pred.tau_star * 1e3, "lambda_max": pred.lambda_max,
+                         "eigenvalues": [float(v) for v in pred.eigenvalues]}
+    return doc
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.seeds < 1 or not args.band > 0:
+        print("error: --seeds must be >= 1 and --band > 0", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else None
+    try:
+        study = Study(args)
+        for sc in study.bases.values():
+            for fmu in sorted({a.plant.fmu for a in sc.agents}):
+                resolve_fmu(fmu)  # build once here, not in every worker at the same time
+        grid = study.grid()
+        if out is not None:
+            check_settings(out, study.settings())
+        store = ResultFile(out / "sweep.csv" if out else None)
+        crit_store = ResultFile(out / "critical.csv" if out else None)
+    except (ScenarioError, StoreError, PlantError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    jobs = args.jobs or default_jobs()
+    todo = _pending(grid, store)
+    print(f"sweep {study.probe.name}: {len(grid)} runs ({len(grid) - len(todo)} already in {out / 'sweep.csv'})"
+          if out else f"sweep {study.probe.name}: {len(grid)} runs", flush=True)
+    runner = Runner(jobs, progress=sys.stderr.isatty())
+    code = 0
+    try:
+        runner.run(todo, store, "grid")
+        wanted = {t.point.key for t in grid}
+        rows = [r for r in store.rows if row_key(r) in wanted]
+        print(sweep_plots.format_summary(rows))
+        doc = None
+        if args.critical:
+            doc = critical_document(study, run_critical(study, runner, crit_store))
+            print(sweep_plots.format_critical(doc), flush=True)
+            if out is not None:
+                (out / "critical.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        if out is not None and not args.no_plots:
+            written = sweep_plots.write_plots(rows, out / "plots", doc)
+            print(f"files: {out / 'sweep.csv'}, {len(written)} plots in {out / 'plots'}", flush=True)
+        if runner.runs:
+            print(f"{runner.runs} runs in {runner.seconds:.1f} s on {jobs} workers = "
+                  f"{runner.runs / max(runner.seconds, 1e-9):.2f} runs/s", file=sys.stderr)
+    except KeyboardInterrupt:
+        print(f"interrupted: {len(store.rows)} rows kept; the same command resumes", file=sys.stderr)
+        code = 130
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        runner.close()
+    return code

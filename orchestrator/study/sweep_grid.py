@@ -1,0 +1,188 @@
+"""The grid of a sweep: axes from the command line, and one task per run.
+
+Axes: ``--delay``, ``--jitter`` (times) and ``--loss`` (probabilities) take comma-separated values
+and ``START:STOP:STEP`` ranges (``STOP`` included), mixed freely: ``0:50ms:5ms``, ``0,0.05,0.1``,
+``0:20ms:10ms,50ms``. ``--controller`` takes a comma list. An axis not given keeps the scenario's
+own value. ``--seeds N`` runs the seeds ``S, S+1, ..., S+N-1`` of the scenario's ``run.seed`` ``S``
+(or ``--seed S``); the seed drives the loss and jitter draws only, so a grid point with no random
+impairment (no loss, jitter or burst on any link) is run once, with seed ``S``: every other seed
+would give the same bits.
+
+The scenario of a task is the base scenario of its controller (for ``pt30`` with the scenario's
+``pt30`` variant applied when it has one: double-integrator followers, as in the paper's Figs.
+8-10) with ``network.delay``, ``jitter``, ``loss`` and ``run.seed`` set, and with
+``network.self_delay = delay`` when the delay is *uniform* (``--uniform-delay``, or the
+scenario's ``[study] uniform_delay``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from orchestrator.run import scenario_flags
+from swarm.impairments import LinkParams
+from swarm.scenario import Scenario, ScenarioError
+
+
+@dataclass(frozen=True)
+class Point:
+    """One grid point (times in seconds) and seed."""
+
+    controller: str
+    delay: float
+    jitter: float
+    loss: float
+    seed: int
+
+    @property
+    def key(self) -> tuple[str, str, str, str, str]:
+        """Identity of the run in the CSV (values as written there)."""
+        return (self.controller, fmt_ms(self.delay), fmt_ms(self.jitter), fmt_float(self.loss), str(self.seed))
+
+    @property
+    def group(self) -> tuple[str, float, float]:
+        """The curve / bisection group: controller, loss, jitter."""
+        return (self.controller, self.loss, self.jitter)
+
+
+@dataclass(frozen=True)
+class Task:
+    """Everything a worker process needs for one run (picklable)."""
+
+    point: Point
+    table: dict[str, Any]  # the scenario table with the point's overrides applied
+    source: str
+    study: str = "grid"  # "grid" or "critical"
+    band: float = 0.05  # position band of the consensus criterion and of the settling time (m)
+
+
+def fmt_ms(seconds: float) -> str:
+    """Seconds as milliseconds in the CSV: ``0.02`` -> ``"20"``."""
+    return fmt_float(seconds * 1e3)
+
+
+def fmt_float(x: float) -> str:
+    return f"{round(x, 9):.9g}"
+
+
+def _range(text: str, parse: Callable[[str], float]) -> list[float]:
+    start, stop, step = (parse(p) for p in text.split(":"))
+    if step <= 0:
+        raise ScenarioError(f"{text!r}: the step must be > 0")
+    if stop < start:
+        raise ScenarioError(f"{text!r}: STOP is smaller than START")
+    n = int(math.floor((stop - start) / step + 1e-9))
+    return [round(start + k * step, 12) for k in range(n + 1)]
+
+
+def parse_axis(text: str, parse: Callable[[str], float], what: str) -> list[float]:
+    """Values of ``--delay``/``--jitter``/``--loss``: comma list of values and START:STOP:STEP ranges."""
+    out: list[float] = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        if ":" in part:
+            if part.count(":") != 2:
+                raise ScenarioError(f"{what}: {part!r} must be START:STOP:STEP, e.g. 0:50ms:5ms")
+            out.extend(_range(part, parse))
+        else:
+            out.append(parse(part))
+    if not out:
+        raise ScenarioError(f"{what}: no values in {text!r}")
+    if any(v < 0 for v in out):
+        raise ScenarioError(f"{what}: values must be >= 0 (got {text!r})")
+    return sorted(set(out))
+
+
+def delays(text: str) -> list[float]:
+    return parse_axis(text, lambda s: scenario_flags.parse_seconds(s, "--delay"), "--delay")
+
+
+def jitters(text: str) -> list[float]:
+    return parse_axis(text, lambda s: scenario_flags.parse_seconds(s, "--jitter"), "--jitter")
+
+
+def losses(text: str) -> list[float]:
+    vals = parse_axis(text, lambda s: scenario_flags.parse_fraction(s, "--loss"), "--loss")
+    if any(v > 1 for v in vals):
+        raise ScenarioError(f"--loss: probabilities must be <= 1 (got {text!r})")
+    return vals
+
+
+def controllers(text: str) -> list[str]:
+    out = [c.strip() for c in text.split(",") if c.strip()]
+    if not out:
+        raise ScenarioError(f"--controller: no controller in {text!r}")
+    return list(dict.fromkeys(out))
+
+
+# --- base scenarios --------------------------------------------------------------------------------
+
+
+GRID_DESTS = ("delay", "jitter", "loss", "controller", "seed")
+
+
+def base_args(args: argparse.Namespace, controller: str | None) -> argparse.Namespace:
+    """The command line of one controller's base scenario: grid flags removed, pt30's variant added."""
+    out = copy.copy(args)
+    for dest in GRID_DESTS:
+        setattr(out, dest, None)
+    out.controller = controller
+    out.seed = args.seed
+    out.variant = list(args.variant)
+    if controller == "pt30" and "pt30" not in out.variant:
+        table, _ = scenario_flags.base_table(out)
+        if "pt30" in table.get("variants", {}):
+            out.variant.append("pt30")
+    return out
+
+
+def base_scenario(args: argparse.Namespace, controller: str | None) -> Scenario:
+    return scenario_flags.resolve(base_args(args, controller))
+
+
+def study_settings(scenario: Scenario) -> dict[str, Any]:
+    """The scenario's optional ``[study]`` table (``uniform_delay``, ``criterion``, ``delays``)."""
+    study = scenario.raw.get("study", {})
+    if not isinstance(study, Mapping):
+        raise ScenarioError(f"{scenario.source}: study: must be a table")
+    unknown = set(study) - {"uniform_delay", "criterion", "delays"}
+    if unknown:
+        raise ScenarioError(f"{scenario.source}: study: unknown keys {sorted(unknown)}")
+    return dict(study)
+
+
+def point_table(base: Scenario, point: Point, uniform: bool) -> dict[str, Any]:
+    """The scenario table of one run."""
+    table = {k: v for k, v in copy.deepcopy(dict(base.raw)).items() if k not in ("variants", "selected_variants")}
+    table.setdefault("run", {})["seed"] = point.seed
+    net = dict(table.get("network", {}))
+    net.update({"delay": point.delay, "jitter": point.jitter, "loss": point.loss})
+    if uniform:
+        net["self_delay"] = point.delay
+    table["network"] = net
+    table.setdefault("controller", {})["kind"] = point.controller
+    return table
+
+
+def is_random(scenario: Scenario) -> bool:
+    """Whether the seed matters: some link has loss, jitter or a burst model."""
+    net = scenario.network
+    params: list[LinkParams] = [net.default, *net.links.values()]
+    for c in net.changes:
+        params += [*(p for p in [c.default] if p is not None), *c.links.values()]
+    return any(p.loss > 0 or p.jitter > 0 or p.burst is not None for p in params)
+
+
+def seeds_for(base_seed: int, n: int) -> list[int]:
+    return [base_seed + k for k in range(max(1, n))]
+
+
+def grid_points(ctrls: Sequence[str], delay_values: Iterable[float], jitter_values: Iterable[float],
+                loss_values: Iterable[float], seeds: Sequence[int]) -> list[Point]:
+    """Every (controller, delay, jitter, loss, seed), delay innermost after the seed."""
+    return [Point(c, d, j, ls, s) for c in ctrls for ls in loss_values for j in jitter_values for d in delay_values
+            for s in seeds]

@@ -1,0 +1,278 @@
+"""What a sweep shows: the summary table and the PNG plots of metrics against delay.
+
+As for the run figures (:mod:`orchestrator.view.figures`), each plot is first *data*
+(:func:`metric_plot` -> :class:`MetricPlot`: per curve the delays, the median over seeds and the
+spread min..max), which tests check, then drawn with matplotlib's Agg canvas (:func:`render`).
+
+One curve per (controller, loss) - and per jitter when several were swept. Runs whose metric is
+undefined (e.g. the settling time of a run that never settles, or a failed run) are left out of the
+median; the ``consensus`` plot (fraction of seeds that reached it) shows how many there were.
+Files: ``plots/<metric>_vs_delay.png`` for each of :data:`METRICS`, and ``plots/overview.png``; the
+critical delays of a ``--critical`` sweep (and the theory's tau* when it applies) are drawn as
+vertical lines.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from orchestrator.study.sweep_store import as_bool, as_float
+
+METRICS: dict[str, str] = {
+    "consensus": "consensus reached (fraction of seeds)",
+    "decaying": "error envelope decays (fraction of seeds)",
+    "settling_time": "settling time into the band (s)",
+    "steady_state_error": "steady-state error max |e| (m)",
+    "rms": "RMS position error, steady window (m)",
+    "iae": "IAE of the position error (m s)",
+    "max_abs_s": "max |S_i|, steady window",
+    "chattering": "chattering: mean |u_k+1 - u_k| per step",
+    "growth_rate": "error envelope growth rate (1/s)",
+}
+LOG_SCALE = frozenset({"steady_state_error", "rms", "iae", "max_abs_s", "chattering"})
+OVERVIEW = ("consensus", "steady_state_error", "iae", "chattering")
+OVERVIEW_DECAY = ("decaying", "steady_state_error", "growth_rate", "iae")
+DPI = 110
+
+
+@dataclass
+class Curve:
+    label: str
+    delay_ms: np.ndarray
+    median: np.ndarray
+    lo: np.ndarray  # min over seeds
+    hi: np.ndarray  # max over seeds
+    n: np.ndarray  # runs with a defined value at each delay
+
+
+@dataclass
+class Marker:
+    """A vertical line: the critical delay of curve ``curve`` (None: the theory's tau*)."""
+
+    label: str
+    delay_ms: float
+    curve: int | None
+
+
+@dataclass
+class MetricPlot:
+    metric: str
+    ylabel: str
+    curves: list[Curve]
+    log: bool = False
+    markers: list[Marker] = field(default_factory=list)
+
+    def has_data(self) -> bool:
+        return any(np.isfinite(c.median).any() for c in self.curves)
+
+
+def _value(row: Mapping[str, str], metric: str) -> float | None:
+    if metric in ("consensus", "decaying"):
+        b = as_bool(row.get(metric))
+        return None if b is None else float(b)
+    if row.get("status") != "ok":
+        return None
+    return as_float(row.get(metric))
+
+
+def curve_groups(rows: Sequence[Mapping[str, str]]) -> dict[tuple[str, str, str], list[Mapping[str, str]]]:
+    """Rows by (controller, loss, jitter_ms), in first-seen order."""
+    out: dict[tuple[str, str, str], list[Mapping[str, str]]] = {}
+    for r in rows:
+        out.setdefault((r["controller"], r["loss"], r["jitter_ms"]), []).append(r)
+    return out
+
+
+def curve_label(key: tuple[str, str, str], several_jitters: bool) -> str:
+    controller, loss, jitter = key
+    label = f"{controller}, loss {float(loss):g}"
+    return label + (f", jitter {float(jitter):g} ms" if several_jitters else "")
+
+
+def critical_markers(keys: Sequence[tuple[str, str, str]], critical: Mapping[str, Any] | None) -> list[Marker]:
+    """The critical delays of ``critical.json`` matching the curves ``keys``, and tau* if present."""
+    if not critical:
+        return []
+    out = []
+    for n, (ctrl, loss, jitter) in enumerate(keys):
+        for g in critical.get("groups", []):
+            same = (g["controller"] == ctrl and float(g["loss"]) == float(loss)
+                    and abs(float(g["jitter_ms"]) - float(jitter)) < 1e-9)
+            if same and g.get("critical_ms") is not None:
+                out.append(Marker(f"critical {ctrl}, loss {float(loss):g}", float(g["critical_ms"]), n))
+    theory = critical.get("theory")
+    if theory and critical.get("uniform_delay"):
+        out.append(Marker(f"tau* = {theory['tau_star_ms']:.1f} ms (theory)", float(theory["tau_star_ms"]), None))
+    return out
+
+
+def metric_plot(rows: Sequence[Mapping[str, str]], metric: str,
+                critical: Mapping[str, Any] | None = None) -> MetricPlot:
+    """Median and min..max over seeds of ``metric`` against delay, one curve per group."""
+    groups = curve_groups(rows)
+    several = len({k[2] for k in groups}) > 1
+    curves = []
+    for key, members in groups.items():
+        by_delay: dict[float, list[float]] = {}
+        for r in members:
+            v = _value(r, metric)
+            by_delay.setdefault(float(r["delay_ms"]), [])
+            if v is not None and np.isfinite(v):
+                by_delay[float(r["delay_ms"])].append(v)
+        d = np.array(sorted(by_delay))
+        vals = [by_delay[x] for x in d]
+        med = np.array([np.median(v) if v else np.nan for v in vals])
+        lo = np.array([min(v) if v else np.nan for v in vals])
+        hi = np.array([max(v) if v else np.nan for v in vals])
+        curves.append(Curve(curve_label(key, several), d, med, lo, hi, np.array([len(v) for v in vals])))
+    return MetricPlot(metric, METRICS.get(metric, metric), curves, log=metric in LOG_SCALE,
+                      markers=critical_markers(list(groups), critical))
+
+
+def _draw(ax: object, plot: MetricPlot) -> None:
+    for n, c in enumerate(plot.curves):
+        color = f"C{n % 10}"
+        ax.plot(c.delay_ms, c.median, marker="o", markersize=3, linewidth=1.2, color=color, label=c.label)
+        if np.any(c.hi > c.lo):
+            ax.fill_between(c.delay_ms, c.lo, c.hi, color=color, alpha=0.18, linewidth=0)
+    for m in plot.markers:
+        color, style = ("k", "--") if m.curve is None else (f"C{m.curve % 10}", ":")
+        ax.axvline(m.delay_ms, color=color, linestyle=style, linewidth=1.0, label=m.label)
+    positive = all((c.lo[np.isfinite(c.lo)] > 0).all() for c in plot.curves)
+    if plot.log and positive:
+        ax.set_yscale("log")
+    ax.set_xlabel("delay on every link (ms)")
+    ax.set_ylabel(plot.ylabel)
+    ax.grid(True, linewidth=0.3)
+
+
+def render(plot: MetricPlot, path: Path, dpi: int = DPI) -> Path:
+    fig = Figure(figsize=(7.0, 4.4))
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.9)
+    ax = fig.subplots()
+    _draw(ax, plot)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(f"{plot.ylabel} vs delay (median, band: min..max over seeds)", fontsize="small")
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def render_overview(plots: Sequence[MetricPlot], path: Path, dpi: int = DPI) -> Path:
+    fig = Figure(figsize=(11.0, 7.6))
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.93, hspace=0.3, wspace=0.25)
+    axes = fig.subplots(2, 2).ravel()
+    for ax, plot in zip(axes, plots, strict=False):
+        _draw(ax, plot)
+    axes[0].legend(loc="best", fontsize="x-small")
+    fig.suptitle("Delay study: median over seeds, band min..max")
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def write_plots(rows: Sequence[Mapping[str, str]], out_dir: Path, critical: Mapping[str, Any] | None = None,
+                dpi: int = DPI) -> list[Path]:
+    """Every metric's PNG and the overview (critical delays marked, if given); returns the files written."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plots = {m: metric_plot(rows, m, critical) for m in METRICS}
+    written = [render(p, out_dir / f"{m}_vs_delay.png", dpi) for m, p in plots.items() if p.has_data()]
+    names = OVERVIEW_DECAY if critical and critical.get("criterion") == "decay" else OVERVIEW
+    overview = [plots[m] for m in names if plots[m].has_data()]
+    if overview:
+        written.append(render_overview(overview, out_dir / "overview.png", dpi))
+    return written
+
+
+# --- the terminal table ------------------------------------------------------------------------------
+
+
+def _median(values: Sequence[float | None]) -> float | None:
+    vals = [v for v in values if v is not None and np.isfinite(v)]
+    return float(np.median(vals)) if vals else None
+
+
+def summary_rows(rows: Sequence[Mapping[str, str]]) -> list[list[str]]:
+    """One line per (controller, loss, jitter, delay): counts and medians over seeds."""
+    groups: dict[tuple[str, str, str, float], list[Mapping[str, str]]] = {}
+    for r in rows:
+        groups.setdefault((r["controller"], r["loss"], r["jitter_ms"], float(r["delay_ms"])), []).append(r)
+    out = []
+    for (ctrl, loss, jitter, delay), members in sorted(groups.items(), key=lambda kv: (kv[0][0], float(kv[0][1]),
+                                                                                       float(kv[0][2]), kv[0][3])):
+        ok = [r for r in members if r.get("status") == "ok"]
+        reached = sum(1 for r in members if as_bool(r.get("consensus")))
+        decays = sum(1 for r in members if as_bool(r.get("decaying")))
+        cells = [ctrl, f"{float(loss):g}", f"{float(jitter):g}", f"{delay:g}", f"{reached}/{len(members)}",
+                 f"{decays}/{len(members)}"]
+        for metric in ("settling_time", "steady_state_error", "rms", "iae", "max_abs_s", "chattering"):
+            cells.append(_fmt(_median([as_float(r.get(metric)) for r in ok])))
+        cells.append(str(len(members) - len(ok)) if len(ok) < len(members) else "")
+        out.append(cells)
+    return out
+
+
+def _fmt(v: float | None) -> str:
+    if v is None:
+        return "-"
+    return f"{v:.3g}" if abs(v) < 1e-2 or abs(v) >= 1e3 else f"{v:.3f}"
+
+
+HEADERS = ("controller", "loss", "jitter ms", "delay ms", "consensus", "decaying", "t_settle s", "steady |e| m",
+           "RMS m", "IAE m s", "max|S|", "chatter", "errors")
+
+
+def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
+    """The summary as plain text (medians over seeds)."""
+    from rich import box
+    from rich.console import Console
+    from rich.table import Table
+
+    bands = sorted({r.get("band", "") for r in rows})
+    table = Table(title=f"sweep: medians over seeds (consensus: runs in the {'/'.join(bands)} m band for >= 1 s; "
+                  "decaying: runs whose error envelope decays)",
+                  box=box.ASCII2)
+    for n, h in enumerate(HEADERS):
+        table.add_column(h, justify="left" if n == 0 else "right")
+    for cells in summary_rows(rows):
+        table.add_row(*cells)
+    buf = io.StringIO()
+    Console(file=buf, width=width, force_terminal=False, color_system=None, highlight=False).print(table)
+    return buf.getvalue()
+
+
+def format_critical(doc: Mapping[str, Any]) -> str:
+    """The critical-delay results of ``critical.json`` (with the theory's numbers when present)."""
+    where = " and on the own measurement" if doc.get("uniform_delay") else ", own measurement undelayed"
+    lines = [f"critical delay (criterion: {doc.get('criterion')}; delay on every link{where})"]
+    theory = doc.get("theory")
+    for g in doc.get("groups", []):
+        if g["outcome"] == "found":
+            text = (f"{g['critical_ms']:.2f} ms (consensus at {g['last_consensus_ms']:g} ms, "
+                    f"lost at {g['first_lost_ms']:g} ms)")
+        elif g["outcome"] == "below_range":
+            text = f"consensus already lost at {g['last_consensus_ms']:g} ms"
+        else:
+            text = f"consensus holds up to {g['first_lost_ms']:g} ms at least"
+        lines.append(f"  {g['controller']:8s} loss {g['loss']:<5g} jitter {g['jitter_ms']:<4g} ms: {text}"
+                     + ("  (non-monotone)" if g.get("non_monotone") else ""))
+        if "tau_star_ms" in g:
+            rel = g.get("relative_error")
+            lines.append(f"    theory: tau* = pi / (2 lambda_max(g L1)) = pi / (2 * {g['lambda_max']:g}) = "
+                         f"{g['tau_star_ms']:.2f} ms (Olfati-Saber & Murray 2004)"
+                         + ("" if rel is None else f"; found / predicted - 1 = {100 * rel:+.2f} %"))
+            lo_ms, hi_ms = g["tau_discrete_ms"]
+            lines.append(f"    on the h = {1e3 * doc['h']:g} ms grid (Levin & May): stable up to {lo_ms:g} ms, "
+                         f"unstable from {hi_ms:g} ms")
+        elif theory is not None:
+            lines.append(f"    theory: with the delay on the neighbour links only, first-order consensus is "
+                         f"delay-independent; tau* = {theory['tau_star_ms']:.2f} ms is the uniform-delay bound")
+    return "\n".join(lines)
