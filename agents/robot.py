@@ -20,9 +20,8 @@ from typing import Any, Protocol
 
 from plant_fmu import resolve_fmu
 from plant_fmu.stepper import FmuPlant
-from swarm import wmr
 from swarm.control import CONTROLLERS, Controller, ControlOutput, Neighbour, SelfState
-from swarm.scenario import AgentSpec, Scenario
+from swarm.scenario import AgentSpec, Scenario, to_consensus
 
 
 class AgentFault(RuntimeError):
@@ -43,11 +42,6 @@ class StepRecord:
     x: tuple[float, ...]  # plant outputs x_k the control was computed from
     z: tuple[float, ...]  # consensus coordinates of x_k
     out: ControlOutput
-
-
-def to_consensus(model: str, x: Sequence[float]) -> tuple[float, ...]:
-    """Consensus coordinates z of plant outputs x: eq. (31) for a WMR, x itself otherwise."""
-    return wmr.z_from_x(x) if model == "wmr" else tuple(float(v) for v in x)
 
 
 def open_plant(scenario: Scenario, agent: AgentSpec, instance: str | None = None) -> FmuPlant:

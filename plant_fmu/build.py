@@ -27,7 +27,7 @@ import fmpy
 
 from plant_fmu import compiler, modeldesc
 from plant_fmu.errors import PlantBuildError
-from plant_fmu.models import ModelSpec, builtin_spec
+from plant_fmu.models import DEFAULT_MAX_STEP, ModelSpec, builtin_spec
 
 try:
     import fcntl
@@ -78,7 +78,7 @@ class _Plan:
         self.files = _read_inputs(spec)
         self.guid = modeldesc.guid_for(spec, _digest(self.files))
         self.xml = modeldesc.render(spec, self.guid)
-        self.defines = (("MODEL_GUID", f'"{self.guid}"'), *spec.defines)
+        self.defines = (("MODEL_GUID", f'"{self.guid}"'), ("DEFAULT_MAX_STEP", repr(DEFAULT_MAX_STEP)), *spec.defines)
         key = hashlib.sha256()
         for part in (
             BUILD_FORMAT,

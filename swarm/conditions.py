@@ -35,11 +35,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from swarm import wmr
 from swarm.control.base import Neighbour, SelfState
 from swarm.control.smc import SlidingModeController, SmcParams, parse_params
 from swarm.graphs import Graph
-from swarm.scenario import AgentSpec, Scenario
+from swarm.scenario import AgentSpec, Scenario, to_consensus
 
 SMC_KINDS = ("smc", "smc-sat")
 
@@ -141,10 +140,6 @@ def lmi37(c1: np.ndarray, delta: float) -> LmiResult:
 # --- the scenario's conditions ------------------------------------------------------------------
 
 
-def _z(agent: AgentSpec) -> tuple[float, ...]:
-    return wmr.z_from_x(agent.initial) if agent.plant.model == "wmr" else tuple(agent.initial)
-
-
 def _offset(agent: AgentSpec, n: int) -> tuple[float, ...]:
     return tuple(agent.offset) if agent.offset else (0.0,) * n
 
@@ -198,7 +193,7 @@ def _gain_findings(scenario: Scenario, p: SmcParams, params: dict) -> list[Findi
     model = scenario.followers[0].plant.model
     ctrl = SlidingModeController(online, model)
     n = p.n
-    zs = [_z(a) for a in scenario.agents]
+    zs = [to_consensus(a.plant.model, a.initial) for a in scenario.agents]
     bounds = [a.disturbance_bound() for a in scenario.agents]
     used = (f"; with mu0 = {p.mu0:g}, lambda0_bar = {p.lambda0_bar:g}, lambda0 = {p.lambda0:g}, "
             f"lipschitz = {p.lipschitz:g}, ||C|| = {p.c_norm:.4g}, z for x, d̄_j = bound of ||d_j||")

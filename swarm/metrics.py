@@ -45,6 +45,7 @@ import numpy as np
 
 from swarm.trajectory import Trajectory
 
+PAPER_BAND = 0.02  # the +-0.02 steady-state bound of the paper's Fig. 3 (m)
 DEFAULT_BANDS: dict[str, float] = {"position": 0.05, "velocity": 0.3, "yaw": 0.35, "sliding": 0.1}
 DEFAULT_WINDOW: tuple[float, float] = (3.0, 10.0)
 DEFAULT_HOLD = 1.0

@@ -20,7 +20,7 @@ import hashlib
 import json
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ import numpy as np
 
 from swarm import graphs as graphs_mod
 from swarm import schedule as schedule_mod
+from swarm import wmr
 from swarm.graphs import Graph, GraphError
 from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
 from swarm.schedule import Schedule, ScheduleError
@@ -95,6 +96,11 @@ BUILTIN_PLANTS: dict[str, PlantSpec] = {
         parameters={"max_step": 1e-4},
     ),
 }
+
+
+def to_consensus(model: str, x: Sequence[float]) -> tuple[float, ...]:
+    """Consensus coordinates z of plant outputs x: eq. (31) for a WMR, x itself otherwise."""
+    return wmr.z_from_x(x) if model == "wmr" else tuple(float(v) for v in x)
 
 
 def consensus_size(plant: PlantSpec) -> int:

@@ -19,7 +19,8 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from agents.session import config
 from orchestrator.record import recording
-from orchestrator.record.recorder import Recorder, main, part_path
+from orchestrator.record.recorder import Recorder, main
+from orchestrator.record.recording import part_path
 from orchestrator.run.router import free_port
 from swarm import keys
 from swarm.proto import swarm_pb2 as pb

@@ -45,6 +45,12 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from orchestrator.run import child_commands as children
+from orchestrator.run import scenario_flags
+from orchestrator.run.child_commands import zenoh_flags
+from orchestrator.run.credentials import generate_per_role
+from swarm.scenario import ScenarioError
+
 ROUTER_PORT = 7447
 CREDENTIALS = "/credentials"  # where a container finds its role's credentials (read-only)
 _NETEM_TIME = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*(us|usec|ms|msec|s|sec)?\s*$")
@@ -203,8 +209,7 @@ def generate(
     services: dict[str, Any] = {}
     router: dict[str, Any] = {
         **common,
-        "command": ["python", "-m", "orchestrator", "router", "--listen", f"{scheme}/0.0.0.0:{router_port}",
-                    "--run", run, "--exit-after-stop", "15"],
+        "command": ["python", *children.router(f"{scheme}/0.0.0.0:{router_port}", run, "--exit-after-stop", "15")],
     }
     if publish_router and not re.fullmatch(r"(\d{1,3}(\.\d{1,3}){3}:)?\d{1,5}", publish_router):
         raise ComposeError(f"publish_router {publish_router!r} must be PORT or IP:PORT, e.g. 7447 or 0.0.0.0:7447")
@@ -233,9 +238,8 @@ def generate(
     }, "orchestrator")
     services["recorder"] = secured({
         **common,
-        "command": ["python", "-m", "orchestrator", "record", "--run", run, "--connect", endpoint,
-                    "--out", "/data/run.mcap", "--scenario", scenario, "--check-sources",
-                    "--meta", f"security={'mtls+usrpwd+acl' if secrets_dir else 'insecure'}"],
+        "command": ["python", *children.recorder(run, zenoh_flags([endpoint]), "/data/run.mcap", scenario,
+                                                 "mtls+usrpwd+acl" if secrets_dir else "insecure")],
         "volumes": [scenario_mount, data_mount],
         # It finalizes the MCAP by itself 0.5 s after the run's stop; a SIGTERM from an abort that
         # lands while it exits must not turn a finished recording into exit code 143.
@@ -260,8 +264,7 @@ def generate(
             env["NETEM_MODE"] = var("NETEM_MODE", "auto")
         services[name] = secured({
             **common,
-            "command": ["python", "-m", "agents", role, "--id", str(agent), "--run", run,
-                        "--scenario", scenario, "--connect", endpoint, "--clock", clock],
+            "command": ["python", *children.agent(role, agent, run, scenario, zenoh_flags([endpoint]), clock)],
             "volumes": [scenario_mount],
             "environment": env,
             # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.priority;
@@ -313,8 +316,6 @@ def paper_compose() -> str:
 # ---- command line -----------------------------------------------------------------------------------
 
 def _parser() -> argparse.ArgumentParser:
-    from orchestrator.run import scenario_flags
-
     p = argparse.ArgumentParser(
         prog="python -m orchestrator compose",
         description="Generate a docker compose file for a scenario: one container per robot, the Zenoh "
@@ -371,10 +372,6 @@ def _relative(path: Path, start: Path) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the compose file and its scenario; print how to run it."""
-    from orchestrator.run import scenario_flags
-    from orchestrator.run.credentials import generate_per_role
-    from swarm.scenario import ScenarioError
-
     args = _parser().parse_args(argv)
     try:
         scenario = scenario_flags.resolve(args)

@@ -61,11 +61,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import functools
-import importlib.metadata
 import logging
 import os
-import platform
 import signal
 import sys
 import threading
@@ -84,6 +81,8 @@ from google.protobuf.message import Message as PbMessage
 from mcap.writer import CompressionType, Writer
 
 from agents import credentials
+from orchestrator.record import versions
+from orchestrator.record.recording import part_path
 from swarm import keys, wire
 from swarm.acl import publisher_role
 from swarm.proto import swarm_pb2 as pb
@@ -108,53 +107,6 @@ MALFORMED_SOURCE = "foreign session"
 _IDLE_POLL_S = 0.002
 _DRAIN_BATCH = 256
 _DRAIN_GRACE_S = 0.05
-
-
-def part_path(path: Path) -> Path:
-    """Where a recording of ``path`` is written until it is finished: ``PATH.part``."""
-    return path.with_name(path.name + ".part")
-
-
-@functools.cache
-def _versions() -> tuple[tuple[str, str], ...]:
-    return tuple(_collect_versions().items())
-
-
-def versions() -> dict[str, str]:
-    """Versions of the interpreter, the libraries that shape a run, and the project."""
-    return dict(_versions())
-
-
-def _collect_versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for label, dist in (
-        ("zenoh", "eclipse-zenoh"),
-        ("fmpy", "fmpy"),
-        ("numpy", "numpy"),
-        ("mcap", "mcap"),
-        ("protobuf", "protobuf"),
-        ("swarm-emulator", "swarm-emulator"),
-    ):
-        try:
-            out[label] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            out[label] = "not installed"
-    if out["swarm-emulator"] == "not installed":
-        out["swarm-emulator"] = _project_version_from_checkout()
-    out["schema"] = f"{wire.PACKAGE} v{wire.SCHEMA_VERSION}"
-    return out
-
-
-def _project_version_from_checkout() -> str:
-    """The version in the checkout's pyproject.toml when the project is run uninstalled."""
-    import tomllib
-
-    pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
-    try:
-        with pyproject.open("rb") as f:
-            return str(tomllib.load(f)["project"]["version"]) + " (checkout)"
-    except (OSError, KeyError, tomllib.TOMLDecodeError):
-        return "unknown"
 
 
 @dataclass(frozen=True)
@@ -293,7 +245,7 @@ class Recorder:
                 self.path.unlink()  # PATH only ever names a finished recording, never a stale one
             self._stream = open(part_path(self.path), "wb")  # noqa: SIM115 (closed in _finish)
             writer = Writer(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
-            writer.start(profile="", library=f"swarm-emulator recorder ({versions()['swarm-emulator']})")
+            writer.start(profile="", library=f"swarm-emulator recorder ({versions.of_recording()[versions.PROJECT]})")
             self._write_start_records(writer)
             writer.flush()
         except BaseException:
@@ -439,7 +391,7 @@ class Recorder:
                 "recorder_pid": str(os.getpid()),
             },
         )
-        writer.add_metadata("versions", versions())
+        writer.add_metadata("versions", versions.of_recording())
         for name, record in self._metadata.items():
             writer.add_metadata(name, record)
         for name, data in self._attachments.items():

@@ -71,12 +71,17 @@ class _ChannelInfo(NamedTuple):
     cls: type[PbMessage] | None
 
 
+def part_path(path: Path) -> Path:
+    """Where a recording of ``path`` is written until it is finished: ``PATH.part``."""
+    return path.with_name(path.name + ".part")
+
+
 def resolve(path: str | Path) -> Path:
     """The file to read for ``path``: ``path`` itself, else ``PATH.part`` (a cut recording)."""
     path = Path(path)
     if path.exists():
         return path
-    part = path.with_name(path.name + ".part")
+    part = part_path(path)
     if part.exists():
         return part
     raise FileNotFoundError(f"no recording at {path} (nor {part.name})")

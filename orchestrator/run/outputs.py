@@ -21,29 +21,16 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 from collections.abc import Mapping
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from orchestrator.record import versions
 from orchestrator.view import figures
 from swarm import metrics
 from swarm.trajectory import Trajectory, meta_path_for
 
-PACKAGES = ("swarm-emulator", "numpy", "scipy", "matplotlib", "fmpy", "eclipse-zenoh", "protobuf", "mcap")
 RESERVED_KEYS = frozenset({"trajectory"})
-
-
-def software_versions() -> dict[str, str | None]:
-    """Python and the versions of the packages a run depends on (``None`` if not installed)."""
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
 
 
 def metrics_document(
@@ -57,7 +44,7 @@ def metrics_document(
         raise ValueError(f"metrics.json: extra keys {clash} would overwrite the summary")
     doc: dict[str, Any] = dict(summary)
     doc.update(extra)
-    doc.setdefault("versions", software_versions())
+    doc.setdefault("versions", versions.of_metrics())
     doc["trajectory"] = traj.meta()
     return metrics.to_jsonable(doc)
 

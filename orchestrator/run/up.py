@@ -35,7 +35,9 @@ from agents import session as session_mod
 from agents.priority import DEFAULT_RT_PRIORITY
 from orchestrator.record import recording
 from orchestrator.record.replay import from_recording
+from orchestrator.run import child_commands as children
 from orchestrator.run import guards, output_paths, rejections, scenario_flags, security, signals
+from orchestrator.run.child_commands import zenoh_flags
 from orchestrator.run.conductor import Conductor, RunFault
 from orchestrator.run.launch import Processes
 from orchestrator.run.outcome import DEFAULT_MAX_LATE, Outcome, existing, realtime_check
@@ -169,11 +171,10 @@ class SwarmRun:
             endpoint, record_ep = f"{scheme}/127.0.0.1:{ports[0]}", f"{scheme}/127.0.0.1:{ports[1]}"
             agent_eps = [f"{scheme}/127.0.0.1:{p}" for p in ports[2:]]
             self.session = zenoh.open(self._config("peer", listen=[endpoint], gossip=False))
-            recorder_net = ["--mode", "peer", "--listen", record_ep, "--connect", endpoint]
+            recorder_net = zenoh_flags([endpoint], [record_ep], "peer")
 
             def agent_net(i: int) -> list[str]:
-                dial = [endpoint, record_ep, *agent_eps[:i]]
-                return ["--mode", "peer", "--listen", agent_eps[i], *(w for ep in dial for w in ("--connect", ep))]
+                return zenoh_flags([endpoint, record_ep, *agent_eps[:i]], [agent_eps[i]], "peer")
         else:
             if endpoint is None:
                 endpoint = f"{self.security.scheme}/127.0.0.1:{free_port()}"
@@ -186,14 +187,14 @@ class SwarmRun:
                     assert self.record is not None
                     self.record.parent.mkdir(parents=True, exist_ok=True)
                     self.recorder_in_router = True
-                router = self.procs.start("router", ["-m", "orchestrator", "router", "--listen", endpoint,
-                                                     "--run", self.run_id, *record, *self.security.flags()])
+                router = self.procs.start("router", children.router(endpoint, self.run_id, *record,
+                                                                     *self.security.flags()))
                 _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
             self.session = zenoh.open(self._config("client", connect=[endpoint]))
-            recorder_net = ["--connect", endpoint]
+            recorder_net = zenoh_flags([endpoint])
 
             def agent_net(i: int) -> list[str]:
-                return ["--connect", endpoint]
+                return zenoh_flags([endpoint])
         self.endpoint = endpoint
         creds = " ".join(self.security.flags())
         print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
@@ -208,19 +209,16 @@ class SwarmRun:
             self._wait_recorder(15.0)
         elif self.record is not None and self.own_recorder:
             self.record.parent.mkdir(parents=True, exist_ok=True)
-            self.procs.start("recorder", ["-m", "orchestrator", "record", "--run", self.run_id, *recorder_net,
-                                          "--out", str(self.record), "--scenario", str(resolved),
-                                          "--meta", f"security={self.security.metadata()}", "--check-sources",
-                                          *self.security.flags()])
+            self.procs.start("recorder", children.recorder(self.run_id, recorder_net, str(self.record), str(resolved),
+                                                           self.security.metadata(), *self.security.flags()))
             self._wait_recorder(15.0)
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
         if not self.args.join:
             for agent in sc.agents:
-                self.procs.start(f"agent{agent.id}", [
-                    "-m", "agents", agent.role, "--id", str(agent.id), "--run", self.run_id,
-                    "--scenario", str(resolved), *agent_net(agent.id), "--clock", self.clock,
-                    "--rt-priority", str(self.args.rt_priority), *self.security.flags()], env=AGENT_ENV)
+                self.procs.start(f"agent{agent.id}", children.agent(
+                    agent.role, agent.id, self.run_id, str(resolved), agent_net(agent.id), self.clock,
+                    "--rt-priority", str(self.args.rt_priority), *self.security.flags()), env=AGENT_ENV)
         self.conductor.wait_ready(self.args.ready_timeout)
 
     def _config(self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
@@ -239,9 +237,8 @@ class SwarmRun:
             sink = ["--save", str(self.out / "live.rrd")]
             print(f"no display: the live view streams into {self.out / 'live.rrd'}; open it with "
                   f"`rerun {self.out / 'live.rrd'}`", flush=True)
-        view = self.procs.start("live-view", ["-m", "orchestrator.view.live_view", "--run", self.run_id, "--connect",
-                                              endpoint, "--scenario", str(scenario_file), *sink,
-                                              *self.security.flags()])
+        view = self.procs.start("live-view", children.live_view(self.run_id, endpoint, str(scenario_file), *sink,
+                                                                *self.security.flags()))
         _wait_for_line(view.log, "ready", 30.0, lambda: view.proc.poll() is None)
 
     def _wait_recorder(self, timeout: float) -> None:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from orchestrator.run import scenario_flags
+from swarm import metrics
 from swarm.impairments import LinkParams
 from swarm.scenario import Scenario, ScenarioError
 
@@ -58,7 +59,7 @@ class Task:
     table: dict[str, Any]  # the scenario table with the point's overrides applied
     source: str
     study: str = "grid"  # "grid" or "critical"
-    band: float = 0.05  # position band of the consensus criterion and of the settling time (m)
+    band: float = metrics.DEFAULT_BANDS["position"]  # of the consensus criterion and the settling time (m)
 
 
 def fmt_ms(seconds: float) -> str:

@@ -38,7 +38,7 @@ def metrics_row(traj: Trajectory, band: float = metrics.DEFAULT_BANDS["position"
     gamma = theory.error_growth_rate(traj)
     return {
         "consensus": bool(sm["consensus_reached"]),
-        "decaying": bool(gamma < 0.0),
+        "decaying": theory.decays(gamma),
         "growth_rate": gamma,
         "settling_time": sm["position"]["settle_time"],
         "steady_state_error": sm["position"]["steady_max"],

@@ -159,7 +159,11 @@ def error_growth_rate(traj: Trajectory, window: float = 0.25) -> float:
     return math.log(m2 / m1) / (w * traj.h)
 
 
+def decays(gamma: float) -> bool:
+    """Asymptotic consensus for a growth rate ``gamma``: the envelope decays (or is at rounding level)."""
+    return bool(gamma < 0.0)
+
+
 def decaying(traj: Trajectory) -> bool:
     """Asymptotic consensus: the error envelope decays (or is already at rounding level)."""
-    gamma = error_growth_rate(traj)
-    return bool(gamma < 0.0)
+    return decays(error_growth_rate(traj))

@@ -32,9 +32,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from swarm.metrics import PAPER_BAND
 from swarm.trajectory import Trajectory
 
-PAPER_BAND = 0.02  # the +-0.02 steady-state bound of the paper's Fig. 3
 MAX_POINTS = 4000  # per plotted series after decimation
 DPI = 110
 

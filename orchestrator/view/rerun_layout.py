@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import rerun.blueprint as rrb
 
 from agents.profile import SHARES
+from swarm.metrics import PAPER_BAND
 
 APP_ID = "swarm"  # the Rerun application id of every recording the project writes
-PAPER_BAND = 0.02  # Fig. 3's steady-state bound
 SIM = "sim"
 STEP = "step"
 LEADER_COLOR = (240, 190, 40)

@@ -23,7 +23,9 @@
 #error "compile with -DMODEL_GUID=\"{...}\""
 #endif
 
-#define DEFAULT_MAX_STEP 1e-4
+#ifndef DEFAULT_MAX_STEP
+#error "compile with -DDEFAULT_MAX_STEP=... (plant_fmu.build passes plant_fmu.models.DEFAULT_MAX_STEP)"
+#endif
 #define MAX_SUBSTEPS 1e9
 #define TIME_TOLERANCE 1e-9
 

@@ -1,0 +1,38 @@
+"""The command line of each role of a run (router, recorder, agent, live view), after ``python``.
+
+One builder for ``up`` (which starts them as its children) and ``compose`` (which writes them into
+the compose file), so the two cannot drift apart; :func:`zenoh_flags` spells a role's Zenoh
+connection (``--mode``, ``--listen``, ``--connect``) the same way for every one of them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+def zenoh_flags(connect: Sequence[str] = (), listen: Sequence[str] = (), mode: str | None = None) -> list[str]:
+    """``[--mode MODE] [--listen EP]... [--connect EP]...`` of one role's Zenoh session."""
+    flags = ["--mode", mode] if mode else []
+    flags += [word for ep in listen for word in ("--listen", ep)]
+    flags += [word for ep in connect for word in ("--connect", ep)]
+    return flags
+
+
+def router(listen: str, run: str, *extra: str) -> list[str]:
+    return ["-m", "orchestrator", "router", "--listen", listen, "--run", run, *extra]
+
+
+def recorder(run: str, net: Sequence[str], out: str, scenario: str, meta: str, *extra: str) -> list[str]:
+    """The recorder of ``run`` into ``out``, checking that samples come from the run's roles."""
+    return ["-m", "orchestrator", "record", "--run", run, *net, "--out", out, "--scenario", scenario,
+            "--check-sources", "--meta", f"security={meta}", *extra]
+
+
+def agent(role: str, agent_id: int, run: str, scenario: str, net: Sequence[str], clock: str, *extra: str) -> list[str]:
+    return ["-m", "agents", role, "--id", str(agent_id), "--run", run, "--scenario", scenario, *net,
+            "--clock", clock, *extra]
+
+
+def live_view(run: str, connect: str, scenario: str, *extra: str) -> list[str]:
+    return ["-m", "orchestrator.view.live_view", "--run", run, *zenoh_flags([connect]), "--scenario", scenario,
+            *extra]
