@@ -75,7 +75,7 @@ class AgentNode:
         self.clock = clock
         self.h = scenario.h
         self.profile = LoopProfile()
-        self.robot = Robot(scenario, agent_id, TimedPlant(open_plant(scenario, scenario.agents[agent_id]),
+        self.robot = Robot(scenario, agent_id, TimedPlant(open_plant(scenario.agents[agent_id]),
                                                          self.profile))
         self.lookahead = 0  # L of the last grant (lockstep)
         self.rt_priority = 0  # SCHED_FIFO priority of the realtime loop (agents.priority); 0 = none

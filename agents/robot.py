@@ -44,7 +44,7 @@ class StepRecord:
     out: ControlOutput
 
 
-def open_plant(scenario: Scenario, agent: AgentSpec, instance: str | None = None) -> FmuPlant:
+def open_plant(agent: AgentSpec, instance: str | None = None) -> FmuPlant:
     """An FMU instance for ``agent`` with its initial state set through the FMU's parameters."""
     spec = agent.plant
     params: dict[str, float] = dict(spec.parameters)

@@ -104,7 +104,7 @@ def integrator_spec(order: int, dim: int) -> ModelSpec:
         states=states,
         inputs=inputs,
         initial_states=initial,
-        model_source="integrator.c",
+        model_source="integrator_chain.c",
         defines=(("ORDER", str(order)), ("DIM", str(dim))),
     )
 

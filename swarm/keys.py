@@ -28,13 +28,13 @@ ORCHESTRATOR_ID = 65535
 _RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
-class KeyError_(ValueError):
+class KeyExprError(ValueError):
     """A run id or key that does not belong to the swarm's key space."""
 
 
 def check_run_id(run: str) -> str:
     if not _RUN_ID.match(run):
-        raise KeyError_(f"run id {run!r} must be 1-64 characters of A-Z a-z 0-9 _ -")
+        raise KeyExprError(f"run id {run!r} must be 1-64 characters of A-Z a-z 0-9 _ -")
     return run
 
 

@@ -54,3 +54,17 @@ def test_buffer_uses_newest_arrived_sample_and_keeps_the_first() -> None:
         buf.push(m, f"z{m}")
         got = buf.select(m)
         assert got == ((m - 3, f"z{m - 3}") if m >= 13 else (10, "z10"))
+
+
+def test_wall_clock_release_delays_every_sample_and_holds_the_newest() -> None:
+    """Realtime: a sample is released d(m) h seconds after it arrives (the link's first one too), the
+    newest released one is held, and a sender ahead of the receiver counts as age 0."""
+    buf = LinkBuffer(LinkModel(0, 1, NetworkSpec(LinkParams(delay=0.003)), H, seed=0), start=10)
+    buf.arrive(10, "z10", now=1.0, h=H)
+    assert buf.latest(10, now=1.002) is None  # not released yet
+    buf.arrive(11, "z11", now=1.001, h=H)
+    assert buf.latest(13, now=1.0031) == (10, "z10")
+    assert buf.latest(14, now=1.0045) == (11, "z11")
+    assert buf.latest(9, now=1.005) == (11, "z11")
+    stats = buf.stats
+    assert (stats.received, stats.lost, stats.steps, stats.age_sum, stats.age_max) == (2, 0, 3, 6, 3)

@@ -11,7 +11,7 @@ import pytest
 import tomli_w
 
 from orchestrator.run.scenario_flags import paper_path
-from swarm import wiring
+from swarm import rewiring
 from swarm.generate import generated
 from swarm.graphs import GENERATED_TOPOLOGIES
 from swarm.scenario import ScenarioError, load
@@ -52,7 +52,7 @@ def test_generated_topologies_are_valid_for_any_n(kind: str, n: int, tmp_path: P
     path.write_text(tomli_w.dumps(generated(PAPER, kind, n, seed=5)))
     sc = load(path)
     assert sc.n_followers == n and all(g.has_spanning_tree() for g in sc.graphs)
-    assert len(wiring.plan(sc).rewires) >= 2 or len(sc.graphs) == 1
+    assert len(rewiring.plan(sc).rewires) >= 2 or len(sc.graphs) == 1
 
 
 def _write(tmp_path: Path, table: dict) -> Path:

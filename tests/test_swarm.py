@@ -24,7 +24,7 @@ import tomli_w
 
 from orchestrator.record import recording
 from orchestrator.record.replay import from_recording
-from swarm import wiring
+from swarm import rewiring
 from swarm.generate import generated
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import load
@@ -102,7 +102,7 @@ def _switch_every_step_scenario(tmp_path: Path) -> Path:
 def test_generated_topology_switching_every_step_equals_reference(tmp_path: Path) -> None:
     scenario_file = _switch_every_step_scenario(tmp_path)
     sc = load(scenario_file)
-    assert len(wiring.plan(sc).rewires) == sc.n_steps  # a new graph at every step
+    assert len(rewiring.plan(sc).rewires) == sc.n_steps  # a new graph at every step
     out = tmp_path / "ring"
     res = up("--scenario", str(scenario_file), "--run", "t-ring", "--out", str(out), "--no-figures")
     assert res.returncode == 0, res.stdout + res.stderr
@@ -143,7 +143,7 @@ def test_subscriptions_follow_the_schedule_exactly(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stdout + res.stderr
     _no_orphans("t-subs")
     sc = load(out / "scenario.toml")
-    plan = wiring.plan(sc)
+    plan = rewiring.plan(sc)
     events = [e for e in recording.events(out / "run.mcap") if e.kind in ("subscribe", "unsubscribe")]
     for agent in sc.followers:
         i = agent.id

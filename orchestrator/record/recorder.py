@@ -640,7 +640,7 @@ def main(argv: list[str] | None = None) -> int:
     opts = _parser().parse_args(args)
     try:
         keys.check_run_id(opts.run)
-    except keys.KeyError_ as exc:
+    except keys.KeyExprError as exc:
         print(f"swarm record: {exc}", file=sys.stderr)
         return 2
     attachments: dict[str, bytes] = {}

@@ -163,15 +163,15 @@ def _chunk_messages(chunk: Chunk, on_channel: Callable[[Channel], None]) -> Iter
     view = memoryview(buf)
     pos, end = 0, len(buf)
     head, message = _HEAD.unpack_from, _MESSAGE.unpack_from
-    while pos + 9 <= end:
+    while pos + _HEAD.size <= end:
         opcode, length = head(buf, pos)
-        body = pos + 9
+        body = pos + _HEAD.size
         pos = body + length
         if pos > end:
             return
         if opcode == Opcode.MESSAGE:
             cid, _seq, log_time, publish_time = message(buf, body)
-            yield cid, log_time, publish_time, bytes(view[body + 22 : pos])
+            yield cid, log_time, publish_time, bytes(view[body + _MESSAGE.size : pos])
         elif opcode == Opcode.CHANNEL:
             on_channel(Channel.read(ReadDataStream(io.BytesIO(buf[body:pos]))))
 
@@ -208,7 +208,7 @@ def iter_messages(
                 for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                     if index.message_index_offsets and wanted.isdisjoint(index.message_index_offsets):
                         continue
-                    f.seek(index.chunk_start_offset + 9, io.SEEK_SET)  # past opcode and length
+                    f.seek(index.chunk_start_offset + _HEAD.size, io.SEEK_SET)  # past opcode and length
                     yield from _chunk_messages(Chunk.read(ReadDataStream(f)), on_channel)
 
             raw = indexed()

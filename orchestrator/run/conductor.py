@@ -1,7 +1,7 @@
 """The orchestrator's side of the control plane: topology, grants, impairments, stop.
 
 Lockstep: the conductor wires the first graph (epoch 1), then grants the swarm up to the next
-event of the plan (:mod:`swarm.wiring`), waits until every agent has REACHED it, announces the
+event of the plan (:mod:`swarm.rewiring`), waits until every agent has REACHED it, announces the
 event (the next graph, an impairment change) and grants again. Nothing central runs per step.
 
 Realtime: one grant with the wall-clock start time; every topology is announced ahead of its
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-from swarm import keys, wire, wiring
+from swarm import keys, rewiring, wire
 from swarm.impairments import NetworkChange, NetworkSpec
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
@@ -234,7 +234,7 @@ class Conductor:
         msg = pb.Event(sender=ORCH, step=step, time=step * self.scenario.h, kind=kind, text=text)
         self._pub_event.put(msg.SerializeToString())
 
-    def announce_topology(self, rewire: wiring.Rewire, hold: int) -> None:
+    def announce_topology(self, rewire: rewiring.Rewire, hold: int) -> None:
         graph = self.scenario.graphs[rewire.graph]
         edges = [pb.Edge(dst=i, src=j, weight=w) for i, j, w in graph.edges()]
         self._put("topology", pb.Topology(sender=ORCH, step=rewire.step, time=rewire.step * self.scenario.h,
@@ -263,7 +263,7 @@ class Conductor:
 
     # --- the two clocks -------------------------------------------------------------------------
 
-    def _wire(self, rewire: wiring.Rewire, hold: int) -> None:
+    def _wire(self, rewire: rewiring.Rewire, hold: int) -> None:
         self.announce_topology(rewire, hold)
         self.wait_for(f"every agent to wire epoch {rewire.epoch}",
                       lambda: all(st.wired_epoch >= rewire.epoch for st in self.agents.values()))
@@ -271,7 +271,7 @@ class Conductor:
     def run_lockstep(self, on_progress: Callable[[int], None] | None = None, window: int = 500) -> None:
         """Grant up to each event of the plan, in windows of at most ``window`` steps (live
         impairment requests are applied at the next window boundary)."""
-        plan = wiring.plan(self.scenario, self.lead)
+        plan = rewiring.plan(self.scenario, self.lead)
         n = plan.n_steps
         self.event("plan", 0, f"lead {self.lead} steps; holds at {plan.hold_steps()}")
         self.announce_network(0)
@@ -295,7 +295,7 @@ class Conductor:
         self.wait_for("every agent to finish", lambda: all(st.done for st in self.agents.values()))
 
     def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
-        plan = wiring.plan(self.scenario, self.lead)
+        plan = rewiring.plan(self.scenario, self.lead)
         sc = self.scenario
         period = sc.h / sc.rtf
         lead = max(sc.network.max_delay_steps(sc.h), math.ceil(lead_wall / period))

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from orchestrator.record.recording import part_path
+
 DEFAULT_MAX_LATE = 0.01
 """Largest share of late (deadline-missing) steps of any agent for a realtime run to count."""
 EXIT_CODES = {"ok": 0, "fault": 3, "invalid": 4}
@@ -73,7 +75,7 @@ def existing(paths: Sequence[Path]) -> list[str]:
     ``.part`` (readable up to its last chunk)."""
     out = []
     for path in paths:
-        part = path.with_name(path.name + ".part")
+        part = part_path(path)
         if path.exists():
             out.append(str(path))
         elif part.exists():

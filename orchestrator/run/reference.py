@@ -2,7 +2,7 @@
 
 One FMU instance per robot (leader included), the same :class:`agents.robot.Robot` per-step
 object and :class:`agents.inbox.Inbox` link models as the Zenoh agents, the same event plan
-(:mod:`swarm.wiring`). It is the yardstick the distributed swarm is compared with, bit for bit.
+(:mod:`swarm.rewiring`). It is the yardstick the distributed swarm is compared with, bit for bit.
 
 Per step ``k``: every agent "publishes" ``(k, z_k)`` into the inboxes of the followers wired to
 it, then every follower reads its current neighbours through its link models and computes
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from agents.inbox import Inbox
 from agents.robot import Robot, open_plant
 from agents.step_log import new_trajectory, store
-from swarm import wiring
+from swarm import rewiring
 from swarm.scenario import Scenario
 from swarm.trajectory import Trajectory
 
@@ -29,11 +29,11 @@ class ReferenceResult:
 
 
 def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
-    """Run ``scenario`` in this process and return its trajectory (``lead``: see :func:`wiring.plan`)."""
-    plan = wiring.plan(scenario, lead)
+    """Run ``scenario`` in this process and return its trajectory (``lead``: see :func:`rewiring.plan`)."""
+    plan = rewiring.plan(scenario, lead)
     n = scenario.n_steps
     traj = new_trajectory(scenario)
-    robots = [Robot(scenario, a.id, open_plant(scenario, a)) for a in scenario.agents]
+    robots = [Robot(scenario, a.id, open_plant(a)) for a in scenario.agents]
     inboxes = {a.id: Inbox(scenario, a.id) for a in scenario.followers}
     graph = scenario.graphs[plan.rewires[0].graph]
     for i, box in inboxes.items():

@@ -418,7 +418,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     if run.record is not None and not run.own_recorder:
         _wait_finished(run.record, 30.0)
-    if run.record is not None and (run.record.exists() or run.record.with_name(run.record.name + ".part").exists()):
+    if run.record is not None and (run.record.exists() or recording.part_path(run.record).exists()):
         try:
             outcome = report(run, wall if code == 0 else None, outcome)
         except OSError as exc:  # e.g. the output folder's disk is full

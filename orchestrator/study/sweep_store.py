@@ -43,7 +43,7 @@ import io
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -145,7 +145,3 @@ def as_bool(value: str | None) -> bool | None:
     if value is None or value == "":
         return None
     return value == "true"
-
-
-def filter_rows(rows: Iterable[Mapping[str, str]], **match: str) -> list[Mapping[str, str]]:
-    return [r for r in rows if all(r.get(k) == v for k, v in match.items())]

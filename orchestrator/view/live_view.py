@@ -335,7 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.nice(args.nice)  # the swarm comes first when the cores are busy
     try:
         return run(args, stop)
-    except (scenario_mod.ScenarioError, keys.KeyError_, credentials.CredentialError, zenoh.ZError, OSError) as exc:
+    except (scenario_mod.ScenarioError, keys.KeyExprError, credentials.CredentialError, zenoh.ZError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

@@ -204,8 +204,3 @@ def from_recording(path: str | Path, scenario: Scenario | None = None) -> RunDat
     if not data.network:
         data.network = scenario_network(scenario)
     return data
-
-
-def from_trajectory(scenario: Scenario, trajectory: Trajectory, run_id: str = "reference") -> RunData:
-    """A view of an in-process run (no wire: topology and impairments from the scenario)."""
-    return RunData(scenario, trajectory, schedule_topology(scenario), scenario_network(scenario), run_id=run_id)

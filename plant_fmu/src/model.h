@@ -1,6 +1,6 @@
 /*
  * model.h - the interface between the generic FMI 2.0 co-simulation wrapper (fmi2_cs.c) and one
- * model file (wmr.c, integrator.c).  Written for the swarm project.
+ * model file (wmr.c, integrator_chain.c).  Written for the swarm project.
  *
  * A model is an ODE  x' = f(x, w)  with NX states and NW inputs (controls then disturbances), both
  * held constant over a communication step (zero-order hold).  The wrapper integrates it with

@@ -1,5 +1,5 @@
 /*
- * integrator.c - chain of ORDER integrators in DIM dimensions (compile with -DORDER=R -DDIM=N).
+ * integrator_chain.c - chain of ORDER integrators in DIM dimensions (compile with -DORDER=R -DDIM=N).
  *
  * The state is R blocks of N entries: block 1 = positions, block 2 = their derivatives, ...
  *
