@@ -9,7 +9,6 @@ compute and step. The data is the synchronisation: no barrier per step, only gra
 from __future__ import annotations
 
 from agents.node import AgentNode
-from agents.telemetry import TELEMETRY_BATCH
 from swarm.proto import swarm_pb2 as pb
 
 
@@ -53,15 +52,7 @@ def step_once(node: AgentNode, k: int, close: bool = True) -> None:
     node.publish_state(k, close)
     if node.wired:
         _receive(node, k)
-    nbrs = node.inbox.neighbours(k, node.row)
-    prof.lap("other")
-    rec = node.robot.step(k, nbrs)
-    prof.lap("controller")
-    prof.steps += 1
-    node.telemetry.add(rec, node.sigma)
-    if node.telemetry.count >= TELEMETRY_BATCH:
-        node.flush_telemetry()
-    prof.lap("telemetry")
+    node.compute(k, node.inbox.neighbours(k, node.row))
 
 
 def _receive(node: AgentNode, k: int) -> None:

@@ -45,8 +45,9 @@ from agents.inbox import Inbox
 from agents.profile import LoopProfile, TimedPlant
 from agents.robot import AgentFault, Robot, open_plant
 from agents.state_batch import StateBatch
-from agents.telemetry import TelemetryBuffer
+from agents.telemetry import TELEMETRY_BATCH, TelemetryBuffer
 from swarm import acl, keys, wire
+from swarm.control import Neighbour
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
 
@@ -227,6 +228,18 @@ class AgentNode:
             self._pub_state.put(data, source_info=zenoh.SourceInfo(self._source, batch_first))
             prof.published += 1
             prof.lap("publish")
+
+    def compute(self, k: int, nbrs: list[Neighbour]) -> None:
+        """Step the robot at ``k`` with these neighbour states and batch its telemetry (both loops)."""
+        prof = self.profile
+        prof.lap("other")
+        rec = self.robot.step(k, nbrs)
+        prof.lap("controller")
+        prof.steps += 1
+        self.telemetry.add(rec, self.sigma)
+        if self.telemetry.count >= TELEMETRY_BATCH:
+            self.flush_telemetry()
+        prof.lap("telemetry")
 
     def flush_telemetry(self) -> None:
         for key, reason, count in self.admission.changed():

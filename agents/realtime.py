@@ -17,7 +17,6 @@ import time
 
 from agents.node import AgentNode
 from agents.priority import raise_priority
-from agents.telemetry import TELEMETRY_BATCH
 from swarm.proto import swarm_pb2 as pb
 
 
@@ -50,14 +49,7 @@ def run_realtime(node: AgentNode) -> None:
         prof.lap("decode")
         nbrs, missing = node.inbox.released(k, node.row, now)
         absent += missing
-        prof.lap("other")
-        rec = node.robot.step(k, nbrs)
-        prof.lap("controller")
-        prof.steps += 1
-        node.telemetry.add(rec, node.sigma)
-        if node.telemetry.count >= TELEMETRY_BATCH:
-            node.flush_telemetry()
-        prof.lap("telemetry")
+        node.compute(k, nbrs)
         sleep = start + (k + 1) * period - time.time()
         if sleep > 0:
             time.sleep(sleep)
