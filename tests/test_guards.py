@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import resource
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from orchestrator.run import guards
-from tests.swarm_helpers import REPO, kill_run, processes_of, up
+from tests.conftest import kill_run, processes_of, up
 
 ROOMY = guards.Machine(mem_available=64 * 1024**3, nofile_soft=1024, nofile_hard=1 << 20, threads=1 << 20,
                        ephemeral_ports=28000)
@@ -33,8 +32,7 @@ def _up_with_fd_limit(limit: int, *args: str) -> subprocess.CompletedProcess[str
     def lower() -> None:
         resource.setrlimit(resource.RLIMIT_NOFILE, (limit, limit))
 
-    return subprocess.run([sys.executable, "-m", "orchestrator", "up", *args], cwd=REPO, text=True,
-                          capture_output=True, timeout=240, preexec_fn=lower)
+    return up(*args, preexec_fn=lower)
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.swarm_helpers import kill_run, processes_of, up
+from tests.conftest import kill_run, processes_of, up
 
 
 def _one_line_error(res: subprocess.CompletedProcess[str], *words: str) -> None:

@@ -1,7 +1,5 @@
 """report: the paper-style figures of a real recording (with the [30] comparison) and of a sweep."""
 
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -15,6 +13,7 @@ from orchestrator.study import comparison, report, sweep
 from orchestrator.view import figures, view_data
 from swarm import metrics
 from swarm import scenario as scenario_mod
+from tests.conftest import up
 
 REPO = Path(__file__).resolve().parent.parent
 FIGS = ["fig2_topology", "fig3_position_errors", "fig4_velocity_errors", "fig5_yaw_errors", "fig6_paths",
@@ -24,8 +23,7 @@ FIGS = ["fig2_topology", "fig3_position_errors", "fig4_velocity_errors", "fig5_y
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--duration", "0.4", "--out", str(out),
-                           "--no-figures"], cwd=REPO, text=True, capture_output=True, timeout=180)
+    done = up("--duration", "0.4", "--out", str(out), "--no-figures", timeout=180)
     assert done.returncode == 0, done.stdout + done.stderr
     return out / "run.mcap"
 

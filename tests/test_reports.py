@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from orchestrator.run.outcome import Outcome, existing, realtime_check
-from tests.swarm_helpers import up
+from tests.conftest import up
 
 
 def test_an_override_error_names_its_flag_not_the_scenario_file(tmp_path: Path) -> None:

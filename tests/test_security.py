@@ -29,7 +29,7 @@ from orchestrator.run.security import INSECURE
 from swarm import keys
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
-from tests.swarm_helpers import REPO, assert_same, kill_run, reference_of, up_background, wait_for_pid
+from tests.conftest import REPO, assert_same, kill_run, reference_of, up_background, wait_for_pid
 
 RUN = "t-acl"
 pytestmark = pytest.mark.slow

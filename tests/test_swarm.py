@@ -29,7 +29,7 @@ from swarm.generate import generated
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
-from tests.swarm_helpers import (
+from tests.conftest import (
     REPO,
     assert_same,
     kill_run,

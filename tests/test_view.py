@@ -22,6 +22,7 @@ from orchestrator.run.router import free_port
 from orchestrator.view import rerun_log, view, view_data
 from orchestrator.view.rerun_layout import ERROR_NAMES
 from swarm.scenario import load
+from tests.conftest import up
 
 REPO = Path(__file__).resolve().parent.parent
 H, STEPS = 0.001, 500  # up --duration 0.5 of the paper's scenario
@@ -41,9 +42,8 @@ def rows_per_entity(path):
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--variant", "formation", "--duration", "0.5",
-                           "--delay", "5ms", "--loss", "0.1", "--out", str(out), "--no-figures"], cwd=REPO, text=True,
-                          capture_output=True, timeout=180)
+    done = up("--variant", "formation", "--duration", "0.5", "--delay", "5ms", "--loss", "0.1", "--out", str(out),
+              "--no-figures", timeout=180)
     assert done.returncode == 0, done.stdout + done.stderr
     return out
 
@@ -177,9 +177,8 @@ def test_live_view_streams_a_running_swarm_and_ends_with_it(tmp_path):
                                 cwd=REPO, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         assert live.stdout.readline().startswith("ready")
-        done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--duration", "1", "--connect", endpoint,
-                               "--run", "lv", "--out", str(out), "--no-figures", "--insecure"], cwd=REPO,
-                              capture_output=True, text=True, timeout=180)
+        done = up("--duration", "1", "--connect", endpoint, "--run", "lv", "--out", str(out), "--no-figures",
+                  "--insecure", timeout=180)
         assert done.returncode == 0, done.stdout + done.stderr
         rest, _ = live.communicate(timeout=30)
         assert live.returncode == 0 and "stopped (finished)" in rest

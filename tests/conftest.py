@@ -1,4 +1,6 @@
-"""Shared helpers of the multi-process tests: run the real CLI in a subprocess, find its children."""
+"""Shared helpers of the tests (pytest loads this file first): run the real CLI in a subprocess (`up` to
+completion or in the background), find and kill the processes of a run, wait for observable events
+(a process, recorded states), the reference trajectory of a run and bit-for-bit comparison."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,10 +22,10 @@ from swarm.trajectory import Trajectory
 REPO = Path(__file__).resolve().parent.parent
 
 
-def up(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess[str]:
-    """``python -m orchestrator up ARGS`` to completion."""
+def up(*args: str, timeout: float = 240.0, **popen: Any) -> subprocess.CompletedProcess[str]:
+    """``python -m orchestrator up ARGS`` to completion (``popen``: more of :func:`subprocess.run`)."""
     return subprocess.run([sys.executable, "-m", "orchestrator", "up", *args], cwd=REPO, text=True,
-                          capture_output=True, timeout=timeout)
+                          capture_output=True, timeout=timeout, **popen)
 
 
 def up_background(*args: str) -> subprocess.Popen[str]:
