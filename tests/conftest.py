@@ -74,6 +74,16 @@ def wait_for_recorded_states(record: Path, agents: int, steps: int = 1, timeout:
     raise AssertionError(f"{record}: fewer than {steps} state samples of {agents} agents within {timeout} s")
 
 
+def no_orphans(run: str, within: float = 3.0) -> None:
+    """Assert that no process of ``run`` is left ``within`` seconds from now (and kill any that is)."""
+    deadline = time.monotonic() + within
+    while processes_of(run) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = processes_of(run)
+    kill_run(run)
+    assert not left, f"processes of run {run} left behind: {left}"
+
+
 def kill_run(run: str) -> None:
     for pid in processes_of(run):
         with contextlib.suppress(ProcessLookupError):

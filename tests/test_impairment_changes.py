@@ -1,0 +1,86 @@
+"""Impairment changes during a real swarm run, scheduled and live: applied, recorded, reproducible."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import tomli_w
+
+from orchestrator.record import recording
+from swarm.scenario import load
+from swarm.trajectory import Trajectory
+from tests.conftest import (
+    REPO,
+    assert_same,
+    kill_run,
+    no_orphans,
+    reference_of,
+    up,
+    up_background,
+    wait_for_pid,
+)
+
+pytestmark = pytest.mark.slow
+
+
+def test_scheduled_impairment_change_is_applied_recorded_and_reproducible(tmp_path: Path) -> None:
+    import tomllib
+
+    table = tomllib.loads((REPO / "scenarios" / "paper.toml").read_text())
+    table["run"]["duration"] = 2.0
+    table["network"]["changes"] = [{"at": 1.0, "delay": 0.03, "loss": 0.2},
+                                   {"at": 1.5, "links": [{"from": 0, "to": 1, "delay": 0.0}]}]
+    path = tmp_path / "changes.toml"
+    path.write_text(tomli_w.dumps(table))
+    out = tmp_path / "changes"
+    res = up("--scenario", str(path), "--run", "t-change", "--out", str(out), "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans("t-change")
+    assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
+    updates = [m.msg for m in recording.iter_messages(out / "run.mcap", kinds=("network",))]
+    assert [u.step for u in updates] == [0, 1000, 1500]
+    by_link = {(link.src, link.dst): link for link in updates[2].links}
+    assert by_link[(0, 1)].delay == 0.0 and by_link[(2, 1)].delay == 0.03 and by_link[(2, 1)].loss == 0.2
+    applied = [e for e in recording.events(out / "run.mcap") if e.kind == "network"]
+    assert {e.sender for e in applied} >= {1, 2, 3, 65535}
+
+
+def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from orchestrator.record.replay import network_from_recording
+    from orchestrator.run import reference
+
+    out = tmp_path / "live"
+    proc = up_background("--duration", "4.0", "--run", "t-live", "--out", str(out), "--no-figures")
+    try:
+        wait_for_pid("agents follower --id 3 --run t-live")
+        router = subprocess.run(["pgrep", "-af", "orchestrator router --listen .* --run t-live"], text=True,
+                                capture_output=True).stdout
+        endpoint = next(w for w in router.split() if w.startswith("tls/"))
+        time.sleep(1.0)
+        asked = subprocess.run([sys.executable, "-m", "orchestrator", "impair", "--run", "t-live", "--connect",
+                                endpoint, "--credentials", str(out / "secrets"), "--delay", "30ms", "--loss", "0.2"],
+                               cwd=REPO, text=True,
+                               capture_output=True, timeout=60)
+        assert asked.returncode == 0, asked.stdout + asked.stderr
+        text, _ = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        kill_run("t-live")
+    assert proc.returncode == 0, text
+    doc = json.loads((out / "metrics.json").read_text())
+    assert len(doc["live_network_changes"]) == 1
+    step = doc["live_network_changes"][0]
+    assert 0 < step < 4000
+    sc = load(out / "scenario.toml")
+    net = network_from_recording(out / "run.mcap", sc)
+    assert net.params_at(0, 1, step).delay == 0.03 and net.params_at(0, 1, step - 1).delay == 0.0
+    replayed = reference.run(replace(sc, network=net), lead=doc["lead_steps"]).trajectory
+    assert_same(Trajectory.from_csv(out / "trajectories.csv"), replayed)
