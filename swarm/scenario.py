@@ -30,6 +30,7 @@ import numpy as np
 from swarm import graphs as graphs_mod
 from swarm import schedule as schedule_mod
 from swarm import wmr
+from swarm.control import CONTROLLERS  # the registry of controller kinds
 from swarm.graphs import Graph, GraphError
 from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
 from swarm.schedule import Schedule, ScheduleError
@@ -565,8 +566,6 @@ def _network(ctx: _Ctx, data: Mapping[str, Any], n_agents: int, h: float) -> Net
 
 def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a parsed scenario table (variants already applied)."""
-    from swarm.control import CONTROLLERS  # the registry of controller kinds
-
     ctx = _Ctx(source)
     unknown = sorted(set(data) - TOP_LEVEL_KEYS)
     if unknown:

@@ -81,10 +81,12 @@ from google.protobuf.message import Message as PbMessage
 from mcap.writer import CompressionType, Writer
 
 from agents import credentials
+from agents.run_watch import OrchestratorWatch
+from agents.session import for_role
 from orchestrator.record import versions
 from orchestrator.record.recording import part_path
 from swarm import keys, wire
-from swarm.acl import publisher_role
+from swarm.acl import RECORDER, publisher_role
 from swarm.proto import swarm_pb2 as pb
 
 log = logging.getLogger(__name__)
@@ -665,9 +667,6 @@ def main(argv: list[str] | None = None) -> int:
     previous = {}
     if threading.current_thread() is threading.main_thread():  # signals only reach the main thread
         previous = {sig: signal.signal(sig, flag) for sig in (signal.SIGINT, signal.SIGTERM)}
-    from agents.run_watch import OrchestratorWatch
-    from agents.session import for_role
-    from swarm.acl import RECORDER
 
     session: zenoh.Session | None = None
     recorder: Recorder | None = None
