@@ -14,16 +14,7 @@ import tomli_w
 from orchestrator.record import recording
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
-from tests.conftest import (
-    REPO,
-    assert_same,
-    kill_run,
-    no_orphans,
-    reference_of,
-    up,
-    up_background,
-    wait_for_pid,
-)
+from tests.conftest import REPO, assert_same, kill_run, no_orphans, reference_of, up, up_background, wait_for_pid
 
 pytestmark = pytest.mark.slow
 

@@ -14,14 +14,7 @@ from pathlib import Path
 import pytest
 
 from swarm.trajectory import Trajectory
-from tests.conftest import (
-    REPO,
-    assert_same,
-    kill_run,
-    no_orphans,
-    reference_of,
-    up,
-)
+from tests.conftest import REPO, assert_same, kill_run, no_orphans, reference_of, up
 
 pytestmark = pytest.mark.slow
 

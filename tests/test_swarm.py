@@ -23,13 +23,7 @@ from swarm.generate import generated
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
-from tests.conftest import (
-    REPO,
-    assert_same,
-    no_orphans,
-    reference_of,
-    up,
-)
+from tests.conftest import REPO, assert_same, no_orphans, reference_of, up
 
 pytestmark = pytest.mark.slow
 
