@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +89,17 @@ def kill_run(run: str) -> None:
     for pid in processes_of(run):
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, signal.SIGKILL)
+
+
+def rk4(f: Callable[[Sequence[float], float], Sequence[float]], x: Sequence[float], t: float,
+        h: float) -> tuple[float, ...]:
+    """One classical RK4 step of ``x' = f(x, t)``: the tests' own, written apart from the FMU's C."""
+    k1 = f(x, t)
+    k2 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k1, strict=True)), t + 0.5 * h)
+    k3 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k2, strict=True)), t + 0.5 * h)
+    k4 = f(tuple(a + h * b for a, b in zip(x, k3, strict=True)), t + h)
+    return tuple(a + h / 6.0 * (b + 2 * c + 2 * d + e)
+                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True))
 
 
 def reference_of(out_dir: Path) -> Trajectory:

@@ -18,6 +18,7 @@ from swarm.control import CONTROLLERS, ControlOutput, Neighbour, SelfState
 from swarm.control.prescribed_time import PT30_DEFAULTS, PrescribedTimeController, mu, mu_rate
 from swarm.control.smc import DEFAULT_K, SlidingModeController
 from swarm.graphs import from_laplacian_blocks
+from tests.conftest import rk4
 
 PI = math.pi
 PAPER_C = [[10.0, 0.0, 1.0, 0.0], [0.0, 8.0, 0.0, 1.0]]
@@ -49,15 +50,6 @@ def disturbance(i: int, t: float) -> tuple[float, ...]:
     if i == 0:
         return (0.0, 0.0, 0.0, 0.0)
     return tuple(a * math.sin(w * t) for a, w in DIST[i])
-
-
-def rk4(f, x, t, h):
-    k1 = f(x, t)
-    k2 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k1, strict=True)), t + 0.5 * h)
-    k3 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k2, strict=True)), t + 0.5 * h)
-    k4 = f(tuple(a + h * b for a, b in zip(x, k3, strict=True)), t + h)
-    return tuple(a + h / 6.0 * (b + 2 * c + 2 * d + e)
-                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True))
 
 
 def simulate(kind: str, params: dict, follower_plant: str = "wmr", duration: float = 10.0,

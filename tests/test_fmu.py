@@ -13,6 +13,7 @@ from scipy.linalg import expm
 
 from plant_fmu import FmuPlant, PlantError, resolve_fmu
 from plant_fmu.unpack import unpack
+from tests.conftest import rk4
 
 WMR_IN = ["ua", "uw", "d1", "d2", "d3", "d4"]
 WMR_OUT = ["px", "py", "v", "phi"]
@@ -75,14 +76,7 @@ def rk4_python(x: list[float], w: list[float], h: float, max_step: float) -> lis
     n = max(1, math.ceil(h / max_step - 1e-9))
     dt = h / n
     for _ in range(n):
-        k1 = wmr_rhs(0, x, w)
-        k2 = wmr_rhs(0, [a + 0.5 * dt * b for a, b in zip(x, k1, strict=True)], w)
-        k3 = wmr_rhs(0, [a + 0.5 * dt * b for a, b in zip(x, k2, strict=True)], w)
-        k4 = wmr_rhs(0, [a + dt * b for a, b in zip(x, k3, strict=True)], w)
-        x = [
-            a + dt / 6.0 * (p + 2.0 * q + 2.0 * r + s)
-            for a, p, q, r, s in zip(x, k1, k2, k3, k4, strict=True)
-        ]
+        x = list(rk4(lambda y, _t: wmr_rhs(0, y, w), x, 0.0, dt))
     return x
 
 
