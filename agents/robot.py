@@ -20,9 +20,8 @@ from typing import Any, Protocol
 
 from plant_fmu import resolve_fmu
 from plant_fmu.stepper import FmuPlant
-from swarm import wmr
 from swarm.control import CONTROLLERS, Controller, ControlOutput, Neighbour, SelfState
-from swarm.scenario import AgentSpec, Scenario
+from swarm.scenario import AgentSpec, Scenario, to_consensus
 
 
 class AgentFault(RuntimeError):
@@ -45,12 +44,7 @@ class StepRecord:
     out: ControlOutput
 
 
-def to_consensus(model: str, x: Sequence[float]) -> tuple[float, ...]:
-    """Consensus coordinates z of plant outputs x: eq. (31) for a WMR, x itself otherwise."""
-    return wmr.z_from_x(x) if model == "wmr" else tuple(float(v) for v in x)
-
-
-def open_plant(scenario: Scenario, agent: AgentSpec, instance: str | None = None) -> FmuPlant:
+def open_plant(agent: AgentSpec, instance: str | None = None) -> FmuPlant:
     """An FMU instance for ``agent`` with its initial state set through the FMU's parameters."""
     spec = agent.plant
     params: dict[str, float] = dict(spec.parameters)

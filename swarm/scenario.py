@@ -20,7 +20,7 @@ import hashlib
 import json
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,8 @@ import numpy as np
 
 from swarm import graphs as graphs_mod
 from swarm import schedule as schedule_mod
+from swarm import wmr
+from swarm.control import CONTROLLERS  # the registry of controller kinds
 from swarm.graphs import Graph, GraphError
 from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
 from swarm.schedule import Schedule, ScheduleError
@@ -95,6 +97,11 @@ BUILTIN_PLANTS: dict[str, PlantSpec] = {
         parameters={"max_step": 1e-4},
     ),
 }
+
+
+def to_consensus(model: str, x: Sequence[float]) -> tuple[float, ...]:
+    """Consensus coordinates z of plant outputs x: eq. (31) for a WMR, x itself otherwise."""
+    return wmr.z_from_x(x) if model == "wmr" else tuple(float(v) for v in x)
 
 
 def consensus_size(plant: PlantSpec) -> int:
@@ -559,8 +566,6 @@ def _network(ctx: _Ctx, data: Mapping[str, Any], n_agents: int, h: float) -> Net
 
 def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a parsed scenario table (variants already applied)."""
-    from swarm.control import CONTROLLERS  # the registry of controller kinds
-
     ctx = _Ctx(source)
     unknown = sorted(set(data) - TOP_LEVEL_KEYS)
     if unknown:

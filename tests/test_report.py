@@ -1,17 +1,19 @@
 """report: the paper-style figures of a real recording (with the [30] comparison) and of a sweep."""
 
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from orchestrator import comparison, figures, reference, replay, report, scenarios, sweep, view_data
-from orchestrator.recording import read_attachments
+from orchestrator.record import replay
+from orchestrator.record.recording import read_attachments
+from orchestrator.run import reference, scenario_flags
+from orchestrator.study import comparison, report, sweep
+from orchestrator.view import figures, view_data
 from swarm import metrics
 from swarm import scenario as scenario_mod
+from tests.conftest import up
 
 REPO = Path(__file__).resolve().parent.parent
 FIGS = ["fig2_topology", "fig3_position_errors", "fig4_velocity_errors", "fig5_yaw_errors", "fig6_paths",
@@ -21,8 +23,7 @@ FIGS = ["fig2_topology", "fig3_position_errors", "fig4_velocity_errors", "fig5_y
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--duration", "0.4", "--out", str(out),
-                           "--no-figures"], cwd=REPO, text=True, capture_output=True, timeout=180)
+    done = up("--duration", "0.4", "--out", str(out), "--no-figures", timeout=180)
     assert done.returncode == 0, done.stdout + done.stderr
     return out / "run.mcap"
 
@@ -52,7 +53,7 @@ def test_the_counterpart_of_a_recorded_paper_run_is_the_pt30_variant(recorded):
     table = tomllib.loads(recording_scenario_text(recorded))
     assert "variants" not in table
     rebuilt = comparison.counterpart_table(table)
-    paper = tomllib.loads(scenarios.paper_path().read_text())
+    paper = tomllib.loads(scenario_flags.paper_path().read_text())
     variant = scenario_mod.apply_variants(paper, ["pt30"], "paper.toml")
     for got, want in zip(rebuilt["followers"], variant["followers"], strict=True):
         assert got["plant"] == want["plant"] == "double-integrator"

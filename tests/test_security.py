@@ -22,14 +22,14 @@ import zenoh
 
 from agents import session as session_mod
 from agents.credentials import Credential, CredentialError
-from orchestrator import recording
-from orchestrator.credentials import generate
-from orchestrator.router import free_port
-from orchestrator.security import INSECURE
+from orchestrator.record import recording
+from orchestrator.run.credentials import generate
+from orchestrator.run.router import free_port
+from orchestrator.run.security import INSECURE
 from swarm import keys
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
-from tests.swarm_helpers import REPO, assert_same, kill_run, reference_of, up_background, wait_for_pid
+from tests.conftest import REPO, assert_same, kill_run, reference_of, up_background, wait_for_pid
 
 RUN = "t-acl"
 pytestmark = pytest.mark.slow

@@ -16,10 +16,13 @@ import pytest
 from mcap.reader import SeekingReader
 from rerun.chunk import RrdReader
 
-from orchestrator import recording, rerun_log, scenarios, view, view_data
-from orchestrator.rerun_layout import ERROR_NAMES
-from orchestrator.router import free_port
+from orchestrator.record import recording
+from orchestrator.run import scenario_flags
+from orchestrator.run.router import free_port
+from orchestrator.view import rerun_log, view, view_data
+from orchestrator.view.rerun_layout import ERROR_NAMES
 from swarm.scenario import load
+from tests.conftest import up
 
 REPO = Path(__file__).resolve().parent.parent
 H, STEPS = 0.001, 500  # up --duration 0.5 of the paper's scenario
@@ -39,9 +42,8 @@ def rows_per_entity(path):
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--variant", "formation", "--duration", "0.5",
-                           "--delay", "5ms", "--loss", "0.1", "--out", str(out), "--no-figures"], cwd=REPO, text=True,
-                          capture_output=True, timeout=180)
+    done = up("--variant", "formation", "--duration", "0.5", "--delay", "5ms", "--loss", "0.1", "--out", str(out),
+              "--no-figures", timeout=180)
     assert done.returncode == 0, done.stdout + done.stderr
     return out
 
@@ -168,15 +170,15 @@ def test_live_view_streams_a_running_swarm_and_ends_with_it(tmp_path):
         assert router.stdout.readline().startswith("ready")
         out = tmp_path / "run"
         scenario = tmp_path / "scenario.toml"
-        scenarios.write_resolved(load(scenarios.paper_path()).with_overrides(duration=1.0), scenario)
+        scenario_flags.write_resolved(load(scenario_flags.paper_path()).with_overrides(duration=1.0), scenario)
         rrd = tmp_path / "live.rrd"
-        live = subprocess.Popen([sys.executable, "-m", "orchestrator.live_view", "--run", "lv", "--connect", endpoint,
-                                 "--scenario", str(scenario), "--save", str(rrd)], cwd=REPO, text=True,
+        live = subprocess.Popen([sys.executable, "-m", "orchestrator.view.live_view", "--run", "lv",
+                                 "--connect", endpoint, "--scenario", str(scenario), "--save", str(rrd)],
+                                cwd=REPO, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         assert live.stdout.readline().startswith("ready")
-        done = subprocess.run([sys.executable, "-m", "orchestrator", "up", "--duration", "1", "--connect", endpoint,
-                               "--run", "lv", "--out", str(out), "--no-figures", "--insecure"], cwd=REPO,
-                              capture_output=True, text=True, timeout=180)
+        done = up("--duration", "1", "--connect", endpoint, "--run", "lv", "--out", str(out), "--no-figures",
+                  "--insecure", timeout=180)
         assert done.returncode == 0, done.stdout + done.stderr
         rest, _ = live.communicate(timeout=30)
         assert live.returncode == 0 and "stopped (finished)" in rest

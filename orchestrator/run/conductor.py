@@ -1,0 +1,337 @@
+"""The orchestrator's side of the control plane: topology, grants, impairments, stop.
+
+Lockstep: the conductor wires the first graph (epoch 1), then grants the swarm up to the next
+event of the plan (:mod:`swarm.rewiring`), waits until every agent has REACHED it, announces the
+event (the next graph, an impairment change) and grants again. Nothing central runs per step.
+
+Realtime: one grant with the wall-clock start time; every topology is announced ahead of its
+switch (by the plan's lead, at least 50 ms of wall time) and applied by the agents at its step.
+
+Faults: an agent whose liveliness token disappears before it is done, an ERROR status, a child
+process that exits, or no progress for ``hang_timeout`` seconds all raise :class:`RunFault`
+naming the agent(s); the caller stops the run.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import zenoh
+
+from swarm import keys, rewiring, wire
+from swarm.impairments import NetworkChange, NetworkSpec
+from swarm.proto import swarm_pb2 as pb
+from swarm.scenario import Scenario
+
+ORCH = keys.ORCHESTRATOR_ID
+
+
+class RunFault(RuntimeError):
+    """The run cannot go on; the message names the agent(s) at fault (also in ``agents``)."""
+
+    def __init__(self, message: str, agents: Sequence[int] = ()) -> None:
+        super().__init__(message)
+        self.agents = tuple(agents)
+
+
+def _named(agent: int, text: str) -> str:
+    """``text`` prefixed with ``agent <id>: `` unless it names the agent already."""
+    return text if text.startswith((f"agent {agent}:", f"agent {agent} (")) else f"agent {agent}: {text}"
+
+
+@dataclass
+class AgentState:
+    ready: bool = False
+    alive: bool = False
+    was_alive: bool = False  # its liveliness token has been seen (a READY can arrive before it)
+    computed: int = 0  # steps computed, from its telemetry
+    wired_epoch: int = 0
+    reached: int = 0
+    done: bool = False
+    error: str = ""
+    scenario: str = ""  # the fingerprint the agent reported
+    subscriptions: list[int] = field(default_factory=list)
+
+
+class Conductor:
+    """Drives one run's agents over Zenoh."""
+
+    def __init__(self, session: zenoh.Session, scenario: Scenario, run: str,
+                 check: Callable[[], None] | None = None, hang_timeout: float = 5.0) -> None:
+        self.session = session
+        self.scenario = scenario
+        self.run = run
+        self.n_agents = len(scenario.agents)
+        self.agents = {i: AgentState() for i in range(self.n_agents)}
+        self.check = check or (lambda: None)
+        self.hang_timeout = hang_timeout
+        self.progress_step = 0
+        self.malformed_status = 0
+        # Impairments in force, with the changes requested live (ctl/impair) appended as they are applied.
+        self.network: NetworkSpec = scenario.network
+        self.lead = scenario.network.max_delay_steps(scenario.h)
+        # Lockstep lookahead: the smallest delay any sample can have, over every impairment ever in
+        # force (it never grows, so a receiver never skips a sample that a smaller one let arrive).
+        self.lookahead = scenario.network.min_delay_steps(scenario.h)
+        self.live_changes: list[NetworkChange] = []
+        self._requests: queue.SimpleQueue[pb.NetworkUpdate] = queue.SimpleQueue()
+        self._changed = threading.Condition()
+        block = zenoh.CongestionControl.BLOCK
+        self._pubs = {what: session.declare_publisher(keys.ctl(run, what), congestion_control=block)
+                      for what in ("grant", "topology", "network", "stop")}
+        self._pub_event = session.declare_publisher(keys.event(run, "orchestrator"), congestion_control=block)
+        self._sent = 0
+        self._subs = [
+            session.declare_subscriber(keys.status(run), self._on_status),
+            session.declare_subscriber(keys.telemetry(run, "*"), self._on_telemetry),
+            session.liveliness().declare_subscriber(keys.alive(run), self._on_alive, history=True),
+            session.declare_subscriber(keys.ctl(run, "impair"), self._on_impair),
+        ]
+
+    # --- listening ------------------------------------------------------------------------------
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        msg = wire.decode(pb.AgentStatus, sample.payload.to_bytes())
+        agent = keys.agent_of(str(sample.key_expr))
+        if msg is None or agent is None or agent not in self.agents or msg.sender != agent:
+            self.malformed_status += 1
+            return
+        with self._changed:
+            st = self.agents[agent]
+            st.subscriptions = list(msg.subscriptions)
+            if msg.kind == pb.AgentStatus.READY:
+                st.ready = True
+                st.scenario = msg.message.removeprefix("scenario ")
+            elif msg.kind == pb.AgentStatus.WIRED:
+                st.wired_epoch = max(st.wired_epoch, int(msg.epoch))
+            elif msg.kind == pb.AgentStatus.REACHED:
+                st.reached = max(st.reached, int(msg.step))
+            elif msg.kind == pb.AgentStatus.DONE:
+                st.done = True
+                st.reached = max(st.reached, int(msg.step))
+            elif msg.kind == pb.AgentStatus.ERROR:
+                st.error = msg.message or "unknown error"
+            self._changed.notify_all()
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        """Every agent's telemetry batches tell how far it got (every 100 steps)."""
+        msg = wire.decode(pb.Telemetry, sample.payload.to_bytes())
+        agent = keys.agent_of(str(sample.key_expr))
+        if msg is None or agent not in self.agents:
+            return
+        with self._changed:
+            st = self.agents[agent]
+            st.computed = max(st.computed, int(msg.first_step + msg.count))
+            self.progress_step = min(s.computed for s in self.agents.values())
+            self._changed.notify_all()
+
+    def _on_impair(self, sample: zenoh.Sample) -> None:
+        msg = wire.decode(pb.NetworkUpdate, sample.payload.to_bytes())
+        if msg is not None:
+            self._requests.put(msg)
+
+    def apply_requests(self, step: int) -> bool:
+        """Apply the impairment changes requested live so far, from ``step`` on; True if any."""
+        applied = False
+        while True:
+            try:
+                req = self._requests.get_nowait()
+            except queue.Empty:
+                return applied
+            default = next((wire.link_params(lk) for lk in req.links if lk.is_default), None)
+            links = {(int(lk.src), int(lk.dst)): wire.link_params(lk) for lk in req.links if not lk.is_default}
+            change = NetworkChange(step, default, links)
+            changes = sorted([*self.network.changes, change], key=lambda c: c.step)
+            self.network = NetworkSpec(self.network.default, self.network.links, self.network.self_delay,
+                                       tuple(changes))
+            self.live_changes.append(change)
+            self.lookahead = min(self.lookahead, self.network.min_delay_steps(self.scenario.h))
+            self.announce_network(step, live=True)
+            applied = True
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        agent = keys.agent_of(str(sample.key_expr))
+        if agent is None or agent not in self.agents:
+            return
+        with self._changed:
+            st = self.agents[agent]
+            st.alive = sample.kind == zenoh.SampleKind.PUT
+            st.was_alive = st.was_alive or st.alive
+            self._changed.notify_all()
+
+    # --- waiting --------------------------------------------------------------------------------
+
+    def _faults(self) -> RunFault | None:
+        errors = {i: _named(i, st.error) for i, st in self.agents.items() if st.error}
+        if errors:
+            return RunFault("; ".join(errors.values()), list(errors))
+        gone = [i for i, st in self.agents.items() if st.was_alive and not st.alive and not st.done]
+        if gone:
+            return RunFault(", ".join(f"agent {i} ({'leader' if i == 0 else 'follower'})" for i in gone)
+                            + " stopped responding (its liveliness token is gone)", gone)
+        return None
+
+    def _progress(self) -> tuple[int, ...]:
+        """What changes while anybody makes progress (a stall is no change for hang_timeout)."""
+        return tuple(x for st in self.agents.values() for x in (st.reached, st.computed, st.wired_epoch, st.done))
+
+    def _raise_on_fault(self) -> None:
+        self.check()
+        with self._changed:
+            fault = self._faults()
+        if fault:
+            raise fault
+
+    def wait_for(self, what: str, done: Callable[[], bool], timeout: float | None = None) -> None:
+        """Wait until ``done()``; raise RunFault on a fault, a dead child, or a stall."""
+        limit = timeout if timeout is not None else self.hang_timeout
+        last_progress = self._progress()
+        stalled_since = time.monotonic()
+        while True:
+            self._raise_on_fault()
+            with self._changed:
+                if done():
+                    return
+                self._changed.wait(0.1)
+            progress = self._progress()
+            if progress != last_progress:
+                last_progress, stalled_since = progress, time.monotonic()
+            elif time.monotonic() - stalled_since > limit:
+                raise RunFault(f"no progress for {limit:g} s while waiting for {what}: "
+                               f"{self._laggards(what)}")
+
+    def _laggards(self, what: str) -> str:
+        states = ", ".join(
+            f"agent {i}: {'ready' if st.ready else 'not ready'}, reached {st.reached}, "
+            f"wired epoch {st.wired_epoch}{', alive' if st.alive else ', no liveliness'}"
+            for i, st in self.agents.items()
+        )
+        return states
+
+    def wait_ready(self, timeout: float) -> None:
+        self.wait_for("every agent to be ready",
+                      lambda: all(st.ready and st.alive for st in self.agents.values()), timeout)
+        mine = self.scenario.fingerprint()
+        other = {i: st.scenario for i, st in self.agents.items() if st.scenario != mine}
+        if other:
+            raise RunFault(f"agents {sorted(other)} run a different scenario than this orchestrator "
+                           f"(fingerprints {other}, mine {mine}): start them with the same scenario file")
+
+    # --- telling --------------------------------------------------------------------------------
+
+    def _put(self, what: str, msg: object) -> None:
+        """Publish a control message; its source info names this session (agents check it)."""
+        pub = self._pubs[what]
+        self._sent += 1
+        pub.put(msg.SerializeToString(), source_info=zenoh.SourceInfo(pub.id, self._sent))  # type: ignore[attr-defined]
+
+    def event(self, kind: str, step: int, text: str) -> None:
+        msg = pb.Event(sender=ORCH, step=step, time=step * self.scenario.h, kind=kind, text=text)
+        self._pub_event.put(msg.SerializeToString())
+
+    def announce_topology(self, rewire: rewiring.Rewire, hold: int) -> None:
+        graph = self.scenario.graphs[rewire.graph]
+        edges = [pb.Edge(dst=i, src=j, weight=w) for i, j, w in graph.edges()]
+        self._put("topology", pb.Topology(sender=ORCH, step=rewire.step, time=rewire.step * self.scenario.h,
+                                          epoch=rewire.epoch, graph_index=rewire.graph, graph_name=graph.name,
+                                          hold_step=hold, edges=edges))
+        self.event("switch", rewire.step, f"epoch {rewire.epoch}: graph {graph.name} (sigma={rewire.graph}) "
+                   f"from step {rewire.step}, announced at step {hold}")
+
+    def announce_network(self, step: int, live: bool = False) -> None:
+        """Publish the impairment of every directed link in force from ``step``."""
+        net = self.network
+        links = [wire.link_impairment(src, dst, net.params_at(src, dst, step))
+                 for dst in range(self.n_agents) for src in range(self.n_agents) if src != dst]
+        self._put("network", pb.NetworkUpdate(sender=ORCH, step=step, time=step * self.scenario.h, links=links,
+                                              self_delay=net.self_delay))
+        what = "live change" if live else "impairments"
+        self.event("network", step, f"{what} from step {step}: default {net.params_at(0, 1, step).describe()}")
+
+    def grant(self, until: int, start_wall: float = 0.0, lookahead: int = 0) -> None:
+        self._put("grant", pb.Grant(sender=ORCH, until_step=until, time=until * self.scenario.h,
+                                    start_wall=start_wall, lookahead=lookahead))
+
+    def stop(self, reason: str, error: bool) -> None:
+        self._put("stop", pb.Stop(sender=ORCH, step=self.progress_step, time=self.progress_step * self.scenario.h,
+                                  reason=reason, error=error))
+
+    # --- the two clocks -------------------------------------------------------------------------
+
+    def _wire(self, rewire: rewiring.Rewire, hold: int) -> None:
+        self.announce_topology(rewire, hold)
+        self.wait_for(f"every agent to wire epoch {rewire.epoch}",
+                      lambda: all(st.wired_epoch >= rewire.epoch for st in self.agents.values()))
+
+    def run_lockstep(self, on_progress: Callable[[int], None] | None = None, window: int = 500) -> None:
+        """Grant up to each event of the plan, in windows of at most ``window`` steps (live
+        impairment requests are applied at the next window boundary)."""
+        plan = rewiring.plan(self.scenario, self.lead)
+        n = plan.n_steps
+        self.event("plan", 0, f"lead {self.lead} steps; holds at {plan.hold_steps()}")
+        self.announce_network(0)
+        self._wire(plan.rewires[0], 0)
+        events = sorted({*plan.hold_steps(), n})
+        stops = sorted({*events, *range(window, n, window)})
+        for hold in stops:
+            self.grant(hold, lookahead=self.lookahead)
+            self.wait_for(f"every agent to reach step {hold}",
+                          lambda hold=hold: all(st.reached >= hold for st in self.agents.values()))
+            self.progress_step = max(self.progress_step, hold)
+            if on_progress:
+                on_progress(hold)
+            if hold == n:
+                break
+            if plan.changes_at(hold):
+                self.announce_network(hold)
+            self.apply_requests(hold)
+            for rewire in plan.rewires_held_at(hold):
+                self._wire(rewire, hold)
+        self.wait_for("every agent to finish", lambda: all(st.done for st in self.agents.values()))
+
+    def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
+        plan = rewiring.plan(self.scenario, self.lead)
+        sc = self.scenario
+        period = sc.h / sc.rtf
+        lead = max(sc.network.max_delay_steps(sc.h), math.ceil(lead_wall / period))
+        self.announce_network(0)
+        self._wire(plan.rewires[0], 0)
+        start = time.time() + 0.5
+        self.grant(plan.n_steps, start_wall=start)
+        announcements: list[tuple[int, int, Callable[[], None]]] = []
+        for rewire in plan.rewires[1:]:
+            hold = max(0, rewire.step - lead)
+            announcements.append((hold, 1, lambda r=rewire, h=hold: self.announce_topology(r, h)))
+        for change in plan.changes:
+            announcements.append((max(0, change.step - lead), 0, lambda c=change: self.announce_network(c.step)))
+        for when, _, announce in sorted(announcements, key=lambda a: (a[0], a[1])):
+            self._sleep_until(start + when * period, on_progress, start, period)
+            announce()
+        self._sleep_until(start + plan.n_steps * period, on_progress, start, period)
+        self.wait_for("every agent to finish", lambda: all(st.done for st in self.agents.values()),
+                      timeout=max(self.hang_timeout, 5.0))
+
+    def _sleep_until(self, when: float, on_progress: Callable[[int], None] | None, start: float,
+                     period: float) -> None:
+        while True:
+            self._raise_on_fault()
+            now = time.time()
+            step = max(0, int((now - start) / period))
+            if on_progress:
+                on_progress(step)
+            self.apply_requests(step + math.ceil(0.1 / period))  # 100 ms ahead of the agents
+            if now >= when:
+                return
+            time.sleep(min(0.05, when - now))
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+        for pub in self._pubs.values():
+            pub.undeclare()
+        self._pub_event.undeclare()
