@@ -205,7 +205,9 @@ def test_a_cut_recording_converts_up_to_its_last_chunk(run_dir, tmp_path):
     with open(rechunked, "rb") as f:
         chunks = sorted(SeekingReader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
     assert len(chunks) >= 2
-    cut = chunks[-1].chunk_start_offset + chunks[-1].chunk_length // 2  # killed while writing the last chunk
+    # Killed halfway through the run, while writing a chunk (the chunks after it were never written).
+    mid = chunks[len(chunks) // 2]
+    cut = mid.chunk_start_offset + mid.chunk_length // 2
     (tmp_path / "run.mcap.part").write_bytes(data[:cut])
     conv = view.convert(tmp_path / "run.mcap")
     assert conv.rrd == tmp_path / "run.rrd"
