@@ -23,6 +23,8 @@ services:
     init: true
     networks: ["swarm"]
     command: ["python", "-m", "orchestrator", "router", "--listen", "tcp/0.0.0.0:7447", "--run", "${SWARM_RUN:-compose}", "--exit-after-stop", "15"]
+    environment:
+      MALLOC_ARENA_MAX: "2"
   orchestrator:
     image: "${SWARM_IMAGE:-swarm}"
     init: true
@@ -42,6 +44,7 @@ services:
     volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-../runs/compose}:/data"]
     environment:
       SWARM_ROUTER: "${SWARM_ROUTER:-}"
+      MALLOC_ARENA_MAX: "2"
       SWARM_TERM_GRACE: "10"
     depends_on: ["router"]
     stop_grace_period: "30s"

@@ -210,6 +210,7 @@ def generate(
     router: dict[str, Any] = {
         **common,
         "command": ["python", *children.router(f"{scheme}/0.0.0.0:{router_port}", run, "--exit-after-stop", "15")],
+        "environment": {"MALLOC_ARENA_MAX": children.MALLOC_ARENAS},
     }
     if publish_router and not re.fullmatch(r"(\d{1,3}(\.\d{1,3}){3}:)?\d{1,5}", publish_router):
         raise ComposeError(f"publish_router {publish_router!r} must be PORT or IP:PORT, e.g. 7447 or 0.0.0.0:7447")
@@ -243,7 +244,7 @@ def generate(
         "volumes": [scenario_mount, data_mount],
         # It finalizes the MCAP by itself 0.5 s after the run's stop; a SIGTERM from an abort that
         # lands while it exits must not turn a finished recording into exit code 143.
-        "environment": {**router_env, "SWARM_TERM_GRACE": "10"},
+        "environment": {**router_env, "MALLOC_ARENA_MAX": children.MALLOC_ARENAS, "SWARM_TERM_GRACE": "10"},
         "depends_on": ["router"],
         "stop_grace_period": f"{stop_grace_s}s",
     }, "recorder")

@@ -7,6 +7,7 @@ connection (``--mode``, ``--listen``, ``--connect``) the same way for every one 
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 
@@ -36,3 +37,14 @@ def agent(role: str, agent_id: int, run: str, scenario: str, net: Sequence[str],
 def live_view(run: str, connect: str, scenario: str, *extra: str) -> list[str]:
     return ["-m", "orchestrator.view.live_view", "--run", run, *zenoh_flags([connect]), "--scenario", scenario,
             *extra]
+
+
+MALLOC_ARENAS = "2"
+"""glibc malloc arenas of the router and the recorder, instead of one per thread of Zenoh's runtime.
+Measured (40 s lockstep paper, the recorder inside the router): the router's RSS grew 68 -> 83 MB
+with glibc's default, 57 -> 61 MB with 2 arenas (allocator fragmentation, not a leak)."""
+
+
+def router_env() -> dict[str, str]:
+    """The environment of the router and recorder processes (a MALLOC_ARENA_MAX set by the user wins)."""
+    return {"MALLOC_ARENA_MAX": os.environ.get("MALLOC_ARENA_MAX", MALLOC_ARENAS)}

@@ -188,7 +188,7 @@ class SwarmRun:
                     self.record.parent.mkdir(parents=True, exist_ok=True)
                     self.recorder_in_router = True
                 router = self.procs.start("router", children.router(endpoint, self.run_id, *record,
-                                                                     *self.security.flags()))
+                                                                     *self.security.flags()), env=children.router_env())
                 _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
             self.session = zenoh.open(self._config("client", connect=[endpoint]))
             recorder_net = zenoh_flags([endpoint])
@@ -210,7 +210,8 @@ class SwarmRun:
         elif self.record is not None and self.own_recorder:
             self.record.parent.mkdir(parents=True, exist_ok=True)
             self.procs.start("recorder", children.recorder(self.run_id, recorder_net, str(self.record), str(resolved),
-                                                           self.security.metadata(), *self.security.flags()))
+                                                           self.security.metadata(), *self.security.flags()),
+                             env=children.router_env())
             self._wait_recorder(15.0)
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
