@@ -348,6 +348,16 @@ class Recorder:
         """Samples received by the callback and not yet written."""
         return len(self._queue)
 
+    def over(self, orchestrator_gone: bool, quiet_s: float) -> str | None:
+        """Why the recording should end now, or None: it cannot be written (a fault of the run), or
+        the run is over (a Stop arrived, or the orchestrator is gone) and quiet for ``quiet_s``."""
+        if self.error:
+            return "write error"
+        ended = self.stop_message is not None or orchestrator_gone
+        if ended and self.idle_s() >= quiet_s:
+            return "stop message" if self.stop_message is not None else "orchestrator gone"
+        return None
+
     def idle_s(self) -> float:
         """Seconds since the last sample was received, once the backlog is empty (else 0)."""
         if self._queue or not self._last_ns:
@@ -696,12 +706,9 @@ def main(argv: list[str] | None = None) -> int:
             if flag.signal is not None:
                 reason = signal.Signals(flag.signal).name
                 break
-            if recorder.error:  # a recording that cannot be written is a fault of the run: stop now
-                reason = "write error"
-                break
-            over = recorder.stop_message is not None or orchestrator.gone.is_set()
-            if over and recorder.idle_s() >= opts.quiet_s:
-                reason = "stop message" if recorder.stop_message is not None else "orchestrator gone"
+            over = recorder.over(orchestrator.gone.is_set(), opts.quiet_s)
+            if over is not None:
+                reason = over
                 break
             time.sleep(0.05)
         orchestrator.close()

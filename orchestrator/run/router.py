@@ -94,6 +94,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (credentials.CredentialError, zenoh.ZError, OSError) as exc:
         print(f"router: {exc}", file=sys.stderr)
         return 2
+    bad = [item for item in args.meta if "=" not in item]
+    if bad:
+        p.error(f"--meta {bad[0]!r} is not KEY=VALUE")
     meta = dict(item.partition("=")[::2] for item in args.meta)
     stop = threading.Event()
 
@@ -122,14 +125,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 session.declare_subscriber(keys.ctl(args.run, "stop"), lambda _s: stopped_at.append(time.monotonic()))
             print("ready " + " ".join(listen), flush=True)
             while not stop.wait(0.1):
-                if recorder is not None and recorder.error:
+                over = recorder.over(bool(watch and watch.gone.is_set()), args.quiet_s) if recorder else None
+                if over == "write error" and recorder is not None:
                     # A recording that cannot be written is a fault of the run: the orchestrator reads
                     # this line, names the file and stops the run (the router goes on routing until then).
                     print(f"{RECORDING_FAILED} cannot write {args.record}: {recorder.error}", flush=True)
                     recorder.stop()
                     recorder, code = None, 1
-                over = recorder is not None and (recorder.stop_message is not None or (watch and watch.gone.is_set()))
-                if over and recorder is not None and recorder.idle_s() >= args.quiet_s:
+                elif over is not None and recorder is not None:
                     print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
                     recorder = None
                 if args.exit_after_stop > 0 and stopped_at and \
