@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -14,7 +13,17 @@ import tomli_w
 from orchestrator.record import recording
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
-from tests.conftest import REPO, assert_same, kill_run, no_orphans, reference_of, up, up_background, wait_for_pid
+from tests.conftest import (
+    REPO,
+    assert_same,
+    kill_run,
+    no_orphans,
+    reference_of,
+    up,
+    up_background,
+    wait_for_pid,
+    wait_for_recorded_states,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -48,13 +57,15 @@ def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Pat
     from orchestrator.run import reference
 
     out = tmp_path / "live"
-    proc = up_background("--duration", "4.0", "--run", "t-live", "--out", str(out), "--no-figures")
+    proc = up_background("--duration", "10.0", "--run", "t-live", "--out", str(out), "--no-figures")
     try:
         wait_for_pid("agents follower --id 3 --run t-live")
         router = subprocess.run(["pgrep", "-af", "orchestrator router --listen .* --run t-live"], text=True,
                                 capture_output=True).stdout
         endpoint = next(w for w in router.split() if w.startswith("tls/"))
-        time.sleep(1.0)
+        # Ask once the swarm is stepping (not after a fixed sleep: on a loaded machine a short run could
+        # be over, or not yet started, by then).
+        wait_for_recorded_states(out / "run.mcap", agents=4, steps=100)
         asked = subprocess.run([sys.executable, "-m", "orchestrator", "impair", "--run", "t-live", "--connect",
                                 endpoint, "--credentials", str(out / "secrets"), "--delay", "30ms", "--loss", "0.2"],
                                cwd=REPO, text=True,
@@ -69,7 +80,7 @@ def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Pat
     doc = json.loads((out / "metrics.json").read_text())
     assert len(doc["live_network_changes"]) == 1
     step = doc["live_network_changes"][0]
-    assert 0 < step < 4000
+    assert 0 < step < 10000
     sc = load(out / "scenario.toml")
     net = network_from_recording(out / "run.mcap", sc)
     assert net.params_at(0, 1, step).delay == 0.03 and net.params_at(0, 1, step - 1).delay == 0.0
