@@ -32,7 +32,7 @@ import time
 ENV_PID = "SWARM_PARENT_PID"
 ENV_FD = "SWARM_PARENT_FD"
 ENV_PDEATHSIG = "SWARM_PDEATHSIG"
-GRACE_S = 1.5
+GRACE_S = 1.9
 """Seconds a child has for its clean stop after its parent is gone, before it is ended."""
 ORPHAN_EXIT = 143
 """Exit code of a child ended by the watch (as if terminated by SIGTERM)."""
