@@ -209,8 +209,9 @@ class AgentNode:
     # --- publishing -----------------------------------------------------------------------------
 
     def status(self, kind: int, step: int, epoch: int = 0, message: str = "") -> None:
+        z = self.robot.z if kind in (pb.AgentStatus.REACHED, pb.AgentStatus.DONE) else ()
         msg = pb.AgentStatus(sender=self.id, step=step, time=step * self.h, kind=kind, epoch=epoch,
-                             message=message, subscriptions=sorted(self.subs))
+                             message=message, subscriptions=sorted(self.subs), z=z)
         self._pub_status.put(msg.SerializeToString())
 
     def event(self, kind: str, step: int, text: str, agents: Sequence[int]) -> None:

@@ -25,6 +25,7 @@ class TelemetryBuffer:
     sigma: list[int] = field(default_factory=list)
     count: int = 0
     m: int = 0
+    z: tuple[float, ...] = ()  # consensus coordinates at the last step added
 
     def add(self, rec: StepRecord, sigma: int) -> None:
         if self.count == 0:
@@ -36,11 +37,12 @@ class TelemetryBuffer:
         self.v.extend(out.v)
         self.gain.extend(out.gain or (math.nan,) * self.m)
         self.sigma.append(sigma)
+        self.z = rec.z
         self.count += 1
 
     def take(self, links: list[pb.LinkStat], misses: int, malformed: int, profile: pb.Profile) -> pb.Telemetry:
         msg = pb.Telemetry(sender=self.sender, first_step=self.first, time=self.first * self.h, count=self.count,
                            m=self.m, u=self.u, s=self.s, v=self.v, gain=self.gain, sigma=self.sigma, links=links,
-                           deadline_misses=misses, malformed=malformed, profile=profile)
+                           deadline_misses=misses, malformed=malformed, profile=profile, z=self.z)
         self.u, self.s, self.v, self.gain, self.sigma, self.count = [], [], [], [], [], 0
         return msg

@@ -15,6 +15,7 @@ in the paper's ordering (followers first, leader last).
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,6 +93,26 @@ class Graph:
     def edges(self) -> list[tuple[int, int, float]]:
         """``[(i, j, a_ij)]``: ``i`` receives from ``j``."""
         return [(i, j, w) for i in range(self.n_agents) for j, w in self._rows[i]]
+
+    def same_edges(self, other: Graph) -> bool:
+        """Whether both graphs have the same weighted edges (names aside)."""
+        return bool(np.array_equal(self.adjacency, other.adjacency))
+
+    def without(self, agents: Iterable[int], name: str | None = None) -> Graph:
+        """This graph with every edge to or from ``agents`` removed (agents out of the swarm)."""
+        out = sorted(set(agents))
+        if not out:
+            return self
+        a = self.adjacency.copy()
+        a[out, :] = 0.0
+        a[:, out] = 0.0
+        return Graph(name or f"{self.name}-without-{'-'.join(map(str, out))}", a)
+
+    def unreached_present(self, out: Iterable[int] = ()) -> list[int]:
+        """Followers not out that no directed path from the leader reaches (Assumption 6 among
+        the agents present; every follower when the leader itself is out)."""
+        gone = set(out)
+        return [i for i in self.unreached_followers() if i not in gone]
 
 
 def from_edges(name: str, n_followers: int, edges: list[tuple[int, int, float]], undirected: bool) -> Graph:

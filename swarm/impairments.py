@@ -22,6 +22,7 @@ The random numbers of a link are a pure function of ``(seed, src, dst, m)``: one
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import math
 from dataclasses import dataclass, field
@@ -118,6 +119,11 @@ class NetworkSpec:
                 link = change.links[(src, dst)]
         return link if link is not None else default
 
+    def with_change(self, change: NetworkChange) -> NetworkSpec:
+        """These impairments with ``change`` in force from its step (after earlier-known changes at that step)."""
+        changes = sorted([*self.changes, change], key=lambda c: c.step)
+        return NetworkSpec(self.default, self.links, self.self_delay, tuple(changes))
+
     def segments(self, src: int, dst: int) -> list[tuple[int, LinkParams]]:
         """``[(from_step, params)]`` for one link, the first from step 0."""
         steps = [0] + [c.step for c in self.changes if c.step > 0]
@@ -160,6 +166,7 @@ class LinkModel:
         self.src, self.dst = src, dst
         self._h = h
         self._segments = [(s, p) for s, p in network.segments(src, dst)]
+        self._starts = [seg[0] for seg in self._segments]
         self._rng = np.random.default_rng([seed, src, dst])
         self._draws: list[list[float]] = []  # per sample: (state, loss, jitter) uniforms
         self._fates: list[tuple[bool, int]] = []
@@ -176,14 +183,11 @@ class LinkModel:
             )
         self._segments = sorted([seg for seg in self._segments if seg[0] != step] + [(step, params)],
                                 key=lambda seg: seg[0])
+        self._starts = [seg[0] for seg in self._segments]
 
     def _params(self, m: int) -> LinkParams:
-        current = self._segments[0][1]
-        for step, params in self._segments:
-            if step > m:
-                break
-            current = params
-        return current
+        pos = bisect.bisect_right(self._starts, m) - 1
+        return self._segments[max(pos, 0)][1]
 
     def fate(self, m: int) -> tuple[bool, int]:
         """``(delivered, delay_steps)`` of the sample sent at step ``m``."""

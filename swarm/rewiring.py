@@ -1,37 +1,206 @@
 """When the swarm is held and rewired: the event plan shared by every runner.
 
-In lockstep, the orchestrator holds the swarm only at events. A topology switch at step ``k_s``
-is announced while the swarm is held at ``hold = max(k_s - D, previous event)``, where ``D`` is
-the largest delay (in steps) any link can impose: from ``hold`` on, each follower is subscribed
-to its old **and** new neighbours (new subscriptions are declared before old ones are dropped),
-so the samples a delayed link needs after the switch are already flowing; at ``k_s`` the old
-ones are undeclared. A link that is new in the graph starts at ``hold`` (see
-:class:`swarm.impairments.LinkBuffer`). With no delay, ``hold == k_s``.
+In lockstep, the orchestrator holds the swarm only at events. The graph may change at a
+**breakpoint** ``s``: a switch of the schedule, a radio update (every ``update`` seconds, the
+graph then follows the agents' positions, :mod:`swarm.radio`), or the start or end of a fault
+(an agent out of the graph). A change at ``s`` is announced while the swarm is held at
+``hold = max(s - D, previous breakpoint)``, where ``D`` is the largest delay (in steps) any
+link can impose: from ``hold`` on, each follower is subscribed to its old **and** new
+neighbours (new subscriptions are declared before old ones are dropped), so the samples a
+delayed link needs after the switch are already flowing; at ``s`` the old ones are undeclared.
+A link that is new in the graph starts at ``hold`` (see :class:`swarm.impairments.LinkBuffer`).
+With no delay, ``hold == s``. A breakpoint at which the graph does not change costs a hold and
+nothing else.
 
-Network changes at step ``c`` are applied while the swarm is held at ``c``. The in-process
-reference runner follows the very same plan, so both produce the same numbers.
+The hold steps are fixed in advance; what is decided at a hold may depend on the run: the
+radio graph of the next breakpoint and the link quality of the samples sent from the hold on
+are computed from the agents' consensus coordinates ``z`` at the hold. Network changes at step
+``c`` are applied while the swarm is held at ``c``. The in-process reference runner calls the
+same :class:`Planner` with the same ``z``, so both produce the same numbers.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import bisect
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 
+from swarm import radio as radio_mod
+from swarm.graphs import Graph
 from swarm.impairments import NetworkChange
-from swarm.scenario import Scenario
+from swarm.scenario import Scenario, to_consensus
 
 
 @dataclass(frozen=True)
 class Rewire:
-    """Graph ``graph`` is in force from ``step``; announced while held at ``hold``."""
+    """Graph ``graph`` (index ``sigma``) is in force from ``step``; announced while held at ``hold``.
+
+    ``out`` are the agents out of the swarm from ``step`` (faults), whose edges ``graph`` lacks.
+    """
 
     epoch: int
     hold: int
     step: int
-    graph: int
+    graph: Graph
+    sigma: int
+    out: frozenset[int] = frozenset()
+
+    def unreached(self) -> list[int]:
+        """Present followers the leader cannot reach in this graph (Assumption 6 fails if any)."""
+        return self.graph.unreached_present(self.out)
+
+
+@dataclass
+class Held:
+    """What to do while the swarm is held at ``step``: impairment changes first, then rewires."""
+
+    step: int
+    changes: list[NetworkChange] = field(default_factory=list)
+    rewires: list[Rewire] = field(default_factory=list)
+
+
+def initial_z(scenario: Scenario) -> dict[int, tuple[float, ...]]:
+    """Every agent's consensus coordinates at step 0, from the scenario's initial states."""
+    return {a.id: to_consensus(a.plant.model, a.initial) for a in scenario.agents}
+
+
+class Planner:
+    """The run's events, decided hold by hold (see the module docstring).
+
+    Call :meth:`start` once, then :meth:`at_hold` at every step of :meth:`hold_steps`, in order.
+    ``graphs`` lists every graph used so far; ``sigma`` indexes it (the schedule's own graphs
+    first, with their indices, then graphs made during the run).
+    """
+
+    def __init__(self, scenario: Scenario, lead: int | None = None) -> None:
+        self.scenario = scenario
+        self.n_steps = scenario.n_steps
+        self.lead = scenario.max_delay_steps() if lead is None else lead
+        self.radio = scenario.radio
+        self.graphs: list[Graph] = list(scenario.graphs)
+        self.rewires: list[Rewire] = []
+        self._faults: list[object] = list(getattr(scenario, "faults", ()))
+        self._up: frozenset[radio_mod.Pair] | None = None  # radio links up (hysteresis)
+        self._base: Graph | None = None  # the last radio graph
+        self._radio_steps = (set(range(self.radio.update_steps(scenario.h), self.n_steps,
+                                       self.radio.update_steps(scenario.h))) if self.radio else set())
+        self._plan_holds()
+
+    # --- the fixed part ---------------------------------------------------------------------------
+
+    def breakpoints(self) -> list[int]:
+        """Every step ``0 < s < n`` at which the graph may change."""
+        steps = set(self._radio_steps)
+        if self.radio is None:
+            steps |= set(self.scenario.schedule.switch_steps(self.n_steps))
+        for f in self._faults:
+            steps |= {s for s in (f.start, f.end) if s is not None}  # type: ignore[attr-defined]
+        return sorted(s for s in steps if 0 < s < self.n_steps)
+
+    def _plan_holds(self) -> None:
+        self._hold_of: dict[int, int] = {}  # hold step -> breakpoint
+        previous = 0
+        for s in self.breakpoints():
+            self._hold_of[max(s - self.lead, previous)] = s
+            previous = s
+        changes = {c.step for c in self.scenario.network.changes if 0 < c.step < self.n_steps}
+        self._holds = sorted(set(self._hold_of) | changes)
+
+    def hold_steps(self) -> list[int]:
+        """Every step at which the swarm is held (sorted, without 0 and the end)."""
+        return list(self._holds)
+
+    def next_stop(self, k: int) -> int:
+        """The first hold after step ``k``, or the end of the run."""
+        pos = bisect.bisect_right(self._holds, k)
+        return self._holds[pos] if pos < len(self._holds) else self.n_steps
+
+    def static_changes_at(self, step: int) -> list[NetworkChange]:
+        """The scenario's own impairment changes at ``step``."""
+        return [c for c in self.scenario.network.changes if c.step == step]
+
+    # --- deciding at holds ------------------------------------------------------------------------
+
+    def out_at(self, k: int) -> frozenset[int]:
+        """The agents out of the swarm at step ``k`` (faults)."""
+        return frozenset(f.agent for f in self._faults  # type: ignore[attr-defined]
+                         if f.start <= k and (f.end is None or k < f.end))  # type: ignore[attr-defined]
+
+    def start(self, z: Mapping[int, Sequence[float]] | None = None) -> Held:
+        """The initial wiring (epoch 1, from step 0); ``z`` defaults to :func:`initial_z`."""
+        held = Held(0)
+        z = initial_z(self.scenario) if z is None else z
+        held.rewires.append(self._rewire(0, 0, z, held))
+        return held
+
+    def at_hold(self, k: int, z: Mapping[int, Sequence[float]]) -> Held:
+        """What to announce while held at ``k``, given every present agent's ``z_k``."""
+        held = Held(k)
+        s = self._hold_of.get(k)
+        if s is not None:
+            rewire = self._rewire(k, s, z, held)
+            last = self.rewires[-1]
+            if rewire.sigma != last.sigma or rewire.out != last.out:  # a graph of its own index, or new faults
+                self.rewires.append(rewire)
+                held.rewires.append(rewire)
+        return held
+
+    def _rewire(self, hold: int, step: int, z: Mapping[int, Sequence[float]], held: Held) -> Rewire:
+        out = self.out_at(step)
+        if self.radio is not None:
+            if step == 0 or step in self._radio_steps:
+                self._radio_update(hold, {i: radio_mod.position(zi) for i, zi in z.items() if i not in out}, held)
+            assert self._base is not None
+            base, sigma = self._base, -1
+        else:
+            sigma = self.scenario.schedule.graph_at(step)
+            base = self.scenario.graphs[sigma]
+        graph = base.without(out)
+        if out or sigma < 0:
+            graph, sigma = self._indexed(graph)
+        rewire = Rewire(len(self.rewires) + 1, hold, step, graph, sigma, out)
+        if step == 0:
+            self.rewires.append(rewire)
+        return rewire
+
+    def _radio_update(self, hold: int, positions: Mapping[int, radio_mod.Position], held: Held) -> None:
+        """The radio links from the positions at ``hold``, and their quality from ``hold`` on."""
+        assert self.radio is not None
+        self._up = radio_mod.links_up(self.radio, positions, self._up)
+        self._base = radio_mod.graph_of(self._up, len(self.scenario.agents), "radio")
+        net = self.scenario.network
+        pairs = [(i, j) for i, j in self._up] + [(j, i) for i, j in self._up]
+        base = {p: net.params_at(p[0], p[1], hold) for p in pairs}
+        links = radio_mod.link_changes(self.radio, positions, self._up, base)
+        if links:
+            held.changes.append(NetworkChange(hold, None, links))
+
+    def _indexed(self, graph: Graph) -> tuple[Graph, int]:
+        """``graph`` as listed in :attr:`graphs` (added, and named by its index, when new)."""
+        for n, known in enumerate(self.graphs):
+            if known.same_edges(graph):
+                return known, n
+        named = Graph(f"{graph.name}#{len(self.graphs) + 1}", graph.adjacency)
+        self.graphs.append(named)
+        return named, len(self.graphs) - 1
+
+    # --- after the run ----------------------------------------------------------------------------
+
+    def segments(self) -> list[tuple[int, int, Rewire]]:
+        """``[(start, stop, rewire)]``: which announced graph was in force over ``[start, stop)``."""
+        starts = [r.step for r in self.rewires]
+        return [(r.step, stop, r) for r, stop in zip(self.rewires, [*starts[1:], self.n_steps], strict=True)]
+
+
+def steps_without_spanning_tree(segments: Iterable[tuple[int, int, Rewire]]) -> int:
+    """How many steps Assumption 6 failed (a present follower the leader could not reach)."""
+    return sum(stop - start for start, stop, r in segments if r.unreached())
 
 
 @dataclass(frozen=True)
 class Plan:
+    """The whole event plan of a scenario whose graphs do not depend on the run (no radio)."""
+
     rewires: tuple[Rewire, ...]
     changes: tuple[NetworkChange, ...]
     n_steps: int
@@ -41,26 +210,16 @@ class Plan:
         steps = {r.hold for r in self.rewires[1:]} | {c.step for c in self.changes}
         return sorted(s for s in steps if 0 < s < self.n_steps)
 
-    def rewires_held_at(self, hold: int) -> list[Rewire]:
-        return [r for r in self.rewires if r.hold == hold]
-
-    def changes_at(self, step: int) -> list[NetworkChange]:
-        return [c for c in self.changes if c.step == step]
-
 
 def plan(scenario: Scenario, lead: int | None = None) -> Plan:
-    """The events of a run: the initial wiring (epoch 1, at step 0), every switch, every change.
-
-    ``lead`` (steps) defaults to the largest delay of the scenario's network; a run whose
-    impairments were changed live keeps the lead it started with, and a replay passes it here.
-    """
-    n = scenario.n_steps
-    if lead is None:
-        lead = scenario.network.max_delay_steps(scenario.h)
-    segments = scenario.schedule.segments(n)
-    rewires = [Rewire(1, 0, 0, segments[0][2])]
-    for start, _, graph in segments[1:]:
-        hold = max(start - lead, rewires[-1].step)
-        rewires.append(Rewire(len(rewires) + 1, hold, start, graph))
-    changes = tuple(c for c in scenario.network.changes if 0 < c.step < n)
-    return Plan(tuple(rewires), changes, n)
+    """The events of a run without radio links: the initial wiring (epoch 1, at step 0), every
+    switch, every change. ``lead`` (steps) defaults to the largest delay of the scenario's
+    network; a run whose impairments were changed live keeps the lead it started with."""
+    if scenario.radio is not None:
+        raise ValueError(f"{scenario.source}: a radio scenario's graphs depend on the run; use Planner")
+    planner = Planner(scenario, lead)
+    planner.start()
+    for k in planner.hold_steps():
+        planner.at_hold(k, {})
+    changes = tuple(c for c in scenario.network.changes if 0 < c.step < scenario.n_steps)
+    return Plan(tuple(planner.rewires), changes, scenario.n_steps)

@@ -33,6 +33,8 @@ from swarm import wmr
 from swarm.control import CONTROLLERS  # the registry of controller kinds
 from swarm.graphs import Graph, GraphError
 from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
+from swarm.radio import MODELS as RADIO_MODELS
+from swarm.radio import RadioSpec
 from swarm.schedule import Schedule, ScheduleError
 from swarm.signals import ZERO, Signal, Sine
 
@@ -154,6 +156,7 @@ class Scenario:
     clock: str = "lockstep"
     rtf: float = 1.0
     raw: Mapping[str, Any] = field(default_factory=dict)
+    radio: RadioSpec | None = None  # [network.radio]: the graph follows the positions (swarm.radio)
 
     @property
     def n_steps(self) -> int:
@@ -184,6 +187,17 @@ class Scenario:
 
     def graph_at(self, k: int) -> Graph:
         return self.graphs[self.schedule.graph_at(k)]
+
+    def max_delay_steps(self) -> int:
+        """The largest delay any sample can have, in steps (the radio's distance delay included)."""
+        extra = 0
+        if self.radio is not None and self.radio.delay_per_m > 0:
+            extra = math.ceil(self.radio.max_extra_delay() / self.h) + 1
+        return self.network.max_delay_steps(self.h) + extra
+
+    def min_delay_steps(self) -> int:
+        """The smallest delay any sample can have, in steps (the radio only adds delay)."""
+        return self.network.min_delay_steps(self.h)
 
     def with_overrides(
         self,
@@ -564,6 +578,41 @@ def _network(ctx: _Ctx, data: Mapping[str, Any], n_agents: int, h: float) -> Net
                        tuple(changes))
 
 
+RADIO_NUMBERS = {
+    # key: (must be > 0, may be 0)
+    "range": (True, False), "hysteresis": (False, True), "update": (True, False), "loss_max": (False, True),
+    "edge": (True, False), "softness": (True, False), "tx_power": (False, False), "pl0": (False, False),
+    "d0": (True, False), "exponent": (True, False), "noise_floor": (False, False), "snr50": (False, False),
+    "snr_width": (True, False), "delay_per_m": (False, True),
+}
+
+
+def _radio(ctx: _Ctx, data: Mapping[str, Any], h: float) -> RadioSpec | None:
+    """``[network.radio]`` (see :mod:`swarm.radio`), or None."""
+    spec = ctx.table(ctx.table(data, "network", "", required=False), "radio", "network.", required=False)
+    if not spec:
+        return None
+    w = "network.radio."
+    unknown = sorted(set(spec) - set(RADIO_NUMBERS) - {"model"})
+    if unknown:
+        raise ctx.fail(w + unknown[0], f"unknown key; known: {', '.join(sorted([*RADIO_NUMBERS, 'model']))}")
+    if "range" not in spec:
+        raise ctx.fail(w + "range", "missing field (the communication range [m])")
+    model = ctx.string(spec, "model", w, default="soft-edge")
+    if model not in RADIO_MODELS:
+        raise ctx.fail(w + "model", f"must be one of {', '.join(RADIO_MODELS)}", model)
+    values = {key: ctx.as_number(spec[key], w + key, positive=pos, non_negative=nonneg)
+              for key, (pos, nonneg) in RADIO_NUMBERS.items() if key in spec}
+    if not values.get("loss_max", 1.0) <= 1.0:
+        raise ctx.fail(w + "loss_max", "must be a probability in [0, 1]", values["loss_max"])
+    radio = RadioSpec(model=model, **values)
+    try:
+        schedule_mod.to_step(radio.update, h, w + "update")
+    except ScheduleError as exc:
+        raise ctx.fail(w + "update", str(exc)) from None
+    return radio
+
+
 def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a parsed scenario table (variants already applied)."""
     ctx = _Ctx(source)
@@ -592,9 +641,16 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     if len(set(sizes.values())) > 1:
         raise ctx.fail("followers", f"all agents must share the consensus-state size, got {sizes} (agent: size)")
 
-    graph_set = _graphs(ctx, data, len(followers))
-    _check_assumption_6(ctx, graph_set)
-    schedule = _schedule(ctx, data, graph_set, h, duration)
+    radio = _radio(ctx, data, h)
+    if radio is None:
+        graph_set = _graphs(ctx, data, len(followers))
+        _check_assumption_6(ctx, graph_set)
+        schedule = _schedule(ctx, data, graph_set, h, duration)
+    else:
+        for key in ("graphs", "schedule"):
+            if key in data:
+                raise ctx.fail(key, "cannot be given with [network.radio]: the graph follows the agents' positions")
+        graph_set, schedule = (), Schedule(((0, 0),))
 
     ctrl = ctx.table(data, "controller", "")
     kind = ctx.string(ctrl, "kind", "controller.")
@@ -621,6 +677,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         clock=clock,
         rtf=rtf,
         raw=copy.deepcopy(dict(data)),
+        radio=radio,
     )
 
 

@@ -15,7 +15,7 @@ from google.protobuf.message import DecodeError, Message
 from swarm.impairments import Burst, LinkParams
 from swarm.proto import swarm_pb2 as pb
 
-SCHEMA_VERSION = 2  # v1 + StateSample.count (lookahead batches), Grant.lookahead, Telemetry.profile
+SCHEMA_VERSION = 3  # v2 (StateSample.count, Grant.lookahead, Telemetry.profile) + AgentStatus.z, Telemetry.z
 PACKAGE = "swarm.v1"
 M = TypeVar("M", bound=Message)
 

@@ -134,7 +134,7 @@ def test_subscriptions_follow_the_schedule_exactly(tmp_path: Path) -> None:
             expected = {j for j, _ in graph.neighbours(i)}
             upcoming = [r for r in plan.rewires if r.hold <= k < r.step]
             for r in upcoming:
-                expected |= {j for j, _ in sc.graphs[r.graph].neighbours(i)}
+                expected |= {j for j, _ in r.graph.neighbours(i)}
             assert subscribed == expected, f"follower {i} at step {k}: subscribed {subscribed}, expected {expected}"
     # And what the followers computed with is exactly what those neighbours sent (bit for bit).
     assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))

@@ -56,6 +56,7 @@ class AgentState:
     error: str = ""
     scenario: str = ""  # the fingerprint the agent reported
     subscriptions: list[int] = field(default_factory=list)
+    z: tuple[float, ...] = ()  # its consensus coordinates at `reached` (lockstep) or lately (realtime)
 
 
 class Conductor:
@@ -74,10 +75,11 @@ class Conductor:
         self.malformed_status = 0
         # Impairments in force, with the changes requested live (ctl/impair) appended as they are applied.
         self.network: NetworkSpec = scenario.network
-        self.lead = scenario.network.max_delay_steps(scenario.h)
+        self.lead = scenario.max_delay_steps()
         # Lockstep lookahead: the smallest delay any sample can have, over every impairment ever in
         # force (it never grows, so a receiver never skips a sample that a smaller one let arrive).
-        self.lookahead = scenario.network.min_delay_steps(scenario.h)
+        self.lookahead = scenario.min_delay_steps()
+        self.planner = rewiring.Planner(scenario, self.lead)
         self.live_changes: list[NetworkChange] = []
         self._requests: queue.SimpleQueue[pb.NetworkUpdate] = queue.SimpleQueue()
         self._changed = threading.Condition()
@@ -86,6 +88,7 @@ class Conductor:
                       for what in ("grant", "topology", "network", "stop")}
         self._pub_event = session.declare_publisher(keys.event(run, "orchestrator"), congestion_control=block)
         self._sent = 0
+        self._unreached: list[int] = []  # followers the graph in force leaves unreached (Assumption 6)
         self._subs = [
             session.declare_subscriber(keys.status(run), self._on_status),
             session.declare_subscriber(keys.telemetry(run, "*"), self._on_telemetry),
@@ -111,9 +114,11 @@ class Conductor:
                 st.wired_epoch = max(st.wired_epoch, int(msg.epoch))
             elif msg.kind == pb.AgentStatus.REACHED:
                 st.reached = max(st.reached, int(msg.step))
+                st.z = tuple(msg.z)
             elif msg.kind == pb.AgentStatus.DONE:
                 st.done = True
                 st.reached = max(st.reached, int(msg.step))
+                st.z = tuple(msg.z)
             elif msg.kind == pb.AgentStatus.ERROR:
                 st.error = msg.message or "unknown error"
             self._changed.notify_all()
@@ -127,6 +132,8 @@ class Conductor:
         with self._changed:
             st = self.agents[agent]
             st.computed = max(st.computed, int(msg.first_step + msg.count))
+            if self.scenario.clock == "realtime" and msg.z:
+                st.z = tuple(msg.z)
             self.progress_step = min(s.computed for s in self.agents.values())
             self._changed.notify_all()
 
@@ -146,13 +153,15 @@ class Conductor:
             default = next((wire.link_params(lk) for lk in req.links if lk.is_default), None)
             links = {(int(lk.src), int(lk.dst)): wire.link_params(lk) for lk in req.links if not lk.is_default}
             change = NetworkChange(step, default, links)
-            changes = sorted([*self.network.changes, change], key=lambda c: c.step)
-            self.network = NetworkSpec(self.network.default, self.network.links, self.network.self_delay,
-                                       tuple(changes))
+            self._add_change(change)
             self.live_changes.append(change)
             self.lookahead = min(self.lookahead, self.network.min_delay_steps(self.scenario.h))
             self.announce_network(step, live=True)
             applied = True
+
+    def _add_change(self, change: NetworkChange) -> None:
+        """Put ``change`` into the impairments in force (after every change at an earlier step)."""
+        self.network = self.network.with_change(change)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         agent = keys.agent_of(str(sample.key_expr))
@@ -235,13 +244,40 @@ class Conductor:
         self._pub_event.put(msg.SerializeToString())
 
     def announce_topology(self, rewire: rewiring.Rewire, hold: int) -> None:
-        graph = self.scenario.graphs[rewire.graph]
+        graph = rewire.graph
         edges = [pb.Edge(dst=i, src=j, weight=w) for i, j, w in graph.edges()]
         self._put("topology", pb.Topology(sender=ORCH, step=rewire.step, time=rewire.step * self.scenario.h,
-                                          epoch=rewire.epoch, graph_index=rewire.graph, graph_name=graph.name,
+                                          epoch=rewire.epoch, graph_index=rewire.sigma, graph_name=graph.name,
                                           hold_step=hold, edges=edges))
-        self.event("switch", rewire.step, f"epoch {rewire.epoch}: graph {graph.name} (sigma={rewire.graph}) "
+        self.event("switch", rewire.step, f"epoch {rewire.epoch}: graph {graph.name} (sigma={rewire.sigma}) "
                    f"from step {rewire.step}, announced at step {hold}")
+        unreached, before = rewire.unreached(), self._unreached
+        if unreached != before:
+            text = (f"no spanning tree rooted at the leader from step {rewire.step} (Assumption 6): "
+                    f"followers {unreached} unreachable" if unreached
+                    else f"spanning tree rooted at the leader again from step {rewire.step} (Assumption 6)")
+            self.event("assumption-6", rewire.step, text)
+        self._unreached = unreached
+
+    def announce_held(self, held: rewiring.Held, hold: int, wait: bool) -> None:
+        """Announce what the planner decided at ``held.step``: its impairments, then its rewires
+        (announced as held at ``hold``); ``wait`` (lockstep) for every agent to be wired."""
+        for change in held.changes:
+            self._add_change(change)
+        if held.changes or self.planner.static_changes_at(held.step):
+            self.announce_network(held.step)
+        if not wait:  # realtime: nobody is held; the agents wire at once and switch at the step
+            for rewire in held.rewires:
+                self.announce_topology(rewire, hold)
+            return
+        self.apply_requests(hold)
+        for rewire in held.rewires:
+            self._wire(rewire, hold)
+
+    def present_z(self) -> dict[int, tuple[float, ...]]:
+        """The consensus coordinates last reported by every agent that reported any."""
+        with self._changed:
+            return {i: st.z for i, st in self.agents.items() if st.z}
 
     def announce_network(self, step: int, live: bool = False) -> None:
         """Publish the impairment of every directed link in force from ``step``."""
@@ -269,15 +305,14 @@ class Conductor:
                       lambda: all(st.wired_epoch >= rewire.epoch for st in self.agents.values()))
 
     def run_lockstep(self, on_progress: Callable[[int], None] | None = None, window: int = 500) -> None:
-        """Grant up to each event of the plan, in windows of at most ``window`` steps (live
+        """Grant up to each hold of the plan, in windows of at most ``window`` steps (live
         impairment requests are applied at the next window boundary)."""
-        plan = rewiring.plan(self.scenario, self.lead)
-        n = plan.n_steps
-        self.event("plan", 0, f"lead {self.lead} steps; holds at {plan.hold_steps()}")
-        self.announce_network(0)
-        self._wire(plan.rewires[0], 0)
-        events = sorted({*plan.hold_steps(), n})
-        stops = sorted({*events, *range(window, n, window)})
+        planner = self.planner
+        n = planner.n_steps
+        self.event("plan", 0, f"lead {self.lead} steps; holds at {planner.hold_steps()}")
+        self._start()
+        holds = set(planner.hold_steps())
+        stops = sorted({*holds, n, *range(window, n, window)})
         for hold in stops:
             self.grant(hold, lookahead=self.lookahead)
             self.wait_for(f"every agent to reach step {hold}",
@@ -287,32 +322,34 @@ class Conductor:
                 on_progress(hold)
             if hold == n:
                 break
-            if plan.changes_at(hold):
-                self.announce_network(hold)
-            self.apply_requests(hold)
-            for rewire in plan.rewires_held_at(hold):
-                self._wire(rewire, hold)
+            if hold in holds:
+                self.announce_held(planner.at_hold(hold, self.present_z()), hold, wait=True)
+            else:
+                self.apply_requests(hold)
         self.wait_for("every agent to finish", lambda: all(st.done for st in self.agents.values()))
 
+    def _start(self) -> None:
+        """Announce the impairments and the first graph (epoch 1) and wait until it is wired."""
+        held = self.planner.start()
+        for change in held.changes:
+            self._add_change(change)
+        self.announce_network(0)
+        self._wire(held.rewires[0], 0)
+
     def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
-        plan = rewiring.plan(self.scenario, self.lead)
+        """One grant; every hold of the plan is decided ahead of its step by ``lead_wall`` seconds
+        of wall time at least (radio graphs from the positions the telemetry reported last)."""
+        planner = self.planner
         sc = self.scenario
         period = sc.h / sc.rtf
-        lead = max(sc.network.max_delay_steps(sc.h), math.ceil(lead_wall / period))
-        self.announce_network(0)
-        self._wire(plan.rewires[0], 0)
+        ahead = math.ceil(lead_wall / period)  # steps of wall time before each hold
+        self._start()
         start = time.time() + 0.5
-        self.grant(plan.n_steps, start_wall=start)
-        announcements: list[tuple[int, int, Callable[[], None]]] = []
-        for rewire in plan.rewires[1:]:
-            hold = max(0, rewire.step - lead)
-            announcements.append((hold, 1, lambda r=rewire, h=hold: self.announce_topology(r, h)))
-        for change in plan.changes:
-            announcements.append((max(0, change.step - lead), 0, lambda c=change: self.announce_network(c.step)))
-        for when, _, announce in sorted(announcements, key=lambda a: (a[0], a[1])):
-            self._sleep_until(start + when * period, on_progress, start, period)
-            announce()
-        self._sleep_until(start + plan.n_steps * period, on_progress, start, period)
+        self.grant(planner.n_steps, start_wall=start)
+        for hold in planner.hold_steps():
+            self._sleep_until(start + max(0, hold - ahead) * period, on_progress, start, period)
+            self.announce_held(planner.at_hold(hold, self.present_z()), max(0, hold - ahead), wait=False)
+        self._sleep_until(start + planner.n_steps * period, on_progress, start, period)
         self.wait_for("every agent to finish", lambda: all(st.done for st in self.agents.values()),
                       timeout=max(self.hang_timeout, 5.0))
 

@@ -18,6 +18,7 @@ from agents.inbox import Inbox
 from agents.robot import Robot, open_plant
 from agents.step_log import new_trajectory, store
 from swarm import rewiring
+from swarm.impairments import NetworkSpec
 from swarm.scenario import Scenario
 from swarm.trajectory import Trajectory
 
@@ -26,41 +27,72 @@ from swarm.trajectory import Trajectory
 class ReferenceResult:
     trajectory: Trajectory
     wall_time: float  # seconds spent stepping
+    planner: rewiring.Planner  # the graphs the run used (radio, faults) and when
 
 
 def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
-    """Run ``scenario`` in this process and return its trajectory (``lead``: see :func:`rewiring.plan`)."""
-    plan = rewiring.plan(scenario, lead)
+    """Run ``scenario`` in this process and return its trajectory (``lead``: see :class:`rewiring.Planner`)."""
+    planner = rewiring.Planner(scenario, lead)
     n = scenario.n_steps
     traj = new_trajectory(scenario)
     robots = [Robot(scenario, a.id, open_plant(a)) for a in scenario.agents]
     inboxes = {a.id: Inbox(scenario, a.id) for a in scenario.followers}
-    graph = scenario.graphs[plan.rewires[0].graph]
+    network = scenario.network  # with the changes made during the run, as the orchestrator keeps it
+    first = planner.start()
+    network = _announce(inboxes, first, network, planner)
+    current = first.rewires[0]
     for i, box in inboxes.items():
-        box.wire([j for j, _ in graph.neighbours(i)], start=0)
-    holds = {r.hold: r for r in plan.rewires[1:]}
-    switches = {r.step: r for r in plan.rewires[1:]}
+        box.wire([j for j, _ in current.graph.neighbours(i)], start=0)
+    pending: list[rewiring.Rewire] = []  # announced, not in force yet
+    holds = set(planner.hold_steps())
     started = time.perf_counter()
     try:
         for k in range(n):
-            # The switch first (drop the old neighbours), then the next rewire's early wiring.
-            if k in switches:
-                graph = scenario.graphs[switches[k].graph]
-                for i, box in inboxes.items():
-                    box.unwire([j for j, _ in graph.neighbours(i)])
+            # As the agents do: the switches due first (drop the old neighbours), then what is
+            # decided at a hold (wire the new ones), then a switch of that hold's own step.
+            current = _switch(inboxes, pending, k, current)
             if k in holds:
-                upcoming = scenario.graphs[holds[k].graph]
-                for i, box in inboxes.items():
-                    box.wire([j for j, _ in upcoming.neighbours(i)], start=k)
-            traj.sigma[k] = scenario.schedule.graph_at(k)
+                held = planner.at_hold(k, {robot.id: robot.z for robot in robots})
+                network = _announce(inboxes, held, network, planner)
+                for rewire in held.rewires:
+                    for i, box in inboxes.items():
+                        box.wire([j for j, _ in rewire.graph.neighbours(i)], start=k)
+                    pending.append(rewire)
+                current = _switch(inboxes, pending, k, current)
+            traj.sigma[k] = current.sigma
             for robot in robots:
                 for box in inboxes.values():
                     if robot.id in box.links:
                         box.push(robot.id, k, robot.z)
+            graph = current.graph
             for robot in robots:
                 nbrs = inboxes[robot.id].neighbours(k, graph.neighbours(robot.id)) if robot.id in inboxes else []
                 store(traj, robot.id, robot.step(k, nbrs))
     finally:
         for robot in robots:
             robot.close()
-    return ReferenceResult(traj, time.perf_counter() - started)
+    return ReferenceResult(traj, time.perf_counter() - started, planner)
+
+
+def _switch(inboxes: dict[int, Inbox], pending: list[rewiring.Rewire], k: int,
+            current: rewiring.Rewire) -> rewiring.Rewire:
+    """Put in force every pending rewire due by step ``k``; the one in force after."""
+    while pending and pending[0].step <= k:
+        current = pending.pop(0)
+        for i, box in inboxes.items():
+            box.unwire([j for j, _ in current.graph.neighbours(i)])
+    return current
+
+
+def _announce(inboxes: dict[int, Inbox], held: rewiring.Held, network: NetworkSpec,
+              planner: rewiring.Planner) -> NetworkSpec:
+    """The impairments decided at a hold, put in force on every link as the agents do with the
+    orchestrator's ``NetworkUpdate`` (every link's parameters at that step)."""
+    for change in held.changes:
+        network = network.with_change(change)
+    if held.step == 0 or held.changes or planner.static_changes_at(held.step):
+        for me, box in inboxes.items():
+            for src in range(len(planner.scenario.agents)):
+                if src != me:
+                    box.apply_change(held.step, src, network.params_at(src, me, held.step))
+    return network
