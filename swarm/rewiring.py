@@ -192,9 +192,27 @@ class Planner:
         return [(r.step, stop, r) for r, stop in zip(self.rewires, [*starts[1:], self.n_steps], strict=True)]
 
 
+def without_spanning_tree(segments: Iterable[tuple[int, int, Rewire]]) -> list[tuple[int, int, list[int]]]:
+    """``[(start, stop, unreached followers)]`` wherever Assumption 6 failed among the present agents."""
+    return [(start, stop, r.unreached()) for start, stop, r in segments if r.unreached()]
+
+
 def steps_without_spanning_tree(segments: Iterable[tuple[int, int, Rewire]]) -> int:
     """How many steps Assumption 6 failed (a present follower the leader could not reach)."""
-    return sum(stop - start for start, stop, r in segments if r.unreached())
+    return sum(stop - start for start, stop, _ in without_spanning_tree(segments))
+
+
+def topology_report(planner: Planner, h: float) -> dict[str, object]:
+    """For ``metrics.json``: how many graphs and rewires the run used, and when Assumption 6 failed."""
+    gaps = without_spanning_tree(planner.segments())
+    return {
+        "source": "radio" if planner.radio is not None else "schedule",
+        "rewires": len(planner.rewires),
+        "graphs": len(planner.graphs),
+        "without_spanning_tree_s": sum(stop - start for start, stop, _ in gaps) * h,
+        "without_spanning_tree": [{"from_s": start * h, "to_s": stop * h, "unreached": unreached}
+                                  for start, stop, unreached in gaps],
+    }
 
 
 @dataclass(frozen=True)

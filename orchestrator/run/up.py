@@ -47,7 +47,7 @@ from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_
 from orchestrator.view import profile_report
 from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
-from swarm import acl, keys, metrics
+from swarm import acl, keys, metrics, rewiring
 from swarm.scenario import Scenario, ScenarioError
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
@@ -334,6 +334,7 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
         "rejected": rejections.as_json(rejected),
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
+        "topology": rewiring.topology_report(run.conductor.planner, sc.h) if run.conductor else None,
     }
     written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
                                 banner=outcome.banner())

@@ -125,8 +125,11 @@ def scenario_from_recording(path: str | Path) -> Scenario:
 
 
 def schedule_topology(scenario: Scenario) -> list[TopologyChange]:
-    """The topology changes the scenario's schedule implies (when none were recorded)."""
-    out = []
+    """The topology changes the scenario's schedule implies (when none were recorded; none for
+    radio links, whose graphs depend on the run)."""
+    out: list[TopologyChange] = []
+    if scenario.radio is not None:
+        return out
     for start, _stop, g in scenario.schedule.segments(scenario.n_steps):
         graph = scenario.graphs[g]
         out.append(TopologyChange(start, g, graph.name, tuple(graph.edges())))
