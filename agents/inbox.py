@@ -52,8 +52,9 @@ class Inbox:
             del self.links[src]
         return dropped
 
-    def apply_change(self, step: int, src: int, params: LinkParams) -> None:
-        self._model(src).apply(step, params)
+    def apply_change(self, step: int, src: int, params: LinkParams, late_ok: bool = False) -> int:
+        """Put ``params`` in force on the link from ``src`` from ``step`` (see :meth:`LinkModel.apply`)."""
+        return self._model(src).apply(step, params, late_ok)
 
     def push(self, src: int, m: int, z: tuple[float, ...]) -> None:
         self.links[src].push(m, z)

@@ -191,10 +191,13 @@ class AgentNode:
         self.status(pb.AgentStatus.WIRED, hold, epoch=int(msg.epoch))
 
     def _on_network(self, msg: pb.NetworkUpdate) -> None:
+        step, late_ok = int(msg.step), self.clock == "realtime"
+        applied = step
         for link in msg.links:
             if link.dst == self.id and not link.is_default:
-                self.inbox.apply_change(int(msg.step), int(link.src), wire.link_params(link))
-        self.event("network", int(msg.step), f"impairments updated from step {msg.step}", [])
+                applied = max(applied, self.inbox.apply_change(step, int(link.src), wire.link_params(link), late_ok))
+        late = f" (arrived late: from step {applied} on)" if applied > step else ""
+        self.event("network", step, f"impairments updated from step {step}{late}", [])
 
     def apply_due_switches(self, k: int) -> None:
         """Put in force every pending graph whose step has come: drop old neighbours' subscriptions."""

@@ -172,18 +172,24 @@ class LinkModel:
         self._fates: list[tuple[bool, int]] = []
         self._bad = False  # Gilbert-Elliott state after the last computed sample
 
-    def apply(self, step: int, params: LinkParams) -> None:
-        """Use ``params`` for samples sent from ``step`` until the next change already known.
+    def apply(self, step: int, params: LinkParams, late_ok: bool = False) -> int:
+        """Use ``params`` for samples sent from ``step`` until the next change already known; the
+        step it applies from.
 
-        None of the affected samples may have been computed yet.
+        None of the affected samples may have been computed yet, unless ``late_ok`` (realtime,
+        where a change can arrive after samples it was meant for): it then applies from the
+        first sample not computed yet.
         """
-        if step < len(self._fates):
+        if step < len(self._fates) and late_ok:
+            step = len(self._fates)
+        elif step < len(self._fates):
             raise ImpairmentError(
                 f"link {self.src}->{self.dst}: change at step {step} comes after sample {len(self._fates) - 1}"
             )
         self._segments = sorted([seg for seg in self._segments if seg[0] != step] + [(step, params)],
                                 key=lambda seg: seg[0])
         self._starts = [seg[0] for seg in self._segments]
+        return step
 
     def _params(self, m: int) -> LinkParams:
         pos = bisect.bisect_right(self._starts, m) - 1

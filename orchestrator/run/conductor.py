@@ -68,7 +68,8 @@ class Conductor:
         self.scenario = scenario
         self.run = run
         self.n_agents = len(scenario.agents)
-        self.agents = {i: AgentState() for i in range(self.n_agents)}
+        # Until an agent reports its z, the planner uses its initial one (realtime radio links).
+        self.agents = {i: AgentState(z=z) for i, z in rewiring.initial_z(scenario).items()}
         self.check = check or (lambda: None)
         self.hang_timeout = hang_timeout
         self.progress_step = 0
