@@ -57,7 +57,7 @@ def test_grid_writes_one_row_per_run(grid_dir):
 
 def test_plots_exist_and_their_data_is_the_csv(grid_dir):
     rows = read(grid_dir / "sweep.csv")
-    for metric in sweep_plots.METRICS:  # a metric undefined in every run (no settling in 0.3 s) has no plot
+    for metric in sweep_plots.plotted_metrics(rows):  # a metric undefined in every run (no settling) has no plot
         png = grid_dir / "plots" / f"{metric}_vs_delay.png"
         assert png.exists() == sweep_plots.metric_plot(rows, metric).has_data()
     for metric in ("consensus", "steady_state_error", "rms", "iae", "max_abs_s", "chattering"):
@@ -67,8 +67,8 @@ def test_plots_exist_and_their_data_is_the_csv(grid_dir):
     assert {c.label for c in plot.curves} == {"smc, loss 0", "smc, loss 0.1", "pt30, loss 0", "pt30, loss 0.1"}
     for curve in plot.curves:
         ctrl, loss = curve.label.replace(", loss", "").split()
-        assert list(curve.delay_ms) == [0.0, 10.0]
-        for n, d in enumerate(curve.delay_ms):
+        assert list(curve.x) == [0.0, 10.0]
+        for n, d in enumerate(curve.x):
             vals = [float(r["steady_state_error"]) for r in rows
                     if r["controller"] == ctrl and float(r["loss"]) == float(loss) and float(r["delay_ms"]) == d]
             assert curve.median[n] == pytest.approx(np.median(vals))

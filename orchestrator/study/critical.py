@@ -1,6 +1,6 @@
 """The critical delay beyond which consensus is lost, by bisection on the step grid.
 
-For each group (controller, loss, jitter) the delay is searched in whole steps ``d`` of ``h``
+For each group (controller, loss, jitter, radio range) the delay is searched in whole steps ``d`` of ``h``
 (the emulator applies ``round(delay / h)`` steps, so nothing finer exists). Consensus at ``d``
 means consensus for *every* seed of the sweep, by the chosen criterion (``band``: practical
 consensus of the metrics; ``decay``: the error envelope decays, :mod:`orchestrator.study.theory`).
@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
-Group = tuple[str, float, float]  # controller, loss, jitter
+Group = tuple[str, float, float, float | None]  # controller, loss, jitter, radio range (None: no radio)
 Evaluate = Callable[[list[tuple[Group, int]]], Mapping[tuple[Group, int], bool]]
 
 

@@ -12,7 +12,8 @@ which is run here with the in-process reference runner. Output: ``--out`` (defau
 
 A sweep directory (``python -m orchestrator sweep --out DIR``): the summary table of
 ``DIR/sweep.csv``, the critical delays of ``DIR/critical.json`` if any, and the plots of metrics
-against delay (default ``DIR/plots``).
+against delay and, for a radio scenario, radio range (default ``DIR/plots``); with radio rows the
+table has the range and the median time without a spanning tree.
 """
 
 from __future__ import annotations

@@ -11,6 +11,13 @@ multi-process lockstep swarm (``up``) for the same scenario and impairments, and
 variant when it has one (the paper's: double-integrator followers). The seeds vary ``run.seed``,
 i.e. the loss and jitter draws; a grid point without random impairments runs once.
 
+``--range`` sweeps the radio range (metres) of a scenario with radio links, as the other axes
+(``--scenario scenarios/radio.toml --range 2:4:0.5 --delay 0,10ms``); each row also records the
+time the run spent without a spanning tree rooted at the leader (Assumption 6). The plots'
+x-axis is the delay when several delays are swept (one curve per range), and the range when only
+the range is; when both are swept, ``*_vs_range.png`` (one curve per delay) are written as well
+(:mod:`orchestrator.study.sweep_plots`). ``--critical`` bisects the delay per range too.
+
 With ``--out DIR``: ``DIR/sweep.csv`` (one row per run, appended as runs finish; a re-run of the
 same command skips the rows already there), ``DIR/sweep.json`` (the shared settings),
 ``DIR/plots/*.png`` (metrics against delay: median and min..max over seeds, one curve per
@@ -69,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
         if action.dest in GRID_HELP:
             action.help = GRID_HELP[action.dest]
     g = p.add_argument_group("sweep")
+    g.add_argument("--range", default=None, dest="radio_range", metavar="METRES",
+                   help="radio ranges of a scenario with [network.radio], metres: e.g. 2:4:0.5 or 2.5,3.2 "
+                        "(default: the scenario's)")
     g.add_argument("--seeds", type=int, default=1, help="seeds per grid point (default 1)")
     g.add_argument("--out", default=None, help="results directory (sweep.csv, plots); resumable")
     g.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of cores)")
@@ -174,6 +184,8 @@ class Study:
         self.delays = sweep_grid.delays(str(delay_text)) if delay_text else [net.delay]
         self.jitters = sweep_grid.jitters(args.jitter) if args.jitter else [net.jitter]
         self.losses = sweep_grid.losses(args.loss) if args.loss else [net.loss]
+        own_range = sweep_grid.radio_range(probe, swept=bool(args.radio_range))
+        self.ranges: list[float | None] = sweep_grid.ranges(args.radio_range) if args.radio_range else [own_range]
         self.base_seed = probe.seed
         self.seeds = sweep_grid.seeds_for(self.base_seed, args.seeds)
         self.probe = probe
@@ -200,7 +212,8 @@ class Study:
         return [t for t in out if t is not None]
 
     def grid(self) -> list[Task]:
-        return self.tasks(sweep_grid.grid_points(self.ctrls, self.delays, self.jitters, self.losses, self.seeds))
+        return self.tasks(sweep_grid.grid_points(self.ctrls, self.delays, self.jitters, self.losses, self.seeds,
+                                                 self.ranges))
 
     def consensus(self, row: Mapping[str, str]) -> bool:
         return bool(as_bool(row.get("decaying" if self.criterion == "decay" else "consensus")))
@@ -212,16 +225,16 @@ def _pending(tasks: Sequence[Task], store: ResultFile) -> list[Task]:
 
 
 def run_critical(study: Study, runner: Runner, store: ResultFile) -> list[critical.Search]:
-    """Bisect every (controller, loss, jitter) group between the smallest and largest delay."""
+    """Bisect every (controller, loss, jitter, range) group between the smallest and largest delay."""
     h = study.h
     lo, hi = round(min(study.delays) / h), round(max(study.delays) / h)
     if hi <= lo:
         raise ScenarioError("--critical needs a delay range: give --delay with at least two values, e.g. 0:50ms:5ms")
     tol = max(1, round(scenario_flags.parse_seconds(study.args.tol, "--tol") / h))
-    groups = [(c, ls, j) for c in study.ctrls for ls in study.losses for j in study.jitters]
+    groups = [(c, ls, j, r) for c in study.ctrls for r in study.ranges for ls in study.losses for j in study.jitters]
 
     def evaluate(asked: list[tuple[critical.Group, int]]) -> dict[tuple[critical.Group, int], bool]:
-        wanted = {(g, d): study.tasks([Point(g[0], d * h, g[2], g[1], s) for s in study.seeds], "critical")
+        wanted = {(g, d): study.tasks([Point(g[0], d * h, g[2], g[1], s, g[3]) for s in study.seeds], "critical")
                   for g, d in asked}
         todo = _pending([t for ts in wanted.values() for t in ts], store)
         runner.run(todo, store, f"critical delay ({len(asked)} probes)")
@@ -241,9 +254,10 @@ def critical_document(study: Study, searches: Sequence[critical.Search]) -> dict
         pred = None
     groups = []
     for s in searches:
-        ctrl, loss, jitter = s.group
+        ctrl, loss, jitter, radio_range = s.group
         est = s.estimate(h)
-        rec: dict[str, Any] = {"controller": ctrl, "loss": loss, "jitter_ms": jitter * 1e3, "outcome": s.outcome,
+        rec: dict[str, Any] = {"controller": ctrl, "loss": loss, "jitter_ms": jitter * 1e3, "range_m": radio_range,
+                               "outcome": s.outcome,
                                "last_consensus_ms": s.lo * h * 1e3, "first_lost_ms": s.hi * h * 1e3,
                                "critical_ms": None if est is None else est * 1e3, "non_monotone": s.non_monotone}
         if pred is not None and study.uniform:

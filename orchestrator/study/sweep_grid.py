@@ -2,15 +2,18 @@
 
 Axes: ``--delay``, ``--jitter`` (times) and ``--loss`` (probabilities) take comma-separated values
 and ``START:STOP:STEP`` ranges (``STOP`` included), mixed freely: ``0:50ms:5ms``, ``0,0.05,0.1``,
-``0:20ms:10ms,50ms``. ``--controller`` takes a comma list. An axis not given keeps the scenario's
-own value. ``--seeds N`` runs the seeds ``S, S+1, ..., S+N-1`` of the scenario's ``run.seed`` ``S``
+``0:20ms:10ms,50ms``. ``--range`` (metres, e.g. ``2:4:0.5`` or ``2.5,3.2m``) sweeps
+``network.radio.range`` of a scenario with radio links (``[network.radio]``; any other scenario
+is refused, naming the flag). ``--controller`` takes a comma list. An axis not given keeps the
+scenario's own value. ``--seeds N`` runs the seeds ``S, S+1, ..., S+N-1`` of the scenario's ``run.seed`` ``S``
 (or ``--seed S``); the seed drives the loss and jitter draws only, so a grid point with no random
 impairment (no loss, jitter or burst on any link) is run once, with seed ``S``: every other seed
 would give the same bits.
 
 The scenario of a task is the base scenario of its controller (for ``pt30`` with the scenario's
 ``pt30`` variant applied when it has one: double-integrator followers, as in the paper's Figs.
-8-10) with ``network.delay``, ``jitter``, ``loss`` and ``run.seed`` set, and with
+8-10) with ``network.delay``, ``jitter``, ``loss``, ``network.radio.range`` (radio scenarios) and
+``run.seed`` set, and with
 ``network.self_delay = delay`` when the delay is *uniform* (``--uniform-delay``, or the
 scenario's ``[study] uniform_delay``).
 """
@@ -39,16 +42,18 @@ class Point:
     jitter: float
     loss: float
     seed: int
+    range: float | None = None  # network.radio.range (m); None: the scenario has no radio links
 
     @property
-    def key(self) -> tuple[str, str, str, str, str]:
+    def key(self) -> tuple[str, str, str, str, str, str]:
         """Identity of the run in the CSV (values as written there)."""
-        return (self.controller, fmt_ms(self.delay), fmt_ms(self.jitter), fmt_float(self.loss), str(self.seed))
+        return (self.controller, fmt_ms(self.delay), fmt_ms(self.jitter), fmt_float(self.loss), str(self.seed),
+                fmt_range(self.range))
 
     @property
-    def group(self) -> tuple[str, float, float]:
-        """The curve / bisection group: controller, loss, jitter."""
-        return (self.controller, self.loss, self.jitter)
+    def group(self) -> tuple[str, float, float, float | None]:
+        """The curve / bisection group: controller, loss, jitter, radio range."""
+        return (self.controller, self.loss, self.jitter, self.range)
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,11 @@ def fmt_ms(seconds: float) -> str:
 
 def fmt_float(x: float) -> str:
     return f"{round(x, 9):.9g}"
+
+
+def fmt_range(metres: float | None) -> str:
+    """The radio range in the CSV (metres); empty for a scenario without radio links."""
+    return "" if metres is None else fmt_float(metres)
 
 
 def _range(text: str, parse: Callable[[str], float]) -> list[float]:
@@ -111,6 +121,34 @@ def losses(text: str) -> list[float]:
     if any(v > 1 for v in vals):
         raise ScenarioError(f"--loss: probabilities must be <= 1 (got {text!r})")
     return vals
+
+
+def parse_metres(text: str, flag: str) -> float:
+    """A distance in metres: ``3``, ``3.2``, ``3.2m``."""
+    value = text.strip().lower().removesuffix("m").strip()
+    try:
+        return float(value)
+    except ValueError:
+        raise ScenarioError(f"{flag}: {text!r} is not a distance in metres (e.g. 3.2 or 3.2m)") from None
+
+
+def ranges(text: str) -> list[float]:
+    """Values of ``--range`` (metres, > 0)."""
+    vals = parse_axis(text, lambda s: parse_metres(s, "--range"), "--range")
+    if any(v <= 0 for v in vals):
+        raise ScenarioError(f"--range: a radio range must be > 0 m (got {text!r})")
+    return vals
+
+
+def radio_range(scenario: Scenario, swept: bool) -> float | None:
+    """The scenario's own radio range; ``swept`` (``--range`` given) on a scenario without radio
+    links is an error naming the flag."""
+    if scenario.radio is None:
+        if swept:
+            raise ScenarioError(f"--range: {scenario.source} has no [network.radio] (radio links) whose range "
+                                "could be swept; use a radio scenario, e.g. --scenario scenarios/radio.toml")
+        return None
+    return scenario.radio.range
 
 
 def controllers(text: str) -> list[str]:
@@ -164,17 +202,22 @@ def point_table(base: Scenario, point: Point, uniform: bool) -> dict[str, Any]:
     net.update({"delay": point.delay, "jitter": point.jitter, "loss": point.loss})
     if uniform:
         net["self_delay"] = point.delay
+    if point.range is not None:
+        net["radio"] = {**net.get("radio", {}), "range": point.range}
     table["network"] = net
     table.setdefault("controller", {})["kind"] = point.controller
     return table
 
 
 def is_random(scenario: Scenario) -> bool:
-    """Whether the seed matters: some link has loss, jitter or a burst model."""
+    """Whether the seed matters: some link has loss, jitter or a burst model, or radio links lose packets."""
     net = scenario.network
     params: list[LinkParams] = [net.default, *net.links.values()]
     for c in net.changes:
         params += [*(p for p in [c.default] if p is not None), *c.links.values()]
+    radio = scenario.radio
+    if radio is not None and (radio.model == "log-distance" or radio.loss_max > 0):
+        return True  # the radio's distance-dependent losses are drawn from the seed too
     return any(p.loss > 0 or p.jitter > 0 or p.burst is not None for p in params)
 
 
@@ -183,7 +226,8 @@ def seeds_for(base_seed: int, n: int) -> list[int]:
 
 
 def grid_points(ctrls: Sequence[str], delay_values: Iterable[float], jitter_values: Iterable[float],
-                loss_values: Iterable[float], seeds: Sequence[int]) -> list[Point]:
-    """Every (controller, delay, jitter, loss, seed), delay innermost after the seed."""
-    return [Point(c, d, j, ls, s) for c in ctrls for ls in loss_values for j in jitter_values for d in delay_values
-            for s in seeds]
+                loss_values: Iterable[float], seeds: Sequence[int],
+                range_values: Sequence[float | None] = (None,)) -> list[Point]:
+    """Every (controller, range, delay, jitter, loss, seed), delay innermost after the seed."""
+    return [Point(c, d, j, ls, s, r) for c in ctrls for r in range_values for ls in loss_values
+            for j in jitter_values for d in delay_values for s in seeds]

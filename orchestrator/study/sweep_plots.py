@@ -1,15 +1,19 @@
-"""What a sweep shows: the summary table and the PNG plots of metrics against delay.
+"""What a sweep shows: the summary table and the PNG plots of metrics against delay (or radio range).
 
 As for the run figures (:mod:`orchestrator.view.figures`), each plot is first *data*
 (:func:`metric_plot` -> :class:`MetricPlot`: per curve the delays, the median over seeds and the
 spread min..max), which tests check, then drawn with matplotlib's Agg canvas (:func:`render`).
 
-One curve per (controller, loss) - and per jitter when several were swept. Runs whose metric is
-undefined (e.g. the settling time of a run that never settles, or a failed run) are left out of the
-median; the ``consensus`` plot (fraction of seeds that reached it) shows how many there were.
-Files: ``plots/<metric>_vs_delay.png`` for each of :data:`METRICS`, and ``plots/overview.png``; the
-critical delays of a ``--critical`` sweep (and the theory's tau* when it applies) are drawn as
-vertical lines.
+The x-axis (:data:`AXES`) is the delay, or the radio range (``range_m``) of a sweep that swept
+the range and not the delay: the delay study is about delay, and a range swept with it becomes
+a curve parameter like the loss (its critical delays are found per range). When both were swept,
+the plots against range are written too (one curve per delay). One curve per (controller, loss)
+- and per jitter, range or delay (whichever is not the x-axis) when several were swept. Runs
+whose metric is undefined (e.g. the settling time of a run that never settles, or a failed run)
+are left out of the median; the ``consensus`` plot (fraction of seeds that reached it) shows how
+many there were. Files: ``plots/<metric>_vs_delay.png`` (or ``_vs_range.png``) for each of
+:data:`METRICS`, and ``plots/overview.png`` (against the first x-axis); the critical delays of a
+``--critical`` sweep (and the theory's tau* when it applies) are drawn as vertical lines.
 """
 
 from __future__ import annotations
@@ -36,7 +40,13 @@ METRICS: dict[str, str] = {
     "max_abs_s": "max |S_i|, steady window",
     "chattering": "chattering: mean |u_k+1 - u_k| per step",
     "growth_rate": "error envelope growth rate (1/s)",
+    "without_spanning_tree_s": "time without a spanning tree (s, Assumption 6)",
 }
+AXES: dict[str, tuple[str, str]] = {  # x-axis -> (CSV column, axis label)
+    "delay": ("delay_ms", "delay on every link (ms)"),
+    "range": ("range_m", "radio range (m)"),
+}
+RADIO_METRICS = frozenset({"without_spanning_tree_s"})  # plotted for sweeps of radio scenarios only
 LOG_SCALE = frozenset({"steady_state_error", "rms", "iae", "max_abs_s", "chattering"})
 OVERVIEW = ("consensus", "steady_state_error", "iae", "chattering")
 OVERVIEW_DECAY = ("decaying", "steady_state_error", "growth_rate", "iae")
@@ -46,11 +56,11 @@ DPI = 110
 @dataclass
 class Curve:
     label: str
-    delay_ms: np.ndarray
+    x: np.ndarray  # delay (ms) or range (m): the plot's axis
     median: np.ndarray
     lo: np.ndarray  # min over seeds
     hi: np.ndarray  # max over seeds
-    n: np.ndarray  # runs with a defined value at each delay
+    n: np.ndarray  # runs with a defined value at each x
 
 
 @dataclass
@@ -69,6 +79,7 @@ class MetricPlot:
     curves: list[Curve]
     log: bool = False
     markers: list[Marker] = field(default_factory=list)
+    axis: str = "delay"  # a key of AXES
 
     def has_data(self) -> bool:
         return any(np.isfinite(c.median).any() for c in self.curves)
@@ -83,31 +94,61 @@ def _value(row: Mapping[str, str], metric: str) -> float | None:
     return as_float(row.get(metric))
 
 
-def curve_groups(rows: Sequence[Mapping[str, str]]) -> dict[tuple[str, str, str], list[Mapping[str, str]]]:
-    """Rows by (controller, loss, jitter_ms), in first-seen order."""
-    out: dict[tuple[str, str, str], list[Mapping[str, str]]] = {}
+CurveKey = tuple[str, str, str, str]  # controller, loss, jitter_ms, the other axis's value (range or delay)
+
+
+def _other(axis: str) -> str:
+    """The CSV column of the axis that is not ``axis``."""
+    return AXES["range" if axis == "delay" else "delay"][0]
+
+
+def swept(rows: Sequence[Mapping[str, str]], column: str) -> bool:
+    return len({r.get(column, "") for r in rows}) > 1
+
+
+def plot_axes(rows: Sequence[Mapping[str, str]]) -> list[str]:
+    """The x-axes of a sweep's plots (see the module docstring): the delay first."""
+    out = [a for a, (column, _) in AXES.items() if swept(rows, column)]
+    return out or ["delay"]
+
+
+def curve_groups(rows: Sequence[Mapping[str, str]], axis: str = "delay") -> dict[CurveKey, list[Mapping[str, str]]]:
+    """Rows by (controller, loss, jitter_ms, the other axis), in first-seen order."""
+    other = _other(axis)
+    out: dict[CurveKey, list[Mapping[str, str]]] = {}
     for r in rows:
-        out.setdefault((r["controller"], r["loss"], r["jitter_ms"]), []).append(r)
+        out.setdefault((r["controller"], r["loss"], r["jitter_ms"], r.get(other, "")), []).append(r)
     return out
 
 
-def curve_label(key: tuple[str, str, str], several_jitters: bool) -> str:
-    controller, loss, jitter = key
+def curve_label(key: CurveKey, several_jitters: bool, several_others: bool = False, axis: str = "delay") -> str:
+    controller, loss, jitter, other = key
     label = f"{controller}, loss {float(loss):g}"
-    return label + (f", jitter {float(jitter):g} ms" if several_jitters else "")
+    label += f", jitter {float(jitter):g} ms" if several_jitters else ""
+    if several_others and other:
+        label += f", range {float(other):g} m" if axis == "delay" else f", delay {float(other):g} ms"
+    return label
 
 
-def critical_markers(keys: Sequence[tuple[str, str, str]], critical: Mapping[str, Any] | None) -> list[Marker]:
-    """The critical delays of ``critical.json`` matching the curves ``keys``, and tau* if present."""
+def _same_range(group: Mapping[str, Any], range_m: str) -> bool:
+    mine = group.get("range_m")
+    return (mine is None) == (range_m == "") and (mine is None or abs(float(mine) - float(range_m)) < 1e-9)
+
+
+def critical_markers(keys: Sequence[CurveKey], critical: Mapping[str, Any] | None) -> list[Marker]:
+    """The critical delays of ``critical.json`` matching the curves ``keys`` (of plots against
+    delay), and tau* if present."""
     if not critical:
         return []
     out = []
-    for n, (ctrl, loss, jitter) in enumerate(keys):
+    several_ranges = len({k[3] for k in keys}) > 1
+    for n, (ctrl, loss, jitter, range_m) in enumerate(keys):
         for g in critical.get("groups", []):
             same = (g["controller"] == ctrl and float(g["loss"]) == float(loss)
-                    and abs(float(g["jitter_ms"]) - float(jitter)) < 1e-9)
+                    and abs(float(g["jitter_ms"]) - float(jitter)) < 1e-9 and _same_range(g, range_m))
             if same and g.get("critical_ms") is not None:
-                out.append(Marker(f"critical {ctrl}, loss {float(loss):g}", float(g["critical_ms"]), n))
+                where = f", range {float(range_m):g} m" if several_ranges and range_m else ""
+                out.append(Marker(f"critical {ctrl}, loss {float(loss):g}{where}", float(g["critical_ms"]), n))
     theory = critical.get("theory")
     if theory and critical.get("uniform_delay"):
         out.append(Marker(f"tau* = {theory['tau_star_ms']:.1f} ms (theory)", float(theory["tau_star_ms"]), None))
@@ -115,41 +156,45 @@ def critical_markers(keys: Sequence[tuple[str, str, str]], critical: Mapping[str
 
 
 def metric_plot(rows: Sequence[Mapping[str, str]], metric: str,
-                critical: Mapping[str, Any] | None = None) -> MetricPlot:
-    """Median and min..max over seeds of ``metric`` against delay, one curve per group."""
-    groups = curve_groups(rows)
-    several = len({k[2] for k in groups}) > 1
+                critical: Mapping[str, Any] | None = None, axis: str = "delay") -> MetricPlot:
+    """Median and min..max over seeds of ``metric`` against ``axis`` (delay or range), one curve per group."""
+    column = AXES[axis][0]
+    rows = [r for r in rows if r.get(column, "") != ""]  # no range: a run without radio links
+    groups = curve_groups(rows, axis)
+    several_jitters, several_others = len({k[2] for k in groups}) > 1, len({k[3] for k in groups}) > 1
     curves = []
     for key, members in groups.items():
-        by_delay: dict[float, list[float]] = {}
+        by_x: dict[float, list[float]] = {}
         for r in members:
             v = _value(r, metric)
-            by_delay.setdefault(float(r["delay_ms"]), [])
+            by_x.setdefault(float(r[column]), [])
             if v is not None and np.isfinite(v):
-                by_delay[float(r["delay_ms"])].append(v)
-        d = np.array(sorted(by_delay))
-        vals = [by_delay[x] for x in d]
+                by_x[float(r[column])].append(v)
+        d = np.array(sorted(by_x))
+        vals = [by_x[x] for x in d]
         med = np.array([np.median(v) if v else np.nan for v in vals])
         lo = np.array([min(v) if v else np.nan for v in vals])
         hi = np.array([max(v) if v else np.nan for v in vals])
-        curves.append(Curve(curve_label(key, several), d, med, lo, hi, np.array([len(v) for v in vals])))
-    return MetricPlot(metric, METRICS.get(metric, metric), curves, log=metric in LOG_SCALE,
-                      markers=critical_markers(list(groups), critical))
+        label = curve_label(key, several_jitters, several_others, axis)
+        curves.append(Curve(label, d, med, lo, hi, np.array([len(v) for v in vals])))
+    markers = critical_markers(list(groups), critical) if axis == "delay" else []
+    return MetricPlot(metric, METRICS.get(metric, metric), curves, log=metric in LOG_SCALE, markers=markers,
+                      axis=axis)
 
 
 def _draw(ax: object, plot: MetricPlot) -> None:
     for n, c in enumerate(plot.curves):
         color = f"C{n % 10}"
-        ax.plot(c.delay_ms, c.median, marker="o", markersize=3, linewidth=1.2, color=color, label=c.label)
+        ax.plot(c.x, c.median, marker="o", markersize=3, linewidth=1.2, color=color, label=c.label)
         if np.any(c.hi > c.lo):
-            ax.fill_between(c.delay_ms, c.lo, c.hi, color=color, alpha=0.18, linewidth=0)
+            ax.fill_between(c.x, c.lo, c.hi, color=color, alpha=0.18, linewidth=0)
     for m in plot.markers:
         color, style = ("k", "--") if m.curve is None else (f"C{m.curve % 10}", ":")
         ax.axvline(m.delay_ms, color=color, linestyle=style, linewidth=1.0, label=m.label)
     positive = all((c.lo[np.isfinite(c.lo)] > 0).all() for c in plot.curves)
     if plot.log and positive:
         ax.set_yscale("log")
-    ax.set_xlabel("delay on every link (ms)")
+    ax.set_xlabel(AXES[plot.axis][1])
     ax.set_ylabel(plot.ylabel)
     ax.grid(True, linewidth=0.3)
 
@@ -160,7 +205,7 @@ def render(plot: MetricPlot, path: Path, dpi: int = DPI) -> Path:
     ax = fig.subplots()
     _draw(ax, plot)
     ax.legend(loc="best", fontsize="small")
-    ax.set_title(f"{plot.ylabel} vs delay (median, band: min..max over seeds)", fontsize="small")
+    ax.set_title(f"{plot.ylabel} vs {plot.axis} (median, band: min..max over seeds)", fontsize="small")
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=dpi)
     return path
@@ -173,20 +218,32 @@ def render_overview(plots: Sequence[MetricPlot], path: Path, dpi: int = DPI) -> 
     for ax, plot in zip(axes, plots, strict=False):
         _draw(ax, plot)
     axes[0].legend(loc="best", fontsize="x-small")
-    fig.suptitle("Delay study: median over seeds, band min..max")
+    fig.suptitle(f"{'Delay' if plots[0].axis == 'delay' else 'Radio range'} study: median over seeds, band min..max")
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=dpi)
     return path
 
 
+def plotted_metrics(rows: Sequence[Mapping[str, str]]) -> list[str]:
+    """The metrics of :data:`METRICS` that a sweep of these rows plots (the radio's with radio rows only)."""
+    radio = any(r.get("range_m") for r in rows)
+    return [m for m in METRICS if radio or m not in RADIO_METRICS]
+
+
 def write_plots(rows: Sequence[Mapping[str, str]], out_dir: Path, critical: Mapping[str, Any] | None = None,
                 dpi: int = DPI) -> list[Path]:
-    """Every metric's PNG and the overview (critical delays marked, if given); returns the files written."""
+    """Every metric's PNG against each x-axis of :func:`plot_axes`, and the overview against the
+    first (critical delays marked, if given); returns the files written."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = {m: metric_plot(rows, m, critical) for m in METRICS}
-    written = [render(p, out_dir / f"{m}_vs_delay.png", dpi) for m, p in plots.items() if p.has_data()]
+    axes = plot_axes(rows)
+    written: list[Path] = []
+    first: dict[str, MetricPlot] = {}
+    for axis in axes:
+        plots = {m: metric_plot(rows, m, critical, axis) for m in plotted_metrics(rows)}
+        written += [render(p, out_dir / f"{m}_vs_{axis}.png", dpi) for m, p in plots.items() if p.has_data()]
+        first = first or plots
     names = OVERVIEW_DECAY if critical and critical.get("criterion") == "decay" else OVERVIEW
-    overview = [plots[m] for m in names if plots[m].has_data()]
+    overview = [first[m] for m in names if first[m].has_data()]
     if overview:
         written.append(render_overview(overview, out_dir / "overview.png", dpi))
     return written
@@ -201,19 +258,28 @@ def _median(values: Sequence[float | None]) -> float | None:
 
 
 def summary_rows(rows: Sequence[Mapping[str, str]]) -> list[list[str]]:
-    """One line per (controller, loss, jitter, delay): counts and medians over seeds."""
-    groups: dict[tuple[str, str, str, float], list[Mapping[str, str]]] = {}
+    """One line per (controller, loss, jitter, [range,] delay): counts and medians over seeds.
+
+    The columns are :func:`summary_headers`: with radio rows, the range follows the jitter and
+    the median time without a spanning tree follows the chattering.
+    """
+    radio = any(r.get("range_m") for r in rows)
+    groups: dict[tuple[str, str, str, str, float], list[Mapping[str, str]]] = {}
     for r in rows:
-        groups.setdefault((r["controller"], r["loss"], r["jitter_ms"], float(r["delay_ms"])), []).append(r)
+        key = (r["controller"], r["loss"], r["jitter_ms"], r.get("range_m") or "", float(r["delay_ms"]))
+        groups.setdefault(key, []).append(r)
     out = []
-    for (ctrl, loss, jitter, delay), members in sorted(groups.items(), key=lambda kv: (kv[0][0], float(kv[0][1]),
-                                                                                       float(kv[0][2]), kv[0][3])):
+    order = sorted(groups.items(), key=lambda kv: (kv[0][0], float(kv[0][1]), float(kv[0][2]),
+                                                   float(kv[0][3] or "-inf"), kv[0][4]))
+    for (ctrl, loss, jitter, range_m, delay), members in order:
         ok = [r for r in members if r.get("status") == "ok"]
         reached = sum(1 for r in members if as_bool(r.get("consensus")))
         decays = sum(1 for r in members if as_bool(r.get("decaying")))
-        cells = [ctrl, f"{float(loss):g}", f"{float(jitter):g}", f"{delay:g}", f"{reached}/{len(members)}",
-                 f"{decays}/{len(members)}"]
-        for metric in ("settling_time", "steady_state_error", "rms", "iae", "max_abs_s", "chattering"):
+        cells = [ctrl, f"{float(loss):g}", f"{float(jitter):g}", *([f"{float(range_m):g}" if range_m else "-"]
+                                                                    if radio else []),
+                 f"{delay:g}", f"{reached}/{len(members)}", f"{decays}/{len(members)}"]
+        for metric in ("settling_time", "steady_state_error", "rms", "iae", "max_abs_s", "chattering",
+                       *(["without_spanning_tree_s"] if radio else [])):
             cells.append(_fmt(_median([as_float(r.get(metric)) for r in ok])))
         cells.append(str(len(members) - len(ok)) if len(ok) < len(members) else "")
         out.append(cells)
@@ -228,6 +294,12 @@ def _fmt(v: float | None) -> str:
 
 HEADERS = ("controller", "loss", "jitter ms", "delay ms", "consensus", "decaying", "t_settle s", "steady |e| m",
            "RMS m", "IAE m s", "max|S|", "chatter", "errors")
+RADIO_HEADERS = (*HEADERS[:3], "range m", *HEADERS[3:-1], "no tree s", HEADERS[-1])
+
+
+def summary_headers(rows: Sequence[Mapping[str, str]]) -> tuple[str, ...]:
+    """The columns of :func:`summary_rows` (``no tree s``: median time without a spanning tree)."""
+    return RADIO_HEADERS if any(r.get("range_m") for r in rows) else HEADERS
 
 
 def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
@@ -240,7 +312,7 @@ def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
     table = Table(title=f"sweep: medians over seeds (consensus: runs in the {'/'.join(bands)} m band for >= 1 s; "
                   "decaying: runs whose error envelope decays)",
                   box=box.ASCII2)
-    for n, h in enumerate(HEADERS):
+    for n, h in enumerate(summary_headers(rows)):
         table.add_column(h, justify="left" if n == 0 else "right")
     for cells in summary_rows(rows):
         table.add_row(*cells)
@@ -262,7 +334,8 @@ def format_critical(doc: Mapping[str, Any]) -> str:
             text = f"consensus already lost at {g['last_consensus_ms']:g} ms"
         else:
             text = f"consensus holds up to {g['first_lost_ms']:g} ms at least"
-        lines.append(f"  {g['controller']:8s} loss {g['loss']:<5g} jitter {g['jitter_ms']:<4g} ms: {text}"
+        where = "" if g.get("range_m") is None else f" range {g['range_m']:g} m"
+        lines.append(f"  {g['controller']:8s} loss {g['loss']:<5g} jitter {g['jitter_ms']:<4g} ms{where}: {text}"
                      + ("  (non-monotone)" if g.get("non_monotone") else ""))
         if "tau_star_ms" in g:
             rel = g.get("relative_error")

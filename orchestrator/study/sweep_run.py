@@ -16,8 +16,8 @@ import numpy as np
 
 from orchestrator.run import reference
 from orchestrator.study import theory
-from orchestrator.study.sweep_grid import Task, fmt_float, fmt_ms
-from swarm import metrics
+from orchestrator.study.sweep_grid import Task, fmt_float, fmt_ms, fmt_range
+from swarm import metrics, rewiring
 from swarm.scenario import from_dict
 from swarm.trajectory import Trajectory
 
@@ -57,6 +57,7 @@ def run_task(task: Task) -> dict[str, Any]:
     row: dict[str, Any] = {
         "scenario": task.table.get("run", {}).get("name", ""), "controller": p.controller,
         "delay_ms": fmt_ms(p.delay), "jitter_ms": fmt_ms(p.jitter), "loss": fmt_float(p.loss),
+        "range_m": fmt_range(p.range),
         "self_delay_ms": fmt_ms(float(net.get("self_delay", 0.0))), "seed": str(p.seed),
         "h": task.table["run"].get("h"), "duration": task.table["run"].get("duration"), "band": task.band,
     }
@@ -65,6 +66,7 @@ def run_task(task: Task) -> dict[str, Any]:
         scenario = from_dict(task.table, task.source)
         result = reference.run(scenario)
         row.update(metrics_row(result.trajectory, task.band))
+        row["without_spanning_tree_s"] = rewiring.topology_report(result.planner, scenario.h)["without_spanning_tree_s"]
         row["status"] = "ok"
     except Exception as exc:  # a diverging or invalid run is a result too, named in the row
         row.update(status="error", consensus=False, decaying=False, error=f"{type(exc).__name__}: {exc}"[:300])

@@ -6,6 +6,10 @@ sweep keeps everything it finished and a re-run of the same command skips those 
 written last line is dropped on resume. Empty fields are undefined metrics (e.g. the settling time
 of a run that never settles).
 
+A CSV written by an earlier version, without the columns :data:`ADDED` (``range_m``,
+``without_spanning_tree_s``), still loads (those cells empty); when rows are appended to it, it
+is first rewritten with the current header.
+
 ``DIR/sweep.json`` records the settings that every row shares (the scenario and the overrides that
 are not grid axes); resuming into a directory made with other settings is refused, since the rows
 would not be comparable.
@@ -17,6 +21,7 @@ steady window 3-10 s clipped to the run):
 scenario, controller  scenario name, controller kind
 delay_ms, jitter_ms   constant delay and jitter on every link (ms)
 loss                  Bernoulli loss probability on every link
+range_m               radio range ``network.radio.range`` (m; empty without radio links)
 self_delay_ms         delay of each agent's own measurement (= delay_ms for a uniform-delay study)
 seed                  ``run.seed`` (loss and jitter draws)
 h, duration           step and simulated time (s)
@@ -32,6 +37,8 @@ iae                   integral of the absolute position error over the whole run
 max_abs_s             max |S_i| over the steady window (eq. 9)
 chattering            mean |u_{k+1} - u_k| per step over the window, worst input component
 final_error           max position error at the last step (m)
+without_spanning_tree_s  time the graph had no spanning tree rooted at the leader (s, Assumption 6;
+                      ``without_spanning_tree_s`` of the run's topology report)
 wall_time_s           seconds the run took (reference runner, one process)
 ==================== ===============================================================================
 """
@@ -48,11 +55,12 @@ from pathlib import Path
 from typing import Any
 
 COLUMNS = (
-    "scenario", "controller", "delay_ms", "jitter_ms", "loss", "self_delay_ms", "seed", "h", "duration", "band",
-    "status", "consensus", "decaying", "growth_rate", "settling_time", "steady_state_error", "rms", "iae",
-    "max_abs_s", "chattering", "final_error", "wall_time_s", "error",
+    "scenario", "controller", "delay_ms", "jitter_ms", "loss", "range_m", "self_delay_ms", "seed", "h", "duration",
+    "band", "status", "consensus", "decaying", "growth_rate", "settling_time", "steady_state_error", "rms", "iae",
+    "max_abs_s", "chattering", "final_error", "without_spanning_tree_s", "wall_time_s", "error",
 )
-KEY_COLUMNS = ("controller", "delay_ms", "jitter_ms", "loss", "seed")
+ADDED = ("range_m", "without_spanning_tree_s")  # columns an earlier version did not write
+KEY_COLUMNS = ("controller", "delay_ms", "jitter_ms", "loss", "seed", "range_m")
 SETTINGS = "sweep.json"
 
 
@@ -61,7 +69,7 @@ class StoreError(ValueError):
 
 
 def row_key(row: Mapping[str, Any]) -> tuple[str, ...]:
-    return tuple(str(row[c]) for c in KEY_COLUMNS)
+    return tuple(str(row.get(c, "")) for c in KEY_COLUMNS)
 
 
 def _cell(value: Any) -> str:
@@ -80,6 +88,7 @@ class ResultFile:
     def __init__(self, path: Path | None) -> None:
         self.path = path
         self.rows: list[dict[str, str]] = []
+        self._legacy = False  # the file has an earlier version's columns (rewritten on the first append)
         if path is not None and path.exists():
             self._load()
 
@@ -92,10 +101,12 @@ class ResultFile:
         if not text:
             return
         reader = csv.DictReader(io.StringIO(text))
-        if tuple(reader.fieldnames or ()) != COLUMNS:
+        found = tuple(reader.fieldnames or ())
+        self._legacy = found == tuple(c for c in COLUMNS if c not in ADDED)
+        if found != COLUMNS and not self._legacy:
             raise StoreError(f"{self.path}: its columns {reader.fieldnames} are not those of this version; "
                              "use another --out")
-        self.rows = [dict(r) for r in reader]
+        self.rows = [{c: r.get(c) or "" for c in COLUMNS} for r in reader]
 
     def done(self) -> set[tuple[str, ...]]:
         return {row_key(r) for r in self.rows}
@@ -105,6 +116,9 @@ class ResultFile:
         self.rows.append(cells)
         if self.path is None:
             return
+        if self._legacy:
+            self._rewrite()
+            return
         new = not self.path.exists() or self.path.stat().st_size == 0
         with open(self.path, "a", encoding="utf-8", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=COLUMNS, lineterminator="\n")
@@ -113,6 +127,20 @@ class ResultFile:
             writer.writerow(cells)
             f.flush()
             os.fsync(f.fileno())
+
+
+    def _rewrite(self) -> None:
+        """Write every row with the current header (temporary file + rename)."""
+        assert self.path is not None
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=COLUMNS, lineterminator="\n")
+            writer.writeheader()
+            writer.writerows(self.rows)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+        self._legacy = False
 
 
 def check_settings(out: Path, settings: Mapping[str, Any]) -> None:
