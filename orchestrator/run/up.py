@@ -44,7 +44,7 @@ from orchestrator.run.outcome import DEFAULT_MAX_LATE, Outcome, existing, realti
 from orchestrator.run.outputs import write_run_outputs
 from orchestrator.run.progress import RunProgress
 from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_port
-from orchestrator.view import profile_report
+from orchestrator.view import profile_report, radio_figures
 from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
 from swarm import acl, keys, metrics, rewiring
@@ -338,6 +338,9 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
     }
     written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
                                 banner=outcome.banner())
+    if not run.args.no_figures:  # radio range, link quality, agents out
+        for path in radio_figures.write_for_recording(run.record, sc, replay.trajectory, run.out / "figures"):
+            written[path.stem] = path
     if not quiet:
         print(outcome.banner() + metrics.format_table(summary))
         if replay.profiles:

@@ -4,7 +4,10 @@ A recording: the trajectory is rebuilt from what crossed the wire
 (:func:`orchestrator.record.replay.from_recording`, the scenario being the recording's ``scenario.toml``
 attachment); the metrics table is printed and the figures of section 6 are written as PNGs:
 Fig. 2 (sigma(t)), Fig. 3 (position errors with the +-0.02 band), Fig. 4 (velocity errors),
-Fig. 5 (yaw errors), Fig. 6 (paths and formation), Fig. 7 (sliding variables) and, unless
+Fig. 5 (yaw errors), Fig. 6 (paths and formation), Fig. 7 (sliding variables), for a run with
+radio links or agents out Fig. 11 (the radio range and the links in force at a few instants) and
+Fig. 12 (distance and link quality over time, shaded where there was no spanning tree and where
+agents were out; :mod:`orchestrator.view.radio_figures`) and, unless
 ``--no-compare``, Figs. 8-10: each follower's position errors under the recorded run against the
 prescribed-time protocol of ref. [30] on the same scenario (:mod:`orchestrator.study.comparison`),
 which is run here with the in-process reference runner. Output: ``--out`` (default:
@@ -28,7 +31,7 @@ from orchestrator.record import replay
 from orchestrator.run import reference
 from orchestrator.study import comparison, sweep_plots
 from orchestrator.study.sweep_store import StoreError, read_rows
-from orchestrator.view import figures, view_data
+from orchestrator.view import figures, radio_figures, view_data
 from plant_fmu.errors import PlantError
 from swarm import metrics
 from swarm import scenario as scenario_mod
@@ -49,6 +52,7 @@ def report_recording(path: Path, out: Path | None, scenario_file: str | None, co
     print(table)
     out = out or path.parent / "report"
     written = figures.write_figures(traj, out)
+    written += radio_figures.write_for_recording(path, scenario, traj, out)
     (out / "metrics.txt").write_text(table, encoding="utf-8")
     if compare and scenario.controller.kind != comparison.KIND:
         other = comparison.counterpart(scenario)

@@ -58,8 +58,19 @@ class Panel:
     ylabel: str
     series: list[Series]
     bands: tuple[float, ...] = ()  # horizontal lines at +-band
+    levels: tuple[tuple[float, str], ...] = ()  # labelled horizontal lines (y, label)
     title: str = ""
     zoom: tuple[float, float, float] | None = None  # inset: t_from, t_to, +-half height
+
+
+@dataclass(frozen=True)
+class Span:
+    """A shaded time interval ``[t0, t1)`` across every panel (e.g. no spanning tree, an agent out)."""
+
+    t0: float
+    t1: float
+    label: str
+    color: str = "0.5"
 
 
 @dataclass
@@ -70,6 +81,7 @@ class FigureData:
     title: str
     panels: list[Panel]
     xlabel: str = "t (s)"
+    spans: list[Span] = field(default_factory=list)
 
     def has_data(self) -> bool:
         """True if some series has a finite sample."""
@@ -281,6 +293,16 @@ def _draw_lines(ax: Any, panel: Panel) -> None:
     for b in panel.bands:
         for y in (b, -b):
             ax.axhline(y, color="0.4", linewidth=0.8, linestyle=":")
+    for n, (y, label) in enumerate(panel.levels):
+        ax.axhline(y, color="k", linewidth=0.9, linestyle=("--", ":", "-.")[n % 3], label=label)
+
+
+def _draw_spans(ax: Any, spans: Sequence[Span], with_labels: bool) -> None:
+    seen: set[str] = set()
+    for sp in spans:
+        label = sp.label if with_labels and sp.label not in seen else None
+        seen.add(sp.label)
+        ax.axvspan(sp.t0, sp.t1, color=sp.color, alpha=0.18, linewidth=0, label=label)
 
 
 def _draw_zoom(ax: Any, panel: Panel) -> None:
@@ -298,12 +320,14 @@ def _draw_zoom(ax: Any, panel: Panel) -> None:
 def _draw_time_figure(fig: Figure, data: FigureData) -> None:
     axes = fig.subplots(len(data.panels), 1, sharex=True, squeeze=False)[:, 0]
     for n, (ax, panel) in enumerate(zip(axes, data.panels, strict=True)):
+        _draw_spans(ax, data.spans, with_labels=n == 0)
         _draw_lines(ax, panel)
         _draw_zoom(ax, panel)
         ax.set_ylabel(panel.ylabel)
         ax.grid(True, linewidth=0.3)
-        if n == 0 and len(panel.series) > 1:
-            ax.legend(loc="upper right", fontsize="small")
+        if n == 0 and len(panel.series) + len(panel.levels) + len(data.spans) > 1:
+            entries = len(ax.get_legend_handles_labels()[1])
+            ax.legend(loc="upper right", fontsize="small" if entries <= 8 else "x-small", ncol=1 + entries // 9)
     axes[-1].set_xlabel(data.xlabel)
     fig.suptitle(data.title)
 

@@ -38,8 +38,8 @@ import zenoh
 from agents import credentials
 from agents import session as session_mod
 from agents.step_log import new_trajectory
+from orchestrator.view import radio_data, rerun_log, view_data
 from orchestrator.view import rerun_layout as L
-from orchestrator.view import rerun_log, view_data
 from orchestrator.view.view import has_display
 from swarm import acl, keys, wire
 from swarm import scenario as scenario_mod
@@ -199,7 +199,7 @@ class LiveView:
             self.arrow = rerun_log.arrow_length(poses)
         history = {i: np.array(self.history[i][-self.trail_frames:]).reshape(-1, 2) for i in self.agents}
         frame = np.array([step])
-        rerun_log.log_frames(self.rec, self.h, frame, poses, rerun_log.edges_at(self.topology, frame), traj.offsets,
+        rerun_log.log_frames(self.rec, self.h, frame, poses, radio_data.edges_at(self.topology, frame), traj.offsets,
                              self.trail_frames, self.arrow, history)
         for i in self.agents:
             self.history[i].append(poses[i][0, :2])

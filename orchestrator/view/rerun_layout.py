@@ -9,7 +9,10 @@ Entity tree (timelines: ``sim`` = simulation time ``k h`` as a duration, ``step`
     map/formation           LineStrips2D the desired shape: leader -> z_0 + p_i (section 6, Fig. 6)
     map/targets             Points2D     the desired positions z_0 + p_i of the followers
     map/links               LineStrips2D the communication graph in force, drawn between the robots
+                                         (radio runs: coloured by the link's announced loss, green..red)
+    map/radio_range         Ellipses2D   radio runs: the range around every robot in the swarm
     graph                   GraphNodes/GraphEdges  G_sigma(t): j -> i when i receives from j
+                                         (radio runs: + link_loss, the announced loss of each edge)
     errors/<e>/<i>          Scalars      e in ex, ey (m), ev (m/s), ephi (rad) of follower i (Figs. 3-5)
     bands/upper|lower       Scalars      the paper's +-0.02 band of Fig. 3
     sliding/S<c>/<i>        Scalars      component c of S_i, eq. (9) (Fig. 7)
@@ -17,11 +20,17 @@ Entity tree (timelines: ``sim`` = simulation time ``k h`` as a duration, ``step`
     topology/sigma          Scalars      sigma(t), 1-based like the paper's Fig. 2
     network/<what>/<link>   Scalars      impairments applied (delay, jitter in ms; loss probability)
     links/<what>/<link>     Scalars      what each follower measured on each link (age in ms, loss)
-    events/<sender>         TextLog      subscribe / unsubscribe / switch / network / fault ...
+    radio/distance/<i>_<j>  Scalars      radio runs: distance of every pair ever linked (m), and
+    radio/range, range_off  Scalars      the range and the range + hysteresis
+    radio/loss/<i>_<j>      Scalars      the loss announced for the link i -> j (1 while it is down)
+    status/spanning_tree    Scalars      1 while the leader reaches every present follower (Assumption 6)
+    status/present/<i>      Scalars      1 while agent i is in the swarm, 0 while it is out
+    events/<sender>         TextLog      subscribe / unsubscribe / switch / network / fault / out / back ...
     run                     TextDocument scenario, controller, impairments
 
-The blueprint puts the map, the graph, sigma and the event log on the left, and three tabs on the
-right: the errors (with the bands and a zoom on them), the sliding variables and inputs, the network.
+The blueprint puts the map, the graph, sigma and the event log on the left, and the tabs on the
+right: the errors (with the bands and a zoom on them), the sliding variables and inputs, the network,
+the radio links and agents out (radio runs and runs with agents out), the profile.
 """
 
 from __future__ import annotations
@@ -44,6 +53,7 @@ FOLLOWER_COLORS = (
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
 )
 BAND_COLOR = (160, 160, 160)
+GAP_COLOR = (214, 39, 40)
 LINK_COLOR = (170, 170, 170, 150)
 PIN_COLOR = (240, 190, 40, 170)
 ERROR_NAMES = {"ex": "X position error e_x (m)", "ey": "Y position error e_y (m)",
@@ -104,6 +114,31 @@ def measured(what: str, link: str) -> str:
     return f"links/{what}/{link}"
 
 
+MAP_RANGE = "map/radio_range"
+RADIO_RANGE = "radio/range"
+RADIO_RANGE_OFF = "radio/range_off"
+SPANNING_TREE = "status/spanning_tree"
+
+
+def radio(what: str, pair: tuple[int, int]) -> str:
+    """``radio/<what>/<i>_<j>``: what = distance or loss of the radio pair ``i < j``."""
+    return f"radio/{what}/{pair[0]}_{pair[1]}"
+
+
+def present(i: int) -> str:
+    return f"status/present/{i}"
+
+
+def loss_color(loss: float) -> tuple[int, int, int, int]:
+    """Green (no loss) through yellow to red (every packet lost); grey if unknown."""
+    if not math.isfinite(loss):
+        return (150, 150, 150, 150)
+    p = min(1.0, max(0.0, loss))
+    red = int(round(40 + 215 * min(1.0, 2 * p)))
+    green = int(round(190 * min(1.0, 2 * (1 - p)) + 10))
+    return (red, green, 40, 220)
+
+
 def events(sender: int) -> str:
     return f"events/{sender_name(sender)}"
 
@@ -138,6 +173,8 @@ class ViewSpec:
     has_speed: bool  # ev is defined (not for single integrators)
     has_heading: bool  # ephi is defined
     band: float = PAPER_BAND
+    radio: bool = False  # radio links: the Radio tab with distances and link losses
+    out: bool = False  # agents out during the run: their status in the Radio tab
 
 
 def _series(name: str, contents: Sequence[str], zoom: float | None = None) -> rrb.TimeSeriesView:
@@ -182,6 +219,16 @@ def _network_tab() -> rrb.Vertical:
     )
 
 
+def _radio_tab(spec: ViewSpec) -> rrb.Vertical:
+    views = [_series("in the swarm (1) or out (0); spanning tree rooted at the leader (1)", ["+ /status/**"])]
+    if spec.radio:
+        views = [_series("distance between the robots of every radio pair (m), range, range + hysteresis",
+                         ["+ /radio/distance/**", f"+ /{RADIO_RANGE}", f"+ /{RADIO_RANGE_OFF}"]),
+                 _series("announced packet loss of each radio link (1: link down)", ["+ /radio/loss/**"]),
+                 *views]
+    return rrb.Vertical(*views, name="Radio & agents out" if spec.out else "Radio links")
+
+
 def _profile_tab() -> rrb.Grid:
     groups = [
         ("waiting for neighbours (% of wall time)", ["wait_neighbours"]),
@@ -213,7 +260,8 @@ def blueprint(spec: ViewSpec) -> rrb.Blueprint:
         ),
         row_shares=[3, 2],
     )
-    right = rrb.Tabs(_errors_tab(spec), _control_tab(spec), _network_tab(), _profile_tab(), active_tab=0)
+    radio_tab = [_radio_tab(spec)] if spec.radio or spec.out else []
+    right = rrb.Tabs(_errors_tab(spec), _control_tab(spec), _network_tab(), *radio_tab, _profile_tab(), active_tab=0)
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2, 3]),
         rrb.TimePanel(timeline=SIM, state="expanded"),

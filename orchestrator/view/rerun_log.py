@@ -14,14 +14,16 @@ Errors are those of the paper's section 6 (:meth:`swarm.trajectory.Trajectory.er
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import rerun as rr
 
+from orchestrator.view import radio_data, rerun_radio
 from orchestrator.view import rerun_layout as L
+from orchestrator.view.radio_data import Pair, edges_at
+from orchestrator.view.rerun_columns import log_scalars, piecewise, time_columns
 from orchestrator.view.view_data import EventRow, LinkReport, NetworkChange, ProfileReport, RunData, TopologyChange
 from swarm.scenario import Scenario
 from swarm.trajectory import Trajectory
@@ -30,22 +32,17 @@ Edge = tuple[int, int, float]  # (i, j, a_ij): i receives from j
 _AGG = "MinMax"  # keep the envelope of chattering signals when the plot zooms out
 
 
-def time_columns(steps: np.ndarray, h: float) -> list[rr.TimeColumn]:
-    """``sim`` (duration, exact nanoseconds of ``k h``) and ``step`` columns for ``steps``."""
-    steps = np.asarray(steps, dtype=np.int64)
-    ns = np.round(steps * (h * 1e9)).astype(np.int64)
-    return [rr.TimeColumn(L.SIM, duration=ns.astype("timedelta64[ns]")), rr.TimeColumn(L.STEP, sequence=steps)]
-
-
-def view_spec(scenario: Scenario, trajectory: Trajectory | None = None) -> L.ViewSpec:
-    """What the blueprint shows for this scenario (speed/heading errors only where defined)."""
+def view_spec(scenario: Scenario, trajectory: Trajectory | None = None, events: Sequence[EventRow] = ()) -> L.ViewSpec:
+    """What the blueprint shows for this scenario (speed/heading errors only where defined; the
+    Radio tab with radio links or, from ``events``, agents out)."""
     followers = tuple(a.id for a in scenario.followers)
     inputs = scenario.followers[0].plant.control_inputs if followers else ()
     has_speed = has_heading = any(len(a.plant.outputs) >= 4 for a in scenario.agents)
     if trajectory is not None and followers:
         err = trajectory.errors(followers[0])
         has_speed, has_heading = bool(np.isfinite(err[:, 2]).any()), bool(np.isfinite(err[:, 3]).any())
-    return L.ViewSpec(followers, tuple(inputs), has_speed, has_heading)
+    out = any(e.kind == "out" for e in events)
+    return L.ViewSpec(followers, tuple(inputs), has_speed, has_heading, radio=scenario.radio is not None, out=out)
 
 
 # --- static styling ------------------------------------------------------------------------------
@@ -93,17 +90,6 @@ def run_description(scenario: Scenario) -> str:
 
 
 # --- time series ---------------------------------------------------------------------------------
-
-
-def log_scalars(rec: rr.RecordingStream, path: str, steps: np.ndarray, h: float, values: np.ndarray) -> int:
-    """One scalar series; non-finite samples are left out. Returns the number of samples sent."""
-    values = np.asarray(values, dtype=np.float64)
-    keep = np.isfinite(values)
-    if not keep.any():
-        return 0
-    steps, values = np.asarray(steps)[keep], values[keep]
-    rr.send_columns(path, indexes=time_columns(steps, h), columns=rr.Scalars.columns(scalars=values), recording=rec)
-    return int(values.size)
 
 
 def log_follower(rec: rr.RecordingStream, h: float, i: int, steps: np.ndarray, errors: np.ndarray,
@@ -154,16 +140,6 @@ def frame_steps(n_steps: int, h: float, rate: float) -> np.ndarray:
     return np.unique(np.concatenate([np.arange(0, n_steps, stride), [n_steps - 1]])) if n_steps else np.arange(0)
 
 
-def edges_at(topology: Sequence[TopologyChange], steps: np.ndarray) -> list[tuple[Edge, ...]]:
-    """The edges in force at each step."""
-    starts = [t.step for t in topology]
-    out = []
-    for k in steps:
-        n = bisect.bisect_right(starts, int(k)) - 1
-        out.append(topology[n].edges if n >= 0 else ())
-    return out
-
-
 def arrow_length(poses: Mapping[int, np.ndarray]) -> float:
     """Heading arrows: 4 % of the extent of all paths (at least 5 cm)."""
     pts = np.concatenate([p[:, :2] for p in poses.values()])
@@ -175,13 +151,16 @@ def arrow_length(poses: Mapping[int, np.ndarray]) -> float:
 
 def log_frames(rec: rr.RecordingStream, h: float, steps: np.ndarray, poses: Mapping[int, np.ndarray],
                edges: Sequence[Sequence[Edge]], offsets: Mapping[int, np.ndarray], trail_frames: int,
-               arrow: float, history: Mapping[int, np.ndarray] | None = None) -> int:
+               arrow: float, history: Mapping[int, np.ndarray] | None = None,
+               link_loss: Sequence[Mapping[Pair, float]] | None = None, radio_range: float | None = None) -> int:
     """Map frames at ``steps``; ``poses[i]`` is ``(F, 4)``: ``px, py, v, phi`` at those steps.
 
     Instance ``n`` of the robots, headings and trails is agent ``agents[n]`` (sorted ids), so the
     static colours and labels of :func:`log_map_styles` apply. ``history[i]`` (``(H, 2)``) are
-    earlier frame positions the trails continue from (the live view's previous ticks). Returns the
-    number of frames sent.
+    earlier frame positions the trails continue from (the live view's previous ticks). Radio runs:
+    ``link_loss[n]`` (pair -> announced loss at frame ``n``) colours the links, and ``radio_range``
+    draws the range around each robot (:mod:`orchestrator.view.rerun_radio`). Returns the number
+    of frames sent.
     """
     steps = np.asarray(steps)
     f = steps.size
@@ -210,13 +189,15 @@ def log_frames(rec: rr.RecordingStream, h: float, steps: np.ndarray, poses: Mapp
             per_frame.append(seg[np.isfinite(seg).all(axis=1)])
     trails = rr.LineStrips2D.columns(strips=per_frame).partition([n] * f)
     rr.send_columns(L.TRAILS, indexes=times, columns=trails, recording=rec)
-    _log_links(rec, times, poses, edges)
+    _log_links(rec, times, poses, edges, link_loss)
     _log_formation(rec, h, steps, poses, offsets)
+    if radio_range is not None:
+        rerun_radio.log_range(rec, times, xy, agents, radio_range)
     return f
 
 
 def _log_links(rec: rr.RecordingStream, times: list[rr.TimeColumn], poses: Mapping[int, np.ndarray],
-               edges: Sequence[Sequence[Edge]]) -> None:
+               edges: Sequence[Sequence[Edge]], link_loss: Sequence[Mapping[Pair, float]] | None = None) -> None:
     segments: list[np.ndarray] = []
     colors: list[tuple[int, ...]] = []
     lengths = []
@@ -227,7 +208,8 @@ def _log_links(rec: rr.RecordingStream, times: list[rr.TimeColumn], poses: Mappi
                 seg = np.array([poses[j][n, :2], poses[i][n, :2]])
                 if np.isfinite(seg).all():
                     segments.append(seg)
-                    colors.append(L.PIN_COLOR if j == 0 else L.LINK_COLOR)
+                    colors.append(rerun_radio.link_color(None if link_loss is None else link_loss[n], i, j,
+                                                         L.PIN_COLOR if j == 0 else L.LINK_COLOR))
                     count += 1
         lengths.append(count)
     if not segments:
@@ -294,15 +276,6 @@ def log_graph(rec: rr.RecordingStream, h: float, topology: Sequence[TopologyChan
     return len(topology)
 
 
-def _piecewise(rec: rr.RecordingStream, path: str, h: float, points: Sequence[tuple[int, float]], end: int) -> None:
-    """A piecewise-constant signal: its change points, then its last value again at ``end``."""
-    if not points:
-        return
-    steps = [k for k, _ in points] + ([end] if end > points[-1][0] else [])
-    values = [v for _, v in points] + ([points[-1][1]] if end > points[-1][0] else [])
-    log_scalars(rec, path, np.array(steps), h, np.array(values))
-
-
 def log_network(rec: rr.RecordingStream, h: float, n_steps: int, changes: Sequence[NetworkChange]) -> None:
     """Impairments applied: one series per link, or one ``all`` series when every link is alike."""
     end = max(n_steps - 1, 0)
@@ -318,8 +291,8 @@ def log_network(rec: rr.RecordingStream, h: float, n_steps: int, changes: Sequen
                 match = [x for x in c.links if (x.src, x.dst) == pair]
                 if match:
                     pts.append((c.step, scale * getattr(match[0], attr)))
-            _piecewise(rec, L.network(what, name), h, pts, end)
-    _piecewise(rec, "network/self_delay_ms/all", h, [(c.step, 1e3 * c.self_delay) for c in changes], end)
+            piecewise(rec, L.network(what, name), h, pts, end)
+    piecewise(rec, "network/self_delay_ms/all", h, [(c.step, 1e3 * c.self_delay) for c in changes], end)
 
 
 def loss_fraction(prev: LinkReport | None, cur: LinkReport) -> float:
@@ -385,7 +358,7 @@ def log_profiles(rec: rr.RecordingStream, h: float, reports: Sequence[ProfileRep
 
 
 _LEVELS = {"fault": "ERROR", "error": "ERROR", "switch": "INFO", "network": "INFO", "subscribe": "DEBUG",
-           "unsubscribe": "DEBUG"}
+           "unsubscribe": "DEBUG", "out": "WARN", "back": "INFO", "assumption-6": "WARN"}
 
 
 def log_events(rec: rr.RecordingStream, h: float, rows: Sequence[EventRow]) -> int:
@@ -408,7 +381,7 @@ def log_events(rec: rr.RecordingStream, h: float, rows: Sequence[EventRow]) -> i
 def log_run(rec: rr.RecordingStream, data: RunData, map_rate: float = 50.0, trail: float = 2.0) -> dict[str, Any]:
     """Log everything of ``data``; returns counts (scalars, frames, switches, events)."""
     traj, sc = data.trajectory, data.scenario
-    spec = view_spec(sc, traj)
+    spec = view_spec(sc, traj, data.events)
     log_styles(rec, sc, spec)
     log_map_styles(rec, traj.agents)
     scalars = log_series(rec, traj, spec.band)
@@ -418,8 +391,11 @@ def log_run(rec: rr.RecordingStream, data: RunData, map_rate: float = 50.0, trai
     poses = {i: traj.pose(i)[steps] for i in traj.agents}
     log_leader_path(rec, traj.pose(0)[:, :2])
     trail_frames = max(1, round(trail * map_rate))
+    series = radio_data.link_loss(data.topology, data.network) if sc.radio is not None else None
+    losses = None if series is None else rerun_radio.frame_losses(series, steps)
     frames = log_frames(rec, traj.h, steps, poses, edges_at(data.topology, steps), traj.offsets, trail_frames,
-                        arrow_length(poses))
+                        arrow_length(poses), link_loss=losses, radio_range=None if sc.radio is None else sc.radio.range)
+    scalars += rerun_radio.log_radio(rec, data, steps, series)
     switches = log_graph(rec, traj.h, data.topology)
     log_network(rec, traj.h, traj.n_steps, data.network)
     log_link_reports(rec, traj.h, data.links)

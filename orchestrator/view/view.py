@@ -62,7 +62,8 @@ def convert(recording: str | Path, out: str | Path | None = None, scenario_file:
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4(), send_properties=True)
     try:
         rrd.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(rrd, default_blueprint=blueprint(rerun_log.view_spec(data.scenario, data.trajectory)))
+        rec.save(rrd, default_blueprint=blueprint(rerun_log.view_spec(data.scenario, data.trajectory,
+                                                                               data.events)))
         counts = rerun_log.log_run(rec, data, map_rate=map_rate, trail=trail)
         rec.flush()
     finally:

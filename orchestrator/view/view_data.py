@@ -91,6 +91,7 @@ class EventRow:
     sender: int
     kind: str
     text: str
+    agents: tuple[int, ...] = ()  # the agents the event names (subscribe: the neighbours; out/back: the agent)
 
 
 @dataclass
@@ -178,11 +179,12 @@ def profile_report(msg: pb.Telemetry) -> ProfileReport:
                          profile_seconds(p), float(p.cpu_user_s + p.cpu_system_s))
 
 
-def from_recording(path: str | Path, scenario: Scenario | None = None) -> RunData:
-    """Everything the view draws, read from a finished or cut recording."""
+def from_recording(path: str | Path, scenario: Scenario | None = None,
+                   trajectory: Trajectory | None = None) -> RunData:
+    """Everything the view draws, read from a finished or cut recording (``trajectory``: the one
+    already rebuilt from it, if the caller has it)."""
     scenario = scenario or scenario_from_recording(path)
-    replay = replay_recording(path, scenario)
-    data = RunData(scenario, replay.trajectory)
+    data = RunData(scenario, trajectory if trajectory is not None else replay_recording(path, scenario).trajectory)
     for rec in iter_messages(path, kinds=("topology", "network", "event", "telemetry")):
         msg = rec.msg
         if msg is None:
@@ -194,7 +196,8 @@ def from_recording(path: str | Path, scenario: Scenario | None = None) -> RunDat
         elif isinstance(msg, pb.NetworkUpdate):
             data.network.append(network_change(msg))
         elif isinstance(msg, pb.Event):
-            data.events.append(EventRow(int(msg.step), int(msg.sender), msg.kind, msg.text))
+            data.events.append(EventRow(int(msg.step), int(msg.sender), msg.kind, msg.text,
+                                        tuple(int(a) for a in msg.agents)))
         elif isinstance(msg, pb.Telemetry):
             data.links.extend(link_reports(msg))
             if msg.HasField("profile"):
