@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import collections
 import json
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -15,6 +17,7 @@ import tomli_w
 from rerun.chunk import RrdReader
 
 from orchestrator.record import recording
+from orchestrator.run.router import free_port
 from orchestrator.study import report
 from orchestrator.view import radio_data, radio_figures, rerun_log, view, view_data
 from orchestrator.view.view_data import EventRow, LinkSetting, NetworkChange, RunData, TopologyChange
@@ -174,6 +177,40 @@ def test_the_rrd_shows_range_link_quality_and_assumption_6(radio_run: Path, radi
             if field.name.endswith(":display_name"):
                 names |= {v[0] for v in batch.column(field.name).to_pylist() if v}
     assert "Radio links" in names and "announced packet loss of each radio link (1: link down)" in names
+
+
+def test_the_live_view_of_a_radio_swarm_draws_the_range_and_the_links_quality(tmp_path: Path) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "orchestrator", "router", "--listen", endpoint], cwd=REPO,
+                              stdout=subprocess.PIPE, text=True)
+    live = None
+    try:
+        assert router.stdout is not None and router.stdout.readline().startswith("ready")
+        scenario = tmp_path / "scenario.toml"
+        scenario.write_text(tomli_w.dumps(small_radio_table()))
+        rrd = tmp_path / "live.rrd"
+        live = subprocess.Popen([sys.executable, "-m", "orchestrator.view.live_view", "--run", "lvr", "--connect",
+                                 endpoint, "--scenario", str(scenario), "--save", str(rrd)], cwd=REPO, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        assert live.stdout is not None and live.stdout.readline().startswith("ready")
+        done = up("--scenario", str(scenario), "--connect", endpoint, "--run", "lvr", "--out", str(tmp_path / "run"),
+                  "--no-figures", "--insecure", timeout=180)
+        assert done.returncode == 0, done.stdout + done.stderr
+        rest, _ = live.communicate(timeout=30)
+        assert live.returncode == 0 and "stopped (finished)" in rest
+    finally:
+        for proc in (live, router):
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+                proc.wait(10)
+    rows, cols = rrd_columns(rrd)
+    assert 0 < rows["/map/radio_range"] == rows["/map/robots"]
+    assert all(hs == pytest.approx([RANGE, RANGE]) for frame in cols["/map/radio_range"]["Ellipses2D:half_sizes"]
+               for hs in frame)
+    assert rows["/radio/distance/0_1"] > 0 and rows["/radio/loss/0_1"] > 0  # 0-1 is up at the start
+    tree = cols["/status/spanning_tree"]
+    # lost at 0.3 s for good (a second event at 0.4 s: one more follower unreachable)
+    assert {v[0] for v in tree["Scalars:scalars"]} == {0.0} and tree["step"][0] == 300
 
 
 # --- agents out: synthetic records ------------------------------------------------------------------------

@@ -38,7 +38,7 @@ import zenoh
 from agents import credentials
 from agents import session as session_mod
 from agents.step_log import new_trajectory
-from orchestrator.view import radio_data, rerun_log, view_data
+from orchestrator.view import radio_data, rerun_log, rerun_radio, view_data
 from orchestrator.view import rerun_layout as L
 from orchestrator.view.view import has_display
 from swarm import acl, keys, wire
@@ -100,6 +100,7 @@ class LiveView:
         spec = rerun_log.view_spec(self.sc)
         rerun_log.log_styles(self.rec, self.sc, spec)
         rerun_log.log_map_styles(self.rec, self.agents)
+        rerun_radio.log_radio_styles(self.rec, self.agents, self.sc.radio)
         rerun_log.log_bands(self.rec, self.h, self.sc.n_steps, spec.band)
         return spec
 
@@ -140,8 +141,10 @@ class LiveView:
         if msg is None:
             return
         if isinstance(msg, pb.Event):
-            rerun_log.log_events(self.rec, self.h, [view_data.EventRow(int(msg.step), int(msg.sender), msg.kind,
-                                                                         msg.text)])
+            row = view_data.EventRow(int(msg.step), int(msg.sender), msg.kind, msg.text, tuple(msg.agents))
+            rerun_log.log_events(self.rec, self.h, [row])
+            for path, value in rerun_radio.status_point(row):
+                self._buffer(path, np.array([row.step]), np.array([value]))
         elif isinstance(msg, pb.Topology):
             change = view_data.topology_change(msg)
             self.topology = sorted([t for t in self.topology if t.step != change.step] + [change],
@@ -199,8 +202,15 @@ class LiveView:
             self.arrow = rerun_log.arrow_length(poses)
         history = {i: np.array(self.history[i][-self.trail_frames:]).reshape(-1, 2) for i in self.agents}
         frame = np.array([step])
-        rerun_log.log_frames(self.rec, self.h, frame, poses, radio_data.edges_at(self.topology, frame), traj.offsets,
-                             self.trail_frames, self.arrow, history)
+        edges = radio_data.edges_at(self.topology, frame)
+        radio = self.sc.radio
+        loss = [rerun_radio.current_losses(self.network, edges[0])] if radio is not None else None
+        rerun_log.log_frames(self.rec, self.h, frame, poses, edges, traj.offsets, self.trail_frames, self.arrow,
+                             history, link_loss=loss, radio_range=None if radio is None else radio.range)
+        for pair, value in (loss[0] if loss else {}).items():  # the Radio tab: links up, as they are
+            a, b = (poses[i][0, :2] for i in pair)
+            self._buffer(L.radio("distance", pair), frame, np.array([float(np.hypot(*(a - b)))]))
+            self._buffer(L.radio("loss", pair), frame, np.array([value]))
         for i in self.agents:
             self.history[i].append(poses[i][0, :2])
             del self.history[i][: -self.trail_frames]

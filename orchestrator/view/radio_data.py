@@ -47,11 +47,16 @@ def _orchestrator(events: Sequence[EventRow], kinds: tuple[str, ...]) -> list[Ev
     return sorted((e for e in events if e.sender == keys.ORCHESTRATOR_ID and e.kind in kinds), key=lambda e: e.step)
 
 
+def tree_lost(event: EventRow) -> bool:
+    """Whether an ``assumption-6`` event reports the spanning tree lost (else: regained)."""
+    return event.text.startswith(LOST_PREFIX)
+
+
 def spanning_tree_gaps(events: Sequence[EventRow], n_steps: int) -> list[Interval]:
     """Where the leader reached not every present follower (from the ``assumption-6`` events)."""
     out, lost_at = [], None
     for e in _orchestrator(events, ("assumption-6",)):
-        lost = e.text.startswith(LOST_PREFIX)
+        lost = tree_lost(e)
         if lost and lost_at is None:
             lost_at = e.step
         elif not lost and lost_at is not None:

@@ -24,7 +24,8 @@ from orchestrator.view import radio_data
 from orchestrator.view import rerun_layout as L
 from orchestrator.view.radio_data import LinkSeries, Pair
 from orchestrator.view.rerun_columns import log_scalars, piecewise, time_columns
-from orchestrator.view.view_data import RunData, TopologyChange
+from orchestrator.view.view_data import EventRow, NetworkChange, RunData, TopologyChange
+from swarm import keys
 from swarm.radio import RadioSpec
 
 
@@ -109,6 +110,25 @@ def log_status(rec: rr.RecordingStream, data: RunData) -> None:
         for iv in ivs:
             changes += [(iv.start, 0.0)] + ([(iv.stop, 1.0)] if iv.stop < n else [])
         piecewise(rec, L.present(agent), h, sorted(dict(changes).items()), n - 1)
+
+
+def current_losses(network: Sequence[NetworkChange], edges: Sequence[radio_data.Edge]) -> dict[Pair, float]:
+    """The live view's link colours: the loss of each link in ``edges`` in the latest network update."""
+    if not network:
+        return {}
+    latest = {(x.src, x.dst): x.loss for x in network[-1].links}
+    return {p: latest.get(p, float("nan")) for p in radio_data.pairs_of(edges)}
+
+
+def status_point(event: EventRow) -> list[tuple[str, float]]:
+    """What one orchestrator event changes in the status series (the live view logs it as it comes)."""
+    if event.sender != keys.ORCHESTRATOR_ID:
+        return []
+    if event.kind == "assumption-6":
+        return [(L.SPANNING_TREE, 0.0 if radio_data.tree_lost(event) else 1.0)]
+    if event.kind in ("out", "back"):
+        return [(L.present(a), 0.0 if event.kind == "out" else 1.0) for a in event.agents]
+    return []
 
 
 def log_radio(rec: rr.RecordingStream, data: RunData, frames: np.ndarray, series: LinkSeries | None) -> int:
