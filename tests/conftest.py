@@ -119,3 +119,47 @@ def assert_same(a: Trajectory, b: Trajectory) -> None:
             if not same:
                 k = int(np.argwhere(~((x == y) | (np.isnan(x) & np.isnan(y))))[0][0])
                 raise AssertionError(f"agent {i}: {name} differs first at step {k}: {x[k]} vs {y[k]}")
+
+
+def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
+    """A run of ``scenario`` on its own router with a live view saving to ``out/live.rrd`` (started
+    before ``up``, ended by the run's stop); returns the ``.rrd``. ``up_args``: more ``up`` flags."""
+    from orchestrator.run.router import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "orchestrator", "router", "--listen", endpoint], cwd=REPO,
+                              stdout=subprocess.PIPE, text=True)
+    live = None
+    rrd = out / "live.rrd"
+    try:
+        assert router.stdout is not None and router.stdout.readline().startswith("ready")
+        live = subprocess.Popen([sys.executable, "-m", "orchestrator.view.live_view", "--run", run, "--connect",
+                                 endpoint, "--scenario", str(scenario), "--save", str(rrd)], cwd=REPO, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        assert live.stdout is not None and live.stdout.readline().startswith("ready")
+        done = up("--scenario", str(scenario), "--connect", endpoint, "--run", run, "--out", str(out / "run"),
+                  "--no-figures", "--insecure", *up_args, timeout=180)
+        assert done.returncode == 0, done.stdout + done.stderr
+        rest, _ = live.communicate(timeout=30)
+        assert live.returncode == 0 and "stopped (finished)" in rest
+    finally:
+        for proc in (live, router):
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+                proc.wait(10)
+    return rrd
+
+
+def blueprint_names(rrd: Path) -> set[str]:
+    """Every display name in the default blueprint of an ``.rrd`` (views, tabs)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    (bp,) = reader.blueprints()
+    names: set[str] = set()
+    for chunk in reader.stream(store=bp).to_chunks():
+        batch = chunk.to_record_batch()
+        for field in batch.schema:
+            if field.name.endswith(":display_name"):
+                names |= {v[0] for v in batch.column(field.name).to_pylist() if v}
+    return names

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import collections
 import json
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -17,7 +15,6 @@ import tomli_w
 from rerun.chunk import RrdReader
 
 from orchestrator.record import recording
-from orchestrator.run.router import free_port
 from orchestrator.study import report
 from orchestrator.view import radio_data, radio_figures, rerun_log, view, view_data
 from orchestrator.view.view_data import EventRow, LinkSetting, NetworkChange, RunData, TopologyChange
@@ -25,7 +22,7 @@ from swarm import keys
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import from_dict, load
 from swarm.trajectory import Trajectory
-from tests.conftest import REPO, no_orphans, up
+from tests.conftest import REPO, blueprint_names, live_view_of, no_orphans, up
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 ORCH = keys.ORCHESTRATOR_ID
@@ -168,41 +165,14 @@ def test_the_rrd_shows_range_link_quality_and_assumption_6(radio_run: Path, radi
         len(e) for e in radio_data.edges_at(data.topology, series.steps))
     tree = cols["/status/spanning_tree"]
     assert [v[0] for v in tree["Scalars:scalars"]] == [1.0, 0.0, 0.0] and tree["step"] == [0, 300, 999]
-    reader = RrdReader(conv.rrd)
-    (bp,) = reader.blueprints()
-    names = set()
-    for chunk in reader.stream(store=bp).to_chunks():
-        batch = chunk.to_record_batch()
-        for field in batch.schema:
-            if field.name.endswith(":display_name"):
-                names |= {v[0] for v in batch.column(field.name).to_pylist() if v}
+    names = blueprint_names(conv.rrd)
     assert "Radio links" in names and "announced packet loss of each radio link (1: link down)" in names
 
 
 def test_the_live_view_of_a_radio_swarm_draws_the_range_and_the_links_quality(tmp_path: Path) -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "orchestrator", "router", "--listen", endpoint], cwd=REPO,
-                              stdout=subprocess.PIPE, text=True)
-    live = None
-    try:
-        assert router.stdout is not None and router.stdout.readline().startswith("ready")
-        scenario = tmp_path / "scenario.toml"
-        scenario.write_text(tomli_w.dumps(small_radio_table()))
-        rrd = tmp_path / "live.rrd"
-        live = subprocess.Popen([sys.executable, "-m", "orchestrator.view.live_view", "--run", "lvr", "--connect",
-                                 endpoint, "--scenario", str(scenario), "--save", str(rrd)], cwd=REPO, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-        assert live.stdout is not None and live.stdout.readline().startswith("ready")
-        done = up("--scenario", str(scenario), "--connect", endpoint, "--run", "lvr", "--out", str(tmp_path / "run"),
-                  "--no-figures", "--insecure", timeout=180)
-        assert done.returncode == 0, done.stdout + done.stderr
-        rest, _ = live.communicate(timeout=30)
-        assert live.returncode == 0 and "stopped (finished)" in rest
-    finally:
-        for proc in (live, router):
-            if proc is not None and proc.poll() is None:
-                proc.terminate()
-                proc.wait(10)
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(tomli_w.dumps(small_radio_table()))
+    rrd = live_view_of("lvr", scenario, tmp_path)
     rows, cols = rrd_columns(rrd)
     assert 0 < rows["/map/radio_range"] == rows["/map/robots"]
     assert all(hs == pytest.approx([RANGE, RANGE]) for frame in cols["/map/radio_range"]["Ellipses2D:half_sizes"]

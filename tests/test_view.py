@@ -22,7 +22,7 @@ from orchestrator.run.router import free_port
 from orchestrator.view import rerun_log, view, view_data
 from orchestrator.view.rerun_layout import ERROR_NAMES
 from swarm.scenario import load
-from tests.conftest import up
+from tests.conftest import blueprint_names, live_view_of, up
 
 REPO = Path(__file__).resolve().parent.parent
 H, STEPS = 0.001, 500  # up --duration 0.5 of the paper's scenario
@@ -96,14 +96,7 @@ def test_the_rrd_values_are_the_recordings(run_dir, converted):
 
 
 def test_the_rrd_carries_the_blueprint(converted):
-    reader = RrdReader(converted)
-    (bp,) = reader.blueprints()
-    names = set()
-    for chunk in reader.stream(store=bp).to_chunks():
-        batch = chunk.to_record_batch()
-        for field in batch.schema:
-            if field.name.endswith(":display_name"):
-                names |= {v[0] for v in batch.column(field.name).to_pylist() if v}
+    names = blueprint_names(converted)
     assert {"Errors", "Sliding variables & inputs", "Network", "Communication graph G_sigma", "Events",
             "e_x near the +-0.02 band", "X position error e_x (m)", "topology index sigma(t)", "Profile",
             "waiting for neighbours (% of wall time)"} <= names
@@ -161,32 +154,9 @@ def test_serve_binds_localhost_and_stops_on_ctrl_c(converted):
 
 
 def test_live_view_streams_a_running_swarm_and_ends_with_it(tmp_path):
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    router = subprocess.Popen([sys.executable, "-m", "orchestrator", "router", "--listen", endpoint], cwd=REPO,
-                              stdout=subprocess.PIPE, text=True)
-    live = None
-    try:
-        assert router.stdout.readline().startswith("ready")
-        out = tmp_path / "run"
-        scenario = tmp_path / "scenario.toml"
-        scenario_flags.write_resolved(load(scenario_flags.paper_path()).with_overrides(duration=1.0), scenario)
-        rrd = tmp_path / "live.rrd"
-        live = subprocess.Popen([sys.executable, "-m", "orchestrator.view.live_view", "--run", "lv",
-                                 "--connect", endpoint, "--scenario", str(scenario), "--save", str(rrd)],
-                                cwd=REPO, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-        assert live.stdout.readline().startswith("ready")
-        done = up("--duration", "1", "--connect", endpoint, "--run", "lv", "--out", str(out), "--no-figures",
-                  "--insecure", timeout=180)
-        assert done.returncode == 0, done.stdout + done.stderr
-        rest, _ = live.communicate(timeout=30)
-        assert live.returncode == 0 and "stopped (finished)" in rest
-    finally:
-        for proc in (live, router):
-            if proc is not None and proc.poll() is None:
-                proc.terminate()
-                proc.wait(10)
+    scenario = tmp_path / "scenario.toml"
+    scenario_flags.write_resolved(load(scenario_flags.paper_path()).with_overrides(duration=1.0), scenario)
+    rrd = live_view_of("lv", scenario, tmp_path)
     rows, _ = rows_per_entity(rrd)
     assert 0 < rows["/map/robots"] <= 1000 and rows["/map/trails"] == rows["/map/robots"]
     assert 0 < rows["/errors/ex/1"] <= 100  # thinned: at most one sample per 10 ms of the 1 s run
