@@ -43,9 +43,9 @@ def radio_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     scenario = base / "small-radio.toml"
     scenario.write_text(tomli_w.dumps(small_radio_table()))
     out = base / "run"
-    done = up("--scenario", str(scenario), "--run", "t-radio-view", "--out", str(out))
+    done = up("--scenario", str(scenario), "--run", "rv-radio", "--out", str(out))
     assert done.returncode == 0, done.stdout + done.stderr
-    no_orphans("t-radio-view")
+    no_orphans("rv-radio")
     return out
 
 
@@ -172,7 +172,7 @@ def test_the_rrd_shows_range_link_quality_and_assumption_6(radio_run: Path, radi
 def test_the_live_view_of_a_radio_swarm_draws_the_range_and_the_links_quality(tmp_path: Path) -> None:
     scenario = tmp_path / "scenario.toml"
     scenario.write_text(tomli_w.dumps(small_radio_table()))
-    rrd = live_view_of("lvr", scenario, tmp_path)
+    rrd = live_view_of("rv-live", scenario, tmp_path)
     rows, cols = rrd_columns(rrd)
     assert 0 < rows["/map/radio_range"] == rows["/map/robots"]
     assert all(hs == pytest.approx([RANGE, RANGE]) for frame in cols["/map/radio_range"]["Ellipses2D:half_sizes"]
