@@ -20,7 +20,7 @@ from typing import Any, Protocol
 
 from plant_fmu import resolve_fmu
 from plant_fmu.stepper import FmuPlant
-from swarm.control import CONTROLLERS, Controller, ControlOutput, Neighbour, SelfState
+from swarm.control import Controller, ControlOutput, Neighbour, SelfState, plugins
 from swarm.scenario import AgentSpec, Scenario, to_consensus
 
 
@@ -59,7 +59,8 @@ def open_plant(agent: AgentSpec, instance: str | None = None) -> FmuPlant:
 
 
 def make_controller(scenario: Scenario, agent: AgentSpec) -> Controller:
-    cls = CONTROLLERS[scenario.controller.kind]
+    """The follower's controller: a built-in kind, an installed one or the user's own (:mod:`swarm.control.plugins`)."""
+    cls = plugins.resolve(scenario.controller.kind).cls
     params: Mapping[str, Any] = scenario.controller.params
     return cls(params, agent.plant.model)
 

@@ -22,15 +22,16 @@ import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from swarm import graphs as graphs_mod
+from swarm import scenario_paths, wmr
 from swarm import schedule as schedule_mod
-from swarm import wmr
-from swarm.control import CONTROLLERS  # the registry of controller kinds
+from swarm.control import plugins
 from swarm.graphs import Graph, GraphError
 from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
 from swarm.schedule import Schedule, ScheduleError
@@ -135,8 +136,12 @@ class AgentSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
+    """``kind`` as resolved by :mod:`swarm.control.plugins` (a user file's path made absolute),
+    the parameters, and ``source_digest``: the digest of a user controller's file (``None``: built in)."""
+
     kind: str
     params: Mapping[str, Any]
+    source_digest: str | None = None
 
 
 @dataclass(frozen=True)
@@ -175,10 +180,16 @@ class Scenario:
         """A short hash of what the run computes (the table without variants, clock and rtf).
 
         Agents report it when ready, so an orchestrator joining running agents can tell that
-        they all run the same scenario as itself.
+        they all run the same scenario as itself. A user controller file and plant FMUs count by
+        their content, not their path (:func:`swarm.scenario_paths.portable`).
         """
+        return self._fingerprint
+
+    @cached_property
+    def _fingerprint(self) -> str:
         table = {k: v for k, v in self.raw.items() if k not in ("variants", "selected_variants")}
         table["run"] = {k: v for k, v in dict(table.get("run", {})).items() if k not in ("clock", "rtf")}
+        table = scenario_paths.portable(table, self.controller.source_digest)
         text = json.dumps(table, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -565,8 +576,13 @@ def _network(ctx: _Ctx, data: Mapping[str, Any], n_agents: int, h: float) -> Net
 
 
 def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a parsed scenario table (variants already applied)."""
+    """Validate a parsed scenario table (variants already applied).
+
+    File paths still relative here (the scenario's own were anchored to its folder by :func:`load`)
+    are taken relative to the working directory; the scenario's ``raw`` table holds them absolute.
+    """
     ctx = _Ctx(source)
+    data = scenario_paths.anchor(data, Path.cwd())
     unknown = sorted(set(data) - TOP_LEVEL_KEYS)
     if unknown:
         raise ctx.fail(unknown[0], f"unknown table or key; known: {', '.join(sorted(TOP_LEVEL_KEYS - INTERNAL_KEYS))}")
@@ -598,13 +614,16 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
 
     ctrl = ctx.table(data, "controller", "")
     kind = ctx.string(ctrl, "kind", "controller.")
-    if kind not in CONTROLLERS:
-        raise ctx.fail("controller.kind", f"unknown controller; known: {', '.join(sorted(CONTROLLERS))}", kind)
+    try:
+        ref = plugins.resolve(kind)
+    except plugins.PluginError as exc:
+        raise ctx.fail("controller.kind", str(exc), kind) from None
     params = {k: v for k, v in ctrl.items() if k != "kind"}
     try:
-        CONTROLLERS[kind].validate(params)
+        plugins.validate(ref, params)
     except ValueError as exc:
         raise ctx.fail("controller", str(exc)) from None
+    digest = scenario_paths.file_digest(ref.source) if ref.source is not None else None
 
     network = _network(ctx, data, len(agents), h)
     return Scenario(
@@ -616,7 +635,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         agents=agents,
         graphs=graph_set,
         schedule=schedule,
-        controller=ControllerSpec(kind, params),
+        controller=ControllerSpec(ref.kind, params, digest),
         network=network,
         clock=clock,
         rtf=rtf,
@@ -636,5 +655,6 @@ def load(path: str | Path, variants: list[str] | None = None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
-    scenario = from_dict(apply_variants(data, variants or [], source), source)
+    table = scenario_paths.anchor(apply_variants(data, variants or [], source), path.resolve().parent)
+    scenario = from_dict(table, source)
     return replace(scenario, source=str(path))

@@ -24,6 +24,7 @@ from typing import Any
 import tomli_w
 
 from swarm import scenario as scenario_mod
+from swarm import scenario_paths
 from swarm.generate import generated
 from swarm.scenario import Scenario, ScenarioError
 
@@ -66,7 +67,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--duration", type=float, default=None, help="simulated seconds")
     g.add_argument("--h", type=float, default=None, help="step [s]")
     g.add_argument("--seed", type=int, default=None)
-    g.add_argument("--controller", default=None, help="smc, smc-sat, pt30, linear")
+    g.add_argument("--controller", default=None,
+                   help="smc, smc-sat, pt30, linear, an installed name, module:Class or path/to/file.py:Class "
+                        "(a relative path: to the working directory)")
     n = p.add_argument_group("impairments (emulated, per directed link)")
     n.add_argument("--delay", default=None, help="constant delay on every link, e.g. 20ms")
     n.add_argument("--jitter", default=None, help="uniform extra delay 0..J, e.g. 5ms")
@@ -123,7 +126,9 @@ def base_table(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
             raise ScenarioError(f"{path.name}: not valid TOML: {exc}") from None
         if args.agents is not None and args.agents != len(data.get("followers", [])):
             raise ScenarioError(f"--agents {args.agents}: {path.name} has {len(data.get('followers', []))} followers")
-        return scenario_mod.apply_variants(data, args.variant, path.name), source
+        # the file's own relative paths (controller file, plant FMUs) are relative to its folder
+        return scenario_paths.anchor(scenario_mod.apply_variants(data, args.variant, path.name),
+                                     path.resolve().parent), source
     paper = tomllib.loads(paper_path().read_text())
     if topology == "paper":
         if args.agents is not None and args.agents != 3:
