@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from plant_fmu import resolve_fmu
+from plant_fmu.check import check_plant
 from plant_fmu.stepper import FmuPlant
 from swarm.control import Controller, ControlOutput, Neighbour, SelfState, plugins
 from swarm.scenario import AgentSpec, Scenario, to_consensus
@@ -45,12 +46,15 @@ class StepRecord:
 
 
 def open_plant(agent: AgentSpec, instance: str | None = None) -> FmuPlant:
-    """An FMU instance for ``agent`` with its initial state set through the FMU's parameters."""
+    """An FMU instance for ``agent`` with its initial state set through the FMU's parameters (the FMU is
+    first checked against the plant declaration, :func:`plant_fmu.check.check_plant`)."""
     spec = agent.plant
     params: dict[str, float] = dict(spec.parameters)
     params.update(zip(spec.initial_parameters, agent.initial, strict=True))
+    path = resolve_fmu(spec.fmu)
+    check_plant(spec, path)
     return FmuPlant(
-        resolve_fmu(spec.fmu),
+        path,
         instance or f"agent{agent.id}",
         inputs=(*spec.control_inputs, *spec.disturbance_inputs),
         outputs=spec.outputs,

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from plant_fmu.build import build_fmu
 from plant_fmu.errors import PlantError
+from swarm.scenario_paths import BUILTIN_FMU_PREFIX as BUILTIN_PREFIX
 
-BUILTIN_PREFIX = "builtin:"
 ENV_DIR = "SWARM_FMU_DIR"
 
 

@@ -32,6 +32,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.model_description import ModelVariable
 
+from plant_fmu.check import INPUT, OUTPUT, PARAMETER, Role, variable_problem
 from plant_fmu.errors import PlantError
 from plant_fmu.unpack import unpack
 
@@ -84,12 +85,9 @@ class FmuPlant:
         if md.fmiVersion != "2.0" or md.coSimulation is None:
             raise PlantError(f"{self._where()}: not an FMI 2.0 co-simulation FMU (fmiVersion {md.fmiVersion})")
         by_name = {v.name: v for v in md.modelVariables}
-        in_vars = [self._lookup(by_name, n, "input", ("input",), ("Real",)) for n in self.input_names]
-        out_vars = [self._lookup(by_name, n, "output", None, ("Real",)) for n in self.output_names]
-        par_vars = {
-            n: self._lookup(by_name, n, "parameter", ("parameter", "input"), ("Real", "Integer", "Boolean"))
-            for n in parameters
-        }
+        in_vars = [self._lookup(by_name, n, INPUT) for n in self.input_names]
+        out_vars = [self._lookup(by_name, n, OUTPUT) for n in self.output_names]
+        par_vars = {n: self._lookup(by_name, n, PARAMETER) for n in parameters}
 
         n_in, n_out = len(in_vars), len(out_vars)
         self._vr_in = (ctypes.c_uint * n_in)(*(v.valueReference for v in in_vars))
@@ -150,27 +148,11 @@ class FmuPlant:
     def _where(self) -> str:
         return f"FMU {self.fmu_path} instance {self.instance_name!r}"
 
-    def _lookup(
-        self,
-        by_name: Mapping[str, ModelVariable],
-        name: str,
-        role: str,
-        causalities: tuple[str, ...] | None,
-        types: tuple[str, ...],
-    ) -> ModelVariable:
-        var = by_name.get(name)
-        if var is None:
-            known = ", ".join(sorted(by_name)[:40])
-            raise PlantError(f"{self._where()}: unknown {role} variable {name!r} (variables: {known})")
-        if causalities is not None and var.causality not in causalities:
-            raise PlantError(
-                f"{self._where()}: variable {name!r} has causality {var.causality!r}, it cannot be used as {role}"
-            )
-        if var.type not in types:
-            raise PlantError(
-                f"{self._where()}: {role} variable {name!r} is of type {var.type}, expected {'/'.join(types)}"
-            )
-        return var
+    def _lookup(self, by_name: Mapping[str, ModelVariable], name: str, role: Role) -> ModelVariable:
+        problem = variable_problem(by_name, name, role)
+        if problem:
+            raise PlantError(f"{self._where()}: {problem}")
+        return by_name[name]
 
     def _set_start(self, slave: FMU2Slave, var: ModelVariable, value: float) -> None:
         vr = [var.valueReference]

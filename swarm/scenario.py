@@ -51,9 +51,10 @@ class ScenarioError(ValueError):
 class PlantSpec:
     """How an agent's body maps onto an FMI 2.0 co-simulation FMU.
 
-    ``fmu`` is ``builtin:NAME`` (built by ``plant_fmu``) or a path to any ``.fmu``.
-    ``model`` tells how plant outputs map to the consensus coordinates ``z``: ``wmr``
-    (eq. 31, outputs px, py, v, phi) or ``integrator`` (outputs are ``z`` already).
+    ``fmu`` is ``builtin:NAME`` (built by ``plant_fmu``) or a path to any ``.fmu`` (made absolute;
+    relative to the scenario file). ``model`` tells how plant outputs map to the consensus coordinates
+    ``z``: ``wmr`` (eq. 31, outputs px, py, v, phi) or ``integrator`` (outputs are ``z`` already).
+    ``validate``: a foreign FMU must pass ``fmpy.validation.validate_fmu`` (``plant_fmu.check``).
     """
 
     name: str
@@ -64,6 +65,7 @@ class PlantSpec:
     outputs: tuple[str, ...]
     initial_parameters: tuple[str, ...]
     parameters: Mapping[str, float] = field(default_factory=dict)
+    validate: bool = True
 
 
 BUILTIN_PLANTS: dict[str, PlantSpec] = {
@@ -388,8 +390,18 @@ def _plants(ctx: _Ctx, data: Mapping[str, Any]) -> dict[str, PlantSpec]:
         if model not in ("wmr", "integrator"):
             raise ctx.fail(f"{w}model", "must be 'wmr' or 'integrator'", model)
         params = {k: ctx.as_number(v, f"{w}parameters.{k}") for k, v in ctx.table(spec, "parameters", w, False).items()}
-        plants[name] = PlantSpec(name, ctx.string(spec, "fmu", w), model, names("control_inputs"),
-                                 names("disturbance_inputs"), names("outputs"), names("initial_parameters"), params)
+        validate = spec.get("validate", True)
+        if not isinstance(validate, bool):
+            raise ctx.fail(f"{w}validate", "must be true or false", validate)
+        plant = PlantSpec(name, ctx.string(spec, "fmu", w), model, names("control_inputs"), names("disturbance_inputs"),
+                          names("outputs"), names("initial_parameters"), params, validate)
+        if model == "wmr" and (len(plant.outputs) != 4 or len(plant.control_inputs) != 2):
+            raise ctx.fail(f"plants.{name}", "model 'wmr' needs 4 outputs (px, py, v, phi in that order) and 2 "
+                           f"control_inputs (ua, uw), has {len(plant.outputs)} and {len(plant.control_inputs)}")
+        if len(plant.initial_parameters) != len(plant.outputs):
+            raise ctx.fail(f"{w}initial_parameters", f"must name one parameter per output ({len(plant.outputs)}), "
+                           f"has {len(plant.initial_parameters)}", list(plant.initial_parameters))
+        plants[name] = plant
     return plants
 
 

@@ -46,6 +46,7 @@ from orchestrator.run.progress import RunProgress
 from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_port
 from orchestrator.view import profile_report
 from plant_fmu import resolve_fmu
+from plant_fmu.check import check_plant
 from plant_fmu.errors import PlantError
 from swarm import acl, keys, metrics
 from swarm.scenario import Scenario, ScenarioError
@@ -159,8 +160,9 @@ class SwarmRun:
     def start(self) -> None:
         sc = self.scenario
         resolved = scenario_flags.write_resolved(sc, self.out / "scenario.toml")
-        for fmu in sorted({a.plant.fmu for a in sc.agents}):
-            resolve_fmu(fmu)  # build once here, not in every agent at the same time
+        for plant in {a.plant.name: a.plant for a in sc.agents}.values():
+            # build once here, not in every agent at the same time; a plant that cannot be is bad input
+            check_plant(plant, resolve_fmu(plant.fmu), sc.source)
         endpoint = self.args.connect
         mesh = self.args.network == "mesh" and endpoint is None
         if mesh:
