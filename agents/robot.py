@@ -18,7 +18,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from plant_fmu import resolve_fmu
 from plant_fmu.check import check_plant
 from plant_fmu.stepper import FmuPlant
 from swarm.control import Controller, ControlOutput, Neighbour, SelfState, plugins
@@ -51,10 +50,8 @@ def open_plant(agent: AgentSpec, instance: str | None = None) -> FmuPlant:
     spec = agent.plant
     params: dict[str, float] = dict(spec.parameters)
     params.update(zip(spec.initial_parameters, agent.initial, strict=True))
-    path = resolve_fmu(spec.fmu)
-    check_plant(spec, path)
     return FmuPlant(
-        path,
+        check_plant(spec),
         instance or f"agent{agent.id}",
         inputs=(*spec.control_inputs, *spec.disturbance_inputs),
         outputs=spec.outputs,

@@ -23,6 +23,7 @@ from fmpy.model_description import ModelVariable
 from fmpy.validation import validate_fmu
 
 from plant_fmu.errors import PlantError
+from plant_fmu.resolve import resolve_fmu
 from plant_fmu.unpack import unpack
 from swarm.scenario import PlantSpec
 from swarm.scenario_paths import BUILTIN_FMU_PREFIX
@@ -69,11 +70,14 @@ def _validation_problems(path: Path) -> list[str]:
         return _validated[key]
 
 
-def check_plant(spec: PlantSpec, path: Path, source: str = "") -> None:
-    """Raise :class:`PlantError` naming the plant, the FMU file and what is wrong, if ``path`` (the FMU of
-    ``spec``) cannot be that plant; ``source`` (the scenario file) prefixes the message."""
-    where = f"{source + ': ' if source else ''}plants.{spec.name} (FMU {path})"
+def check_plant(spec: PlantSpec, source: str = "") -> Path:
+    """The FMU file of ``spec`` (built first if it is a built-in one), checked to be able to serve as that
+    plant; else a :class:`PlantError` naming the plant, the FMU file and what is wrong (``source``, the
+    scenario file, prefixes it)."""
+    where = f"{source + ': ' if source else ''}plants.{spec.name}"
     try:
+        path = resolve_fmu(spec.fmu)
+        where += f" (FMU {path})"
         _, md = unpack(path)
     except PlantError as exc:
         raise PlantError(f"{where}: {exc}") from None
@@ -100,3 +104,4 @@ def check_plant(spec: PlantSpec, path: Path, source: str = "") -> None:
         if problems:
             raise PlantError(f"{where}: fmpy.validation.validate_fmu found {len(problems)} problem(s): "
                              f"{'; '.join(problems[:3])}; set plants.{spec.name}.validate = false to use it anyway")
+    return path

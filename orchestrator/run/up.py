@@ -45,7 +45,6 @@ from orchestrator.run.outputs import write_run_outputs
 from orchestrator.run.progress import RunProgress
 from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_port
 from orchestrator.view import profile_report
-from plant_fmu import resolve_fmu
 from plant_fmu.check import check_plant
 from plant_fmu.errors import PlantError
 from swarm import acl, keys, metrics
@@ -162,7 +161,7 @@ class SwarmRun:
         resolved = scenario_flags.write_resolved(sc, self.out / "scenario.toml")
         for plant in {a.plant.name: a.plant for a in sc.agents}.values():
             # build once here, not in every agent at the same time; a plant that cannot be is bad input
-            check_plant(plant, resolve_fmu(plant.fmu), sc.source)
+            check_plant(plant, sc.source)
         endpoint = self.args.connect
         mesh = self.args.network == "mesh" and endpoint is None
         if mesh:
