@@ -288,3 +288,15 @@ def test_an_installed_package_registers_a_kind_by_entry_point(tmp_path: Path, mo
     assert scenario.controller.kind == "pd-consensus" and scenario.controller.source_digest is not None
     assert "installed (swarm.controllers): pd-consensus" in _kind_error(tmp_path, "pd")
     monkeypatch.delitem(sys.modules, "swarm_pd_plugin", raising=False)
+
+
+def test_up_refuses_a_plant_that_does_not_fit_before_launching(tmp_path: Path, wmr_lag_fmu: Path) -> None:
+    table = _paper(0.5, plants={"lag": {**_plant(wmr_lag_fmu), "control_inputs": ["ua", "steer"]}})
+    table["followers"][2]["plant"] = "lag"
+    res = up("--scenario", str(_write(tmp_path / "s.toml", table)), "--run", "t-badplant", "--out",
+             str(tmp_path / "out"))
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert res.stderr.strip() == (f"error: {tmp_path / 's.toml'}: plants.lag (FMU {wmr_lag_fmu}): control_inputs: "
+                                  "unknown input variable 'steer' (variables: d1, d2, d3, d4, max_step, phi, phi0, px, "
+                                  "px0, py, py0, tau, ua, uw, v, v0)")
+    assert not (tmp_path / "out" / "logs").exists()  # nothing was started

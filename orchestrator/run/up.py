@@ -159,9 +159,6 @@ class SwarmRun:
     def start(self) -> None:
         sc = self.scenario
         resolved = scenario_flags.write_resolved(sc, self.out / "scenario.toml")
-        for plant in {a.plant.name: a.plant for a in sc.agents}.values():
-            # build once here, not in every agent at the same time; a plant that cannot be is bad input
-            check_plant(plant, sc.source)
         endpoint = self.args.connect
         mesh = self.args.network == "mesh" and endpoint is None
         if mesh:
@@ -385,12 +382,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
+        for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
+            # build once here, not in every agent at the same time; a plant that cannot be is bad input
+            check_plant(plant, scenario.source)
         _guard(run)
         output_paths.check_folder(run.out, "--out")
         if run.record is not None and run.own_recorder:
             output_paths.check_file(run.record, "--record" if args.record else "--out")
         run.secure()
-    except (ScenarioError, ValueError) as exc:
+    except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     code, reason, wall = 0, "finished", None
