@@ -85,6 +85,20 @@ class Robot:
         self._own_history: deque[tuple[float, ...]] = deque([self.z], maxlen=self._self_delay + 1)
         m = len(self.spec.plant.control_inputs)
         self._nan = tuple(math.nan for _ in range(m))
+        self._output_checked = False
+
+    def _check_output(self, out: object) -> None:
+        """A controller's first output has the sizes the plant and the telemetry need (a user's may not)."""
+        where = f"agent {self.id} ({self.spec.role}): controller {type(self.controller).__name__}"
+        if not isinstance(out, ControlOutput):
+            raise AgentFault(f"{where} returned a {type(out).__name__}, not a ControlOutput")
+        m = len(self._nan)
+        sizes = {"u": len(out.u), "s": len(out.s), "v": len(out.v), "gain": len(out.gain) or m}
+        wrong = [f"{name} has {n} entries" for name, n in sizes.items() if n != m]
+        if wrong:
+            raise AgentFault(f"{where}: {', '.join(wrong)}; the plant has {m} control inputs (u, s, v and gain "
+                             "must have one entry each)")
+        self._output_checked = True
 
     def _check(self, k: int, x: Sequence[float]) -> None:
         if not all(math.isfinite(v) for v in x):
@@ -100,7 +114,13 @@ class Robot:
         else:
             z_seen = self._own_history[0] if self._self_delay else z
             me = SelfState(self.id, x, z_seen, self.spec.offset, self._d_bound)
-            out = self.controller(t, me, neighbours)
+            try:
+                out = self.controller(t, me, neighbours)
+            except Exception as exc:  # a user's controller may fail in any way: name it, the agent and the step
+                raise AgentFault(f"agent {self.id} ({self.spec.role}): controller {type(self.controller).__name__} "
+                                 f"failed at step {k}: {type(exc).__name__}: {exc}") from exc
+            if not self._output_checked:
+                self._check_output(out)
             u = out.u
         d = tuple(sig(t) for sig in self.spec.disturbance)
         x_next = self.plant.step(t, self.h, (*u, *d))

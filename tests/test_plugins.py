@@ -300,3 +300,22 @@ def test_up_refuses_a_plant_that_does_not_fit_before_launching(tmp_path: Path, w
                                   "unknown input variable 'steer' (variables: d1, d2, d3, d4, max_step, phi, phi0, px, "
                                   "px0, py, py0, tau, ua, uw, v, v0)")
     assert not (tmp_path / "out" / "logs").exists()  # nothing was started
+
+
+def test_a_user_controller_that_fails_or_returns_wrong_sizes_faults_naming_agent_and_controller(
+        tmp_path: Path) -> None:
+    from agents.robot import AgentFault
+
+    (tmp_path / "bad_laws.py").write_text(
+        "from swarm.control.base import ControlOutput\n\n\nclass Base:\n"
+        "    validate = classmethod(lambda cls, params: None)\n\n"
+        "    def __init__(self, params, plant_model):\n        pass\n\n\n"
+        "class Wide(Base):\n    def __call__(self, t, me, nbs):\n"
+        "        return ControlOutput(u=(0.0, 0.0, 0.0), s=(0.0, 0.0), v=(0.0, 0.0))\n\n\n"
+        "class Fails(Base):\n    def __call__(self, t, me, nbs):\n        return 1 / 0\n")
+    for law, problem in (("Wide", "controller Wide: u has 3 entries; the plant has 2 control inputs"),
+                         ("Fails", "controller Fails failed at step 0: ZeroDivisionError: division by zero")):
+        table = _paper(0.01)
+        table["controller"] = {"kind": f"bad_laws.py:{law}"}
+        with pytest.raises(AgentFault, match=f"^agent 1 \\(follower\\): {problem}"):
+            reference.run(load(_write(tmp_path / f"{law}.toml", table)))

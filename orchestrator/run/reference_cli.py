@@ -6,6 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from agents.robot import AgentFault
 from orchestrator.run import reference, scenario_flags
 from orchestrator.run.outputs import write_run_outputs
 from plant_fmu.errors import PlantError
@@ -26,6 +27,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except AgentFault as exc:  # a fault during the run (a non-finite state, a failing controller), as in up
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
     summary = metrics.summarize(result.trajectory)
     print(metrics.format_table(summary))
     wall = result.wall_time

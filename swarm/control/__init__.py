@@ -1,7 +1,9 @@
 """Control protocols: the paper's SMCP and its boundary-layer variant, ref. [30], linear consensus.
 
-``CONTROLLERS`` maps the scenario's ``controller.kind`` to the controller class; each class has
-``validate(params)`` and is built with ``cls(params, plant_model)``.
+``CONTROLLERS`` maps the built-in ``controller.kind`` names to the controller class; each class has
+``validate(params)`` and is built with ``cls(params, plant_model)``. Any other kind (an installed
+entry point, ``module:Class`` or ``file.py:Class``) is resolved by :mod:`swarm.control.plugins`; the
+interface is documented in :mod:`swarm.control.base`.
 
 - ``smc``: eq. (17) with ``sgn`` (:mod:`swarm.control.smc`);
 - ``smc-sat``: eq. (17) with the boundary layer ``sat(S/phi)``;

@@ -6,6 +6,26 @@ back, together with the protocol's internal signals for telemetry.
 
 All vectors are plain tuples of floats: the per-step path must be cheap and bit-reproducible, so
 the same inputs always give the same outputs whichever runner drives the controller.
+
+Your own controller (``controller.kind = "path/to/file.py:MyLaw"``, ``"mypkg.mod:MyLaw"`` or a name
+registered in the entry-point group ``swarm.controllers``; see :mod:`swarm.control.plugins`) is any
+class with
+
+- ``validate(params)`` (a classmethod or staticmethod): ``params`` is the ``[controller]`` table
+  without ``kind``; raise ``ValueError("controller.NAME: what is wrong")`` for a bad value. It may
+  ignore keys it does not know (the table may hold other kinds' parameters too);
+- ``__init__(self, params, plant_model)``: ``plant_model`` is the follower's plant model, ``"wmr"``
+  (then ``z`` is eq. 31's ``[px, py, v cos(phi), v sin(phi)]`` and ``u = [ua, uw]``) or
+  ``"integrator"`` (``z`` are the plant outputs, ``u`` its control inputs); raise ``ValueError`` if it
+  does not fit;
+- ``__call__(self, t, me, neighbours) -> ControlOutput``, once per step for the step starting at
+  ``t``: ``me`` is a :class:`SelfState`, ``neighbours`` the :class:`Neighbour` s of the current graph
+  (the leader among them when the follower is linked to it). ``u``, ``s`` and ``v`` of the result each
+  have one entry per control input of the plant; ``gain`` as many or none.
+
+One instance serves one follower for the whole run (it may keep state between steps). It must be
+deterministic (same inputs, same outputs): that is what makes ``up`` equal ``reference`` to the bit.
+``kind`` (below) is only needed by the built-in classes, which are registered under it.
 """
 
 from __future__ import annotations
