@@ -159,6 +159,16 @@ def test_missing_fmu_and_one_fmpy_finds_invalid(tmp_path: Path) -> None:
     assert check_plant(_spec(tmp_path, plain, validate=False)) == plain.resolve()
 
 
+def _swarm_equal_to_reference(scenario: Path, run: str, out: Path) -> Trajectory:
+    """``up`` of ``scenario`` (real processes): it succeeds, leaves nothing behind and equals the reference."""
+    res = up("--scenario", str(scenario), "--run", run, "--out", str(out), "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans(run)
+    swarm = Trajectory.from_csv(out / "trajectories.csv")
+    assert_same(swarm, reference_of(out))
+    return swarm
+
+
 @pytest.mark.slow
 def test_pythonfmu_plant_in_a_swarm_equals_reference_and_converges(tmp_path: Path, wmr_lag_fmu: Path) -> None:
     """Followers on the pythonfmu WMR with a 20 ms actuator lag, named by a path relative to the scenario."""
@@ -166,12 +176,8 @@ def test_pythonfmu_plant_in_a_swarm_equals_reference_and_converges(tmp_path: Pat
     table = _paper(2.0, plants={"wmr-lag": _plant("plants.fmu", tau=0.02)})
     for follower in table["followers"]:
         follower["plant"] = "wmr-lag"
-    scenario, out = _write(tmp_path / "lag.toml", table), tmp_path / "out"
-    res = up("--scenario", str(scenario), "--run", "t-pyfmu", "--out", str(out), "--no-figures")
-    assert res.returncode == 0, res.stdout + res.stderr
-    no_orphans("t-pyfmu")
-    swarm = Trajectory.from_csv(out / "trajectories.csv")
-    assert_same(swarm, reference_of(out))
+    out = tmp_path / "out"
+    swarm = _swarm_equal_to_reference(_write(tmp_path / "lag.toml", table), "t-pyfmu", out)
     for i in swarm.followers:
         e = np.hypot(*swarm.errors(i)[:, :2].T)  # distance to the leader's position (no formation offsets)
         assert e[0] > 1.7 and e[-200:].max() < 0.05, (i, e[0], e[-200:].max())
@@ -193,11 +199,7 @@ def test_controller_from_a_file_outside_the_package_runs_in_a_swarm(tmp_path: Pa
     table = _paper(1.0)
     table["controller"] = {"kind": "laws/pd.py:PdConsensus", "kp": 4.0, "kd": 3.0}
     scenario, out = _write(tmp_path / "pd.toml", table), tmp_path / "out"
-    res = up("--scenario", str(scenario), "--run", "t-userctl", "--out", str(out), "--no-figures")
-    assert res.returncode == 0, res.stdout + res.stderr
-    no_orphans("t-userctl")
-    swarm = Trajectory.from_csv(out / "trajectories.csv")
-    assert_same(swarm, reference_of(out))
+    swarm = _swarm_equal_to_reference(scenario, "t-userctl", out)
     assert json.loads((out / "metrics.json").read_text())["controller"] == f"{tmp_path / 'laws' / 'pd.py'}:PdConsensus"
     # it is really the user's law: the built-in SMC on the same scenario computes other inputs, and
     # the recorded u at step 0 is the PD law's (kp, kd) applied to the neighbourhood error
