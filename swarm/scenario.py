@@ -587,11 +587,13 @@ def _network(ctx: _Ctx, data: Mapping[str, Any], n_agents: int, h: float) -> Net
                        tuple(changes))
 
 
-def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
+def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_controller: bool = True) -> Scenario:
     """Validate a parsed scenario table (variants already applied).
 
     File paths still relative here (the scenario's own were anchored to its folder by :func:`load`)
     are taken relative to the working directory; the scenario's ``raw`` table holds them absolute.
+    ``load_controller=False`` takes ``controller.kind`` as it is, without loading (or checking) the class:
+    for looking at a recorded run, whose controller file may be gone.
     """
     ctx = _Ctx(source)
     data = scenario_paths.anchor(data, Path.cwd())
@@ -626,16 +628,19 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
 
     ctrl = ctx.table(data, "controller", "")
     kind = ctx.string(ctrl, "kind", "controller.")
-    try:
-        ref = plugins.resolve(kind)
-    except plugins.PluginError as exc:
-        raise ctx.fail("controller.kind", str(exc), kind) from None
     params = {k: v for k, v in ctrl.items() if k != "kind"}
-    try:
-        plugins.validate(ref, params)
-    except ValueError as exc:
-        raise ctx.fail("controller", str(exc)) from None
-    digest = scenario_paths.file_digest(ref.source) if ref.source is not None else None
+    digest = None
+    if load_controller:
+        try:
+            ref = plugins.resolve(kind)
+        except plugins.PluginError as exc:
+            raise ctx.fail("controller.kind", str(exc), kind) from None
+        try:
+            plugins.validate(ref, params)
+        except ValueError as exc:
+            raise ctx.fail("controller", str(exc)) from None
+        kind = ref.kind
+        digest = scenario_paths.file_digest(ref.source) if ref.source is not None else None
 
     network = _network(ctx, data, len(agents), h)
     return Scenario(
@@ -647,7 +652,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         agents=agents,
         graphs=graph_set,
         schedule=schedule,
-        controller=ControllerSpec(ref.kind, params, digest),
+        controller=ControllerSpec(kind, params, digest),
         network=network,
         clock=clock,
         rtf=rtf,

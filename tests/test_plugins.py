@@ -27,7 +27,7 @@ from orchestrator.run import reference
 from plant_fmu import PlantError, resolve_fmu
 from plant_fmu.check import check_plant
 from plant_fmu.stepper import FmuPlant
-from swarm.scenario import ScenarioError, load
+from swarm.scenario import PlantSpec, ScenarioError, load
 from swarm.trajectory import Trajectory
 from tests.conftest import REPO, assert_same, no_orphans, reference_of, up
 
@@ -124,7 +124,7 @@ def test_long_lag_delays_the_response(wmr_lag_fmu: Path) -> None:
     assert y[2] - x[2] > 0.4  # tau (1 - e^-2) = 0.43 m/s behind
 
 
-def _spec(tmp_path: Path, fmu: Path, **plant: Any):  # noqa: ANN202 - a PlantSpec
+def _spec(tmp_path: Path, fmu: Path, **plant: Any) -> PlantSpec:
     table = _paper(0.01, plants={"lag": {**_plant(fmu), **plant}})
     table["followers"][0]["plant"] = "lag"
     return load(_write(tmp_path / "s.toml", table)).agents[1].plant
@@ -321,3 +321,22 @@ def test_a_user_controller_that_fails_or_returns_wrong_sizes_faults_naming_agent
         table["controller"] = {"kind": f"bad_laws.py:{law}"}
         with pytest.raises(AgentFault, match=f"^agent 1 \\(follower\\): {problem}"):
             reference.run(load(_write(tmp_path / f"{law}.toml", table)))
+
+
+@pytest.mark.slow
+def test_a_recorded_run_is_viewable_after_its_controller_file_is_gone(tmp_path: Path) -> None:
+    from orchestrator.view import view_data
+
+    shutil.copy(PD_FILE, tmp_path / "pd.py")
+    table = _paper(0.05)
+    table["controller"] = {"kind": "pd.py:PdConsensus"}
+    out = tmp_path / "out"
+    res = up("--scenario", str(_write(tmp_path / "s.toml", table)), "--run", "t-gone", "--out", str(out),
+             "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans("t-gone")
+    (tmp_path / "pd.py").unlink()
+    scenario = view_data.scenario_from_recording(out / "run.mcap")
+    assert scenario.controller.kind == f"{tmp_path / 'pd.py'}:PdConsensus"
+    with pytest.raises(ScenarioError, match="controller.kind: file not found"):
+        load(out / "scenario.toml")  # running it again needs the file

@@ -121,7 +121,8 @@ def scenario_from_recording(path: str | Path) -> Scenario:
         table = tomllib.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ScenarioError(f"{path}: the scenario.toml attachment is not valid TOML: {exc}") from None
-    return scenario_mod.from_dict(table, f"{Path(path).name}:scenario.toml")
+    # what the run's controller was is known; its class (maybe a user's file since gone) is not needed here
+    return scenario_mod.from_dict(table, f"{Path(path).name}:scenario.toml", load_controller=False)
 
 
 def schedule_topology(scenario: Scenario) -> list[TopologyChange]:
