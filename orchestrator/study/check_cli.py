@@ -26,6 +26,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if scenario.radio is not None:
+        print(f"error: {scenario.source}: [network.radio]: the paper's conditions are checked per graph of a "
+              "fixed set; a radio scenario's graphs depend on the run (see metrics.json 'topology' for the "
+              "time Assumption 6 failed)", file=sys.stderr)
+        return 2
     findings = conditions.check(scenario)
     print(conditions.format_report(findings))
     return 0 if all(f.ok for f in findings) else 1

@@ -86,6 +86,8 @@ def consensus_matrix(scenario: Scenario) -> np.ndarray:
     not_integrators = [a.id for a in scenario.agents if a.plant.model != "integrator" or len(a.plant.outputs) != 2]
     if not_integrators:
         raise TheoryError(f"agents {not_integrators} are not single integrators (plant single-integrator)")
+    if scenario.radio is not None:
+        raise TheoryError("the bound is for a fixed graph; a radio scenario's graph follows the positions")
     blocks = {g.name: g.blocks()[0] for g in scenario.graphs}
     first = next(iter(blocks.values()))
     if any(not np.array_equal(b, first) for b in blocks.values()):
