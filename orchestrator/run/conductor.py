@@ -1,11 +1,13 @@
 """The orchestrator's side of the control plane: topology, grants, impairments, stop.
 
 Lockstep: the conductor wires the first graph (epoch 1), then grants the swarm up to the next
-event of the plan (:mod:`swarm.rewiring`), waits until every agent has REACHED it, announces the
-event (the next graph, an impairment change) and grants again. Nothing central runs per step.
+hold of the plan (:class:`swarm.rewiring.Planner`), waits until every agent has REACHED it (the
+status carries the agent's z there), lets the planner decide from those z (radio links), announces
+what it decided (impairments, the next graph) and grants again. Nothing central runs per step.
 
-Realtime: one grant with the wall-clock start time; every topology is announced ahead of its
-switch (by the plan's lead, at least 50 ms of wall time) and applied by the agents at its step.
+Realtime: one grant with the wall-clock start time; every hold is decided and announced 50 ms of
+wall time ahead of its step (radio links from the z of the latest telemetry), and the agents switch
+at the switch's step.
 
 Faults: an agent whose liveliness token disappears before it is done, an ERROR status, a child
 process that exits, or no progress for ``hang_timeout`` seconds all raise :class:`RunFault`
