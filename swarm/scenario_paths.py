@@ -18,9 +18,21 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from swarm.control.plugins import is_file_kind
-
 BUILTIN_FMU_PREFIX = "builtin:"
+
+
+def is_file_kind(kind: str) -> bool:
+    """Whether a ``controller.kind`` names a Python file (``path/to/file.py:Class``)."""
+    target, sep, _ = kind.rpartition(":")
+    return bool(sep) and (target.endswith(".py") or "/" in target)
+
+
+def anchor_kind(kind: str, base_dir: Path) -> str:
+    """``kind`` with a relative file path made absolute against ``base_dir`` (other kinds unchanged)."""
+    if not is_file_kind(kind):
+        return kind
+    target, _, attr = kind.rpartition(":")
+    return f"{_absolute(target, base_dir)}:{attr}"
 
 
 def anchor(table: Mapping[str, Any], base_dir: Path) -> dict[str, Any]:
@@ -28,9 +40,8 @@ def anchor(table: Mapping[str, Any], base_dir: Path) -> dict[str, Any]:
     absolute against ``base_dir`` (anything malformed is left for the scenario validation to report)."""
     out = copy.deepcopy(dict(table))
     ctrl = out.get("controller")
-    if isinstance(ctrl, dict) and isinstance(ctrl.get("kind"), str) and is_file_kind(ctrl["kind"]):
-        target, _, attr = ctrl["kind"].rpartition(":")
-        ctrl["kind"] = f"{_absolute(target, base_dir)}:{attr}"
+    if isinstance(ctrl, dict) and isinstance(ctrl.get("kind"), str):
+        ctrl["kind"] = anchor_kind(ctrl["kind"], base_dir)
     plants = out.get("plants")
     if isinstance(plants, dict):
         for spec in plants.values():

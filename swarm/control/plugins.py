@@ -8,9 +8,9 @@
   a built-in name always wins over an entry point of the same name;
 - ``module:Class`` -- ``Class`` (a dotted path is allowed) of an importable module;
 - ``path/to/file.py:Class`` -- ``Class`` of a Python file (a kind naming a file: its target ends in
-  ``.py`` or contains a ``/``). A relative path is taken relative to the scenario file's folder (see
-  :func:`anchor`; the scenario loader anchors it), or to the working directory where there is no file
-  (a command-line ``--controller``).
+  ``.py`` or contains a ``/``). A relative path is taken relative to the scenario file's folder (the
+  scenario loader anchors it there, :mod:`swarm.scenario_paths`), or to the working directory where
+  there is no file (a command-line ``--controller``).
 
 What the class must offer is the :class:`swarm.control.base.Controller` protocol, checked here:
 a callable ``validate(params)`` (raising ``ValueError`` for bad parameters), a constructor
@@ -37,6 +37,7 @@ from types import ModuleType
 from typing import Any
 
 from swarm.control import CONTROLLERS
+from swarm.scenario_paths import anchor_kind, is_file_kind
 
 ENTRY_POINT_GROUP = "swarm.controllers"
 
@@ -55,21 +56,6 @@ class ControllerRef:
     source: Path | None = None
 
 
-def is_file_kind(kind: str) -> bool:
-    """Whether ``kind`` names a Python file (``path/to/file.py:Class``)."""
-    target, sep, _ = kind.rpartition(":")
-    return bool(sep) and (target.endswith(".py") or "/" in target)
-
-
-def anchor(kind: str, base_dir: Path) -> str:
-    """``kind`` with a relative file path made absolute against ``base_dir`` (other kinds unchanged)."""
-    if not is_file_kind(kind):
-        return kind
-    target, _, attr = kind.rpartition(":")
-    path = Path(target).expanduser()
-    return f"{path if path.is_absolute() else (base_dir / path).resolve()}:{attr}"
-
-
 def resolve(kind: str) -> ControllerRef:
     """The controller class ``kind`` names, checked against the Controller protocol."""
     if not isinstance(kind, str) or not kind.strip():
@@ -82,7 +68,7 @@ def resolve(kind: str) -> ControllerRef:
     if not target or not attr:
         raise PluginError(f"{kind!r} must be 'module:Class' or 'path/to/file.py:Class'")
     if is_file_kind(kind):
-        kind = anchor(kind, Path.cwd())
+        kind = anchor_kind(kind, Path.cwd())
         path = Path(kind.rpartition(":")[0])
         return _checked(kind, _attribute(_load_file(path), attr, str(path)), path)
     module = _import(target)
