@@ -45,7 +45,7 @@ from orchestrator.run.outputs import write_run_outputs
 from orchestrator.run.progress import RunProgress
 from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_port
 from orchestrator.view import profile_report, radio_figures
-from plant_fmu import resolve_fmu
+from plant_fmu.check import check_plant
 from plant_fmu.errors import PlantError
 from swarm import acl, keys, metrics, rewiring
 from swarm.scenario import Scenario, ScenarioError
@@ -159,8 +159,6 @@ class SwarmRun:
     def start(self) -> None:
         sc = self.scenario
         resolved = scenario_flags.write_resolved(sc, self.out / "scenario.toml")
-        for fmu in sorted({a.plant.fmu for a in sc.agents}):
-            resolve_fmu(fmu)  # build once here, not in every agent at the same time
         endpoint = self.args.connect
         mesh = self.args.network == "mesh" and endpoint is None
         if mesh:
@@ -388,12 +386,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
+        for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
+            # build once here, not in every agent at the same time; a plant that cannot be is bad input
+            check_plant(plant, scenario.source)
         _guard(run)
         output_paths.check_folder(run.out, "--out")
         if run.record is not None and run.own_recorder:
             output_paths.check_file(run.record, "--record" if args.record else "--out")
         run.secure()
-    except (ScenarioError, ValueError) as exc:
+    except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     code, reason, wall = 0, "finished", None
