@@ -45,7 +45,7 @@ def pgrep(pattern: str) -> list[int]:
 
 def processes_of(run: str) -> list[int]:
     """PIDs of every process whose command line names the run id (agents, recorder) or its router."""
-    return pgrep(f"--run {run}")
+    return pgrep(f"--run {run}( |$)")  # the whole id: t-rec must not match t-recdir
 
 
 def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:

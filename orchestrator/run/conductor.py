@@ -242,8 +242,8 @@ class Conductor:
         self._sent += 1
         pub.put(msg.SerializeToString(), source_info=zenoh.SourceInfo(pub.id, self._sent))  # type: ignore[attr-defined]
 
-    def event(self, kind: str, step: int, text: str) -> None:
-        msg = pb.Event(sender=ORCH, step=step, time=step * self.scenario.h, kind=kind, text=text)
+    def event(self, kind: str, step: int, text: str, agents: Sequence[int] = ()) -> None:
+        msg = pb.Event(sender=ORCH, step=step, time=step * self.scenario.h, kind=kind, text=text, agents=list(agents))
         self._pub_event.put(msg.SerializeToString())
 
     def announce_topology(self, rewire: rewiring.Rewire, hold: int) -> None:
@@ -259,7 +259,7 @@ class Conductor:
             text = (f"no spanning tree rooted at the leader from step {rewire.step} (Assumption 6): "
                     f"followers {unreached} unreachable" if unreached
                     else f"spanning tree rooted at the leader again from step {rewire.step} (Assumption 6)")
-            self.event("assumption-6", rewire.step, text)
+            self.event("assumption-6", rewire.step, text, unreached)  # agents: the followers cut off (none: regained)
         self._unreached = unreached
 
     def announce_held(self, held: rewiring.Held, hold: int, wait: bool) -> None:

@@ -48,8 +48,9 @@ def _orchestrator(events: Sequence[EventRow], kinds: tuple[str, ...]) -> list[Ev
 
 
 def tree_lost(event: EventRow) -> bool:
-    """Whether an ``assumption-6`` event reports the spanning tree lost (else: regained)."""
-    return event.text.startswith(LOST_PREFIX)
+    """Whether an ``assumption-6`` event reports the spanning tree lost (it names the followers cut
+    off; recordings made before it did are told by the text)."""
+    return bool(event.agents) or event.text.startswith(LOST_PREFIX)
 
 
 def spanning_tree_gaps(events: Sequence[EventRow], n_steps: int) -> list[Interval]:
