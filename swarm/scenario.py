@@ -27,10 +27,12 @@ from typing import Any
 
 import numpy as np
 
+from swarm import faults as faults_mod
 from swarm import graphs as graphs_mod
 from swarm import schedule as schedule_mod
 from swarm import wmr
 from swarm.control import CONTROLLERS  # the registry of controller kinds
+from swarm.faults import Fault
 from swarm.graphs import Graph, GraphError
 from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
 from swarm.schedule import Schedule, ScheduleError
@@ -38,7 +40,7 @@ from swarm.signals import ZERO, Signal, Sine
 
 # What a scenario file may hold at its top level ([study] is read by the sweep, [docker] by compose).
 TOP_LEVEL_KEYS = frozenset({"run", "leader", "followers", "graphs", "schedule", "controller", "network", "plants",
-                            "variants", "study", "docker", "selected_variants"})
+                            "faults", "variants", "study", "docker", "selected_variants"})
 INTERNAL_KEYS = frozenset({"selected_variants"})
 
 
@@ -154,6 +156,8 @@ class Scenario:
     clock: str = "lockstep"
     rtf: float = 1.0
     raw: Mapping[str, Any] = field(default_factory=dict)
+    faults: tuple[Fault, ...] = ()  # [[faults]] and the followers' join (swarm.faults), by start step
+    on_agent_loss: str = "stop"  # an unplanned loss of an agent: "stop" the run or "continue" without it
 
     @property
     def n_steps(self) -> int:
@@ -580,6 +584,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
     if clock not in ("lockstep", "realtime"):
         raise ctx.fail("run.clock", "must be 'lockstep' or 'realtime'", clock)
     rtf = ctx.number(run, "rtf", "run.", default=1.0, positive=True)
+    on_agent_loss = faults_mod.loss_policy(run.get("on_agent_loss", "stop"), ctx.fail)
 
     plants = _plants(ctx, data)
     leader = _agent(ctx, ctx.table(data, "leader", ""), "leader", 0, plants, "wmr")
@@ -588,6 +593,11 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         raise ctx.fail("followers", "must be a non-empty array of tables [[followers]]", followers_raw)
     followers = tuple(_agent(ctx, f, f"followers[{n}]", n + 1, plants, "wmr") for n, f in enumerate(followers_raw))
     agents = (leader, *followers)
+    if "join" in data["leader"]:
+        raise ctx.fail("leader.join", "the leader cannot join late (it is the root of every graph)",
+                       data["leader"]["join"])
+    joins = {n + 1: f["join"] for n, f in enumerate(followers_raw) if "join" in f}
+    faults = faults_mod.parse(data.get("faults"), joins, len(agents), h, int(round(duration / h)), ctx.fail)
     sizes = {a.id: consensus_size(a.plant) for a in agents}
     if len(set(sizes.values())) > 1:
         raise ctx.fail("followers", f"all agents must share the consensus-state size, got {sizes} (agent: size)")
@@ -621,6 +631,8 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         clock=clock,
         rtf=rtf,
         raw=copy.deepcopy(dict(data)),
+        faults=faults,
+        on_agent_loss=on_agent_loss,
     )
 
 
