@@ -3,7 +3,7 @@
 Defence in depth behind the router's access control (``swarm.acl``), and the only defence with
 ``--insecure``:
 
-- a **control message** (``ctl/grant``, ``ctl/topology``, ``ctl/network``, ``ctl/stop``) is decoded
+- a **control message** (``ctl/grant``, ``ctl/topology``, ``ctl/network``, ``ctl/stop``, ``ctl/fault``) is decoded
   first and accepted only if it names the orchestrator as sender and its Zenoh source info names
   the orchestrator's session;
 - a **state sample** of agent ``j`` (one state, or a lookahead batch of ``count`` states) is
@@ -49,7 +49,8 @@ BAD_SIZE = "wrong-size"
 NOT_FINITE = "not-finite"
 OUT_OF_SEQUENCE = "out-of-sequence"
 
-CONTROL = {"grant": pb.Grant, "topology": pb.Topology, "network": pb.NetworkUpdate, "stop": pb.Stop}
+CONTROL = {"grant": pb.Grant, "topology": pb.Topology, "network": pb.NetworkUpdate, "stop": pb.Stop,
+           "fault": pb.FaultCommand}
 
 
 def event_text(key: str, reason: str, count: int) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 
@@ -14,7 +15,7 @@ from agents.priority import DEFAULT_RT_PRIORITY
 from agents.serve import serve
 from plant_fmu.errors import PlantError
 from swarm import acl, keys
-from swarm.scenario import ScenarioError, load
+from swarm.scenario import Scenario, ScenarioError, load
 
 
 def parse(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -33,7 +34,27 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
                    help="realtime clock: run the control loop at SCHED_FIFO priority N where permitted, else at "
                         f"nice -N (default {DEFAULT_RT_PRIORITY}; 0 = normal priority)")
+    p.add_argument("--start-step", type=int, default=0, metavar="K",
+                   help="start late, at step K (a robot that joins, or restarts after a crash; lockstep)")
+    p.add_argument("--initial", default=None, metavar="X1,X2,...",
+                   help="with --start-step: the plant outputs to start from (default the scenario's initial state)")
     return p.parse_args(argv)
+
+
+def _late_start(args: argparse.Namespace, scenario: Scenario) -> tuple[int, tuple[float, ...] | None]:
+    """``(start step, initial state or None)`` of ``--start-step`` / ``--initial``; ValueError naming the flag."""
+    if not 0 <= args.start_step < scenario.n_steps:
+        raise ValueError(f"--start-step {args.start_step}: must be a step of the run, 0..{scenario.n_steps - 1}")
+    if args.initial is None:
+        return args.start_step, None
+    n = len(scenario.agents[args.id].plant.outputs)
+    try:
+        values = tuple(float(v) for v in args.initial.split(","))
+    except ValueError:
+        raise ValueError(f"--initial {args.initial}: must be {n} numbers separated by commas") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"--initial {args.initial}: must be {n} finite numbers separated by commas")
+    return args.start_step, values
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -51,6 +72,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if (args.role == "leader") != (args.id == 0):
         print(f"agent {args.id}: role {args.role!r} does not match the id (agent 0 is the leader)", file=sys.stderr)
         return 2
+    try:
+        start_step, initial = _late_start(args, scenario)
+    except ValueError as exc:
+        print(f"agent {args.id}: {exc}", file=sys.stderr)
+        return 2
     role = acl.agent_role(args.id)
     try:
         cfg, cred = session_mod.for_role(role, args.run, args.credentials, args.mode, args.connect, args.listen,
@@ -61,7 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with zenoh.open(cfg) as session:
             return serve(scenario, args.id, args.run, session, args.clock or scenario.clock,
-                         lambda r: credentials.session_zid(r, args.run, cred), args.rt_priority)
+                         lambda r: credentials.session_zid(r, args.run, cred), args.rt_priority, start_step, initial)
     except PlantError as exc:
         print(f"agent {args.id}: plant error: {exc}", file=sys.stderr)
         return 2

@@ -31,6 +31,7 @@ after a stop.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import threading
 import time
@@ -68,7 +69,8 @@ class AgentNode:
     """The Zenoh I/O around one :class:`Robot`."""
 
     def __init__(self, scenario: Scenario, agent_id: int, run: str, session: zenoh.Session,
-                 clock: str = "lockstep", zid_of_role: Callable[[str], str] | None = None) -> None:
+                 clock: str = "lockstep", zid_of_role: Callable[[str], str] | None = None,
+                 start_step: int = 0, initial: Sequence[float] | None = None) -> None:
         self.scenario = scenario
         self.id = agent_id
         self.run = run
@@ -76,8 +78,11 @@ class AgentNode:
         self.clock = clock
         self.h = scenario.h
         self.profile = LoopProfile()
-        self.robot = Robot(scenario, agent_id, TimedPlant(open_plant(scenario.agents[agent_id]),
-                                                         self.profile))
+        # A robot that starts late (it joins, or restarts after a crash) starts at start_step from initial.
+        self.start_step = start_step
+        self.robot = Robot(scenario, agent_id, self.open_plant(start_step, initial))
+        self.out: tuple[int, int | None] | None = None  # frozen: (from step, back at step or None yet)
+        self.lost: set[int] = set()  # agents lost without a plan: nobody waits for their samples
         self.lookahead = 0  # L of the last grant (lockstep)
         self.rt_priority = 0  # SCHED_FIFO priority of the realtime loop (agents.priority); 0 = none
         self.batch_size = 1  # states per StateSample
@@ -116,15 +121,48 @@ class AgentNode:
 
     # --- control plane --------------------------------------------------------------------------
 
+    def open_plant(self, step: int, initial: Sequence[float] | None = None) -> TimedPlant:
+        """A plant instance that starts at ``step`` from ``initial`` (default the scenario's)."""
+        return TimedPlant(open_plant(self.scenario.agents[self.id], start_time=step * self.h, initial=initial),
+                          self.profile)
+
     def _on_ctl(self, sample: zenoh.Sample) -> None:
-        if str(sample.key_expr) == keys.ctl(self.run, "impair"):
-            return  # a request for the orchestrator, which answers with ctl/network
+        if str(sample.key_expr) in (keys.ctl(self.run, kind) for kind in acl.REQUEST_KINDS):
+            return  # a request for the orchestrator, which answers with ctl/network or ctl/fault
         msg = self.admission.control(sample)
         if msg is None:
             return
         if isinstance(msg, pb.Stop):
             self.stop_requested.set()
+        if isinstance(msg, pb.FaultCommand) and msg.kind == "lost":
+            self._lost(int(msg.agent))
         self._ctl.put(msg)
+
+    def _lost(self, j: int) -> None:
+        """Agent ``j`` is gone: wake a lockstep receive blocked on it (its channel closes once the
+        samples that did arrive are taken)."""
+        self.lost.add(j)
+        sub = self.subs.get(j)
+        if sub is not None and self.clock == "lockstep":
+            threading.Thread(target=self._undeclare, args=(sub,), daemon=True, name=f"lost-{j}").start()
+
+    @staticmethod
+    def _undeclare(sub: zenoh.Subscriber) -> None:
+        with contextlib.suppress(zenoh.ZError):
+            sub.undeclare()
+
+    def drop_lost(self, j: int, k: int) -> None:
+        """Leave lost agent ``j`` out from step ``k`` on: it sent nothing this step needs."""
+        last = self.inbox.links[j].last_pushed if j in self.inbox.links else -1
+        self.row = [(i, w) for i, w in self.row if i != j]
+        self.pending = [(s, [(i, w) for i, w in row if i != j], g) for s, row, g in self.pending]
+        self.inbox.unwire([i for i in self.inbox.links if i != j])
+        sub = self.subs.pop(j, None)
+        if sub is not None:
+            self._undeclare(sub)
+        self.wired = sorted(self.inbox.links)
+        self.event("unsubscribe", k, f"agent {j} is lost (its last sample here: step {last}); left out from "
+                   f"step {k}", [j])
 
     @staticmethod
     def _on_ping(query: zenoh.Query) -> None:
@@ -154,6 +192,8 @@ class AgentNode:
             self._on_topology(msg)
         elif isinstance(msg, pb.NetworkUpdate):
             self._on_network(msg)
+        elif isinstance(msg, pb.FaultCommand):
+            self._on_fault(msg)
         elif isinstance(msg, pb.Stop):
             raise Stopped(msg.reason, msg.error)
 
@@ -179,7 +219,7 @@ class AgentNode:
         """
         hold = int(msg.hold_step)
         self.apply_due_switches(hold)
-        row = sorted((int(e.src), float(e.weight)) for e in msg.edges if e.dst == self.id)
+        row = sorted((int(e.src), float(e.weight)) for e in msg.edges if e.dst == self.id and e.src not in self.lost)
         added = self.inbox.wire([j for j, _ in row], start=hold)
         for j in added:
             self.subs[j] = self.session.declare_subscriber(keys.state(self.run, j), zenoh.handlers.FifoChannel(4096))
@@ -189,6 +229,20 @@ class AgentNode:
             self._sync_with(j)
         self.pending.append((int(msg.step), row, int(msg.graph_index)))
         self.status(pb.AgentStatus.WIRED, hold, epoch=int(msg.epoch))
+
+    def frozen_at(self, k: int) -> bool:
+        return self.out is not None and k >= self.out[0]
+
+    def _on_fault(self, msg: pb.FaultCommand) -> None:
+        """A fault of this agent: freeze from ``step`` (back at ``until_step`` if known), or come
+        back at ``step``. Out of the graph comes as a Topology; a crash is the orchestrator's kill."""
+        if int(msg.agent) != self.id:
+            return
+        step = int(msg.step)
+        if msg.kind == "freeze":
+            self.out = (step, int(msg.until_step) or None)
+        elif msg.kind == "recover" and self.out is not None:
+            self.out = (self.out[0], step)
 
     def _on_network(self, msg: pb.NetworkUpdate) -> None:
         for link in msg.links:
@@ -210,7 +264,8 @@ class AgentNode:
 
     def status(self, kind: int, step: int, epoch: int = 0, message: str = "") -> None:
         msg = pb.AgentStatus(sender=self.id, step=step, time=step * self.h, kind=kind, epoch=epoch,
-                             message=message, subscriptions=sorted(self.subs))
+                             message=message, subscriptions=sorted(self.subs),
+                             x=self.robot.x if kind == pb.AgentStatus.REACHED else ())
         self._pub_status.put(msg.SerializeToString())
 
     def event(self, kind: str, step: int, text: str, agents: Sequence[int]) -> None:
@@ -276,7 +331,8 @@ class AgentNode:
     def announce_ready(self, started: Callable[[], bool]) -> None:
         """Publish READY with the scenario's fingerprint until wired, again every 0.5 s (for an
         orchestrator that joins agents already running), and wait until ``started()``."""
-        self._wait_for_peers()
+        if not self.start_step:  # a late robot finds its neighbours when wired (_sync_with)
+            self._wait_for_peers()
         last = -1.0
         while not started():
             if not self.pending and not self.row and time.monotonic() - last > READY_REPEAT:

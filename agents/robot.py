@@ -44,17 +44,24 @@ class StepRecord:
     out: ControlOutput
 
 
-def open_plant(agent: AgentSpec, instance: str | None = None) -> FmuPlant:
-    """An FMU instance for ``agent`` with its initial state set through the FMU's parameters."""
+def open_plant(agent: AgentSpec, instance: str | None = None, start_time: float = 0.0,
+               initial: Sequence[float] | None = None) -> FmuPlant:
+    """An FMU instance for ``agent`` with its initial state set through the FMU's parameters.
+
+    A robot that starts late (a join, a restart after a crash) or goes on after a freeze gets an
+    instance started at ``start_time`` from ``initial`` (its held state; default the scenario's):
+    FMI 2.0 steps must follow each other in time, so a plant that held still is instantiated again.
+    """
     spec = agent.plant
     params: dict[str, float] = dict(spec.parameters)
-    params.update(zip(spec.initial_parameters, agent.initial, strict=True))
+    params.update(zip(spec.initial_parameters, agent.initial if initial is None else initial, strict=True))
     return FmuPlant(
         resolve_fmu(spec.fmu),
         instance or f"agent{agent.id}",
         inputs=(*spec.control_inputs, *spec.disturbance_inputs),
         outputs=spec.outputs,
         parameters=params,
+        start_time=start_time,
     )
 
 
@@ -108,6 +115,14 @@ class Robot:
         if self._self_delay:
             self._own_history.append(self.z)
         return StepRecord(k, x, z, out)
+
+    def resume(self, plant: Plant) -> None:
+        """Go on after holding still (a freeze) with ``plant``, a new instance started from the held
+        state ``x`` (see :func:`open_plant`); the controller keeps its state."""
+        self.plant.close()
+        self.plant = plant
+        self.x = tuple(float(v) for v in plant.outputs())
+        self.z = to_consensus(self._model, self.x)
 
     def close(self) -> None:
         self.plant.close()

@@ -6,7 +6,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import FrameType
 
 import zenoh
@@ -41,9 +41,11 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
 
 
 def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str,
-          zid_of_role: Callable[[str], str] | None = None, rt_priority: int = 0) -> int:
-    """Run one agent until the orchestrator stops it; the process exit code."""
-    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role)
+          zid_of_role: Callable[[str], str] | None = None, rt_priority: int = 0, start_step: int = 0,
+          initial: Sequence[float] | None = None) -> int:
+    """Run one agent until the orchestrator stops it; the process exit code (``start_step``,
+    ``initial``: a robot that starts late, see :class:`AgentNode`)."""
+    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role, start_step, initial)
     node.rt_priority = rt_priority
     threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)

@@ -11,11 +11,13 @@ role                  may
 ``agent-<i>``         put its own ``state/<i>``, ``telemetry/<i>``, ``status/<i>``, ``event/<i>``;
                       hold the token ``alive/<i>``; answer ``ping/<i>``; query ``ping/*`` and
                       ``alive/*``; subscribe to ``state/*`` and ``ctl/**``
-``orchestrator``      put ``ctl/grant``, ``ctl/topology``, ``ctl/network``, ``ctl/stop`` and
-                      ``event/orchestrator``; subscribe to ``status/*``, ``telemetry/*``,
-                      ``ctl/impair`` and the liveliness of ``alive/*``; hold ``alive/orchestrator``
-``operator``          put ``ctl/impair`` only (``python -m orchestrator impair``); the orchestrator
-                      validates the request and announces it on ``ctl/network``
+``orchestrator``      put ``ctl/grant``, ``ctl/topology``, ``ctl/network``, ``ctl/stop``,
+                      ``ctl/fault`` and ``event/orchestrator``; subscribe to ``status/*``,
+                      ``telemetry/*``, ``ctl/impair``, ``ctl/fault-request`` and the liveliness of
+                      ``alive/*``; hold ``alive/orchestrator``
+``operator``          put ``ctl/impair`` and ``ctl/fault-request`` only (``python -m orchestrator
+                      impair`` / ``fault``); the orchestrator validates the request and announces
+                      it on ``ctl/network`` / ``ctl/fault``
 ``recorder``,         subscribe to ``swarm/<run>/**``; put nothing
 ``live-view``
 ====================  =========================================================================
@@ -39,7 +41,8 @@ OPERATOR = "operator"
 RECORDER = "recorder"
 LIVE_VIEW = "live-view"
 ROUTER = "router"
-CONTROL_KINDS = ("grant", "topology", "network", "stop")
+CONTROL_KINDS = ("grant", "topology", "network", "stop", "fault")
+REQUEST_KINDS = ("impair", "fault-request")  # what the operator may ask the orchestrator
 
 
 def agent_role(agent: int) -> str:
@@ -69,6 +72,7 @@ def _agent_rules(run: str, i: int) -> list[dict[str, Any]]:
 def _shared_rules(run: str) -> list[dict[str, Any]]:
     everything = keys.everything(run)
     state_all, ctl_all = keys.state(run, "*"), keys.ctl(run, "**")  # type: ignore[arg-type]
+    requests = [keys.ctl(run, k) for k in REQUEST_KINDS]
     return [
         # every role: declarations may flow out (see the module's documentation)
         _rule("declarations-out", ["declare_subscriber", "declare_queryable", "liveliness_token",
@@ -83,17 +87,17 @@ def _shared_rules(run: str) -> list[dict[str, Any]]:
         _rule("orchestrator-put", ["put"], "ingress", [*(keys.ctl(run, k) for k in CONTROL_KINDS),
                                                        keys.event(run, ORCHESTRATOR)]),
         _rule("orchestrator-subscribe", ["declare_subscriber"], "ingress",
-              [keys.status(run), keys.telemetry(run, "*"), keys.ctl(run, "impair")]),  # type: ignore[arg-type]
+              [keys.status(run), keys.telemetry(run, "*"), *requests]),  # type: ignore[arg-type]
         _rule("orchestrator-receive", ["put"], "egress",
-              [keys.status(run), keys.telemetry(run, "*"), keys.ctl(run, "impair")]),  # type: ignore[arg-type]
+              [keys.status(run), keys.telemetry(run, "*"), *requests]),  # type: ignore[arg-type]
         _rule("orchestrator-liveliness", ["declare_liveliness_subscriber", "liveliness_query"], "ingress",
               [keys.alive(run)]),
         _rule("orchestrator-token", ["liveliness_token"], "ingress", [keys.orchestrator_alive(run)]),
         # the roles that end when the orchestrator is gone watch its token (agents.run_watch)
         _rule("watch-orchestrator", ["declare_liveliness_subscriber", "liveliness_query"], "ingress",
               [keys.orchestrator_alive(run)]),
-        # the operator's live impairment requests
-        _rule("operator-put", ["put"], "ingress", [keys.ctl(run, "impair")]),
+        # the operator's live requests (impairments, faults)
+        _rule("operator-put", ["put"], "ingress", requests),
         # observers: the recorder and the live view read everything
         _rule("observe-subscribe", ["declare_subscriber"], "ingress", [everything]),
         _rule("observe-receive", ["put"], "egress", [everything]),

@@ -12,6 +12,8 @@ key                            message (``swarm.v1``)        publisher
 ``swarm/<run>/ctl/network``     ``NetworkUpdate``            orchestrator
 ``swarm/<run>/ctl/stop``        ``Stop``                     orchestrator
 ``swarm/<run>/ctl/impair``      ``NetworkUpdate`` (request)  anyone (``orchestrator impair``)
+``swarm/<run>/ctl/fault``       ``FaultCommand``             orchestrator
+``swarm/<run>/ctl/fault-request`` ``FaultCommand`` (request) anyone (``orchestrator fault``)
 ``swarm/<run>/alive/<id>``      liveliness token             agent ``id``
 ``swarm/<run>/ping/<id>``       queryable (empty reply)      agent ``id``
 =============================  ===========================  ==========================
@@ -91,6 +93,8 @@ MESSAGE_OF_KIND = {
     "network": "NetworkUpdate",
     "stop": "Stop",
     "impair": "NetworkUpdate",
+    "fault": "FaultCommand",
+    "fault-request": "FaultCommand",
 }
 
 
