@@ -12,15 +12,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Sequence
 
-import zenoh
-
-from agents import credentials
-from agents import session as session_mod
+from orchestrator.run import request as live_request
 from orchestrator.run import scenario_flags
-from swarm import acl, keys, wire
+from swarm import keys, wire
 from swarm.impairments import Burst, ImpairmentError, LinkParams
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import ScenarioError
@@ -42,37 +38,18 @@ def request(args: argparse.Namespace) -> pb.NetworkUpdate:
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m orchestrator impair", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--run", required=True, help="the run id (printed by up)")
-    p.add_argument("--connect", required=True, help="the run's Zenoh router, e.g. tcp/127.0.0.1:22291")
+    live_request.add_arguments(p)
     for flag in ("--delay", "--jitter", "--loss", "--burst", "--self-delay"):
         p.add_argument(flag, default=None)
     p.add_argument("--link", action="append", default=[], metavar="SRC:DST:DELAY[:LOSS]")
-    credentials.add_argument(p)
     args = p.parse_args(argv)
     try:
-        keys.check_run_id(args.run)
         msg = request(args)
-        cfg, _ = session_mod.for_role(acl.OPERATOR, args.run, args.credentials, connect=[args.connect])
-    except (ScenarioError, ImpairmentError, ValueError) as exc:  # CredentialError is a ValueError
+    except (ScenarioError, ImpairmentError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    try:
-        session = zenoh.open(cfg)
-    except zenoh.ZError as exc:
-        print(f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
-              file=sys.stderr)
-        return 3
-    with session:
-        pub = session.declare_publisher(keys.ctl(args.run, "impair"), congestion_control=zenoh.CongestionControl.BLOCK)
-        deadline = time.monotonic() + 5.0
-        while not pub.matching_status.matching:
-            if time.monotonic() > deadline:
-                print(f"error: no orchestrator of run {args.run} is listening at {args.connect}", file=sys.stderr)
-                return 3
-            time.sleep(0.01)
-        pub.put(msg.SerializeToString())
-        time.sleep(0.2)  # let the sample leave before the session closes
-        pub.undeclare()
-    print(f"requested for run {args.run}: default {wire.link_params(msg.links[0]).describe()}"
-          + "".join(f"; link {lk.src}->{lk.dst} {wire.link_params(lk).describe()}" for lk in msg.links[1:]))
-    return 0
+    code = live_request.send(args, "impair", msg.SerializeToString())
+    if code == 0:
+        print(f"requested for run {args.run}: default {wire.link_params(msg.links[0]).describe()}"
+              + "".join(f"; link {lk.src}->{lk.dst} {wire.link_params(lk).describe()}" for lk in msg.links[1:]))
+    return code

@@ -98,6 +98,11 @@ class Processes:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(child.proc.pid, sig)
 
+    def kill(self, name: str, timeout: float = 5.0) -> None:
+        """SIGKILL one child (its process group) and wait for it."""
+        self.signal(name, signal.SIGKILL)
+        self.wait([name], timeout)
+
     def terminate(self, names: list[str], grace: float = 2.0) -> None:
         """SIGTERM the named children, SIGKILL those still alive after ``grace`` seconds."""
         for name in names:

@@ -138,7 +138,9 @@ class SwarmRun:
                 self.expected_exit.add(child.name)
                 # The recorder's (or its host router's) last line says which file it cannot write and why.
                 tail = child.tail(1 if child.name in ("recorder", "router") else 3)
-                agent = child.name.removeprefix("agent")
+                agent = child.name.removeprefix("agent").split(".")[0]
+                if agent.isdigit() and self.conductor is not None and self.conductor.tolerates_loss(int(agent)):
+                    continue  # on_agent_loss = "continue": the conductor takes it out (liveliness)
                 raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
                                [int(agent)] if agent.isdigit() else [])
 
@@ -196,6 +198,7 @@ class SwarmRun:
             def agent_net(i: int) -> list[str]:
                 return zenoh_flags([endpoint])
         self.endpoint = endpoint
+        self._agent_net, self._resolved = agent_net, resolved
         creds = " ".join(self.security.flags())
         print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
               flush=True)
@@ -216,11 +219,30 @@ class SwarmRun:
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
         if not self.args.join:
+            joins = {f.agent: f.end for f in sc.faults if f.kind == "join"}
             for agent in sc.agents:
-                self.procs.start(f"agent{agent.id}", children.agent(
-                    agent.role, agent.id, self.run_id, str(resolved), agent_net(agent.id), self.clock,
-                    "--rt-priority", str(self.args.rt_priority), *self.security.flags()), env=AGENT_ENV)
+                self.launch_agent(agent.id, joins.get(agent.id) or 0)
         self.conductor.wait_ready(self.args.ready_timeout)
+
+    def launch_agent(self, agent_id: int, start_step: int = 0, initial: Sequence[float] | None = None) -> None:
+        """Start the process of one robot; one that starts late (it joins, or restarts after a crash)
+        begins at ``start_step`` from ``initial`` (default the scenario's initial state)."""
+        agent = self.scenario.agents[agent_id]
+        late = ["--start-step", str(start_step)] if start_step else []
+        if initial is not None:
+            late += ["--initial", ",".join(repr(float(v)) for v in initial)]
+        name = f"agent{agent_id}"
+        restarts = sum(1 for n in self.procs.children if n.split(".")[0] == name)
+        self.procs.start(name if not restarts else f"{name}.{restarts}", children.agent(
+            agent.role, agent_id, self.run_id, str(self._resolved), self._agent_net(agent_id), self.clock,
+            "--rt-priority", str(self.args.rt_priority), *late, *self.security.flags()), env=AGENT_ENV)
+
+    def kill_agent(self, agent_id: int) -> None:
+        """A crash: SIGKILL the running process of one robot (its exit is expected, not a fault)."""
+        for name, child in list(self.procs.children.items()):
+            if name.split(".")[0] == f"agent{agent_id}" and child.proc.poll() is None:
+                self.expected_exit.add(name)
+                self.procs.kill(name)
 
     def _config(self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
                 gossip: bool | None = None) -> zenoh.Config:
