@@ -31,6 +31,7 @@ after a stop.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import queue
 import threading
@@ -227,7 +228,9 @@ class AgentNode:
         self.wired = sorted(self.inbox.links)
         for j in added:
             self._sync_with(j)
-        self.pending.append((int(msg.step), row, int(msg.graph_index)))
+        # In step order (a graph announced again for a step comes after the first announcement).
+        at = bisect.bisect_right([s for s, _, _ in self.pending], int(msg.step))
+        self.pending.insert(at, (int(msg.step), row, int(msg.graph_index)))
         self.status(pb.AgentStatus.WIRED, hold, epoch=int(msg.epoch))
 
     def frozen_at(self, k: int) -> bool:

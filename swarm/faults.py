@@ -103,14 +103,12 @@ def breakpoints(faults: Iterable[Fault], n_steps: int) -> set[int]:
 
 
 def mask(graph: Graph, out: Iterable[int]) -> Graph:
-    """``graph`` without every edge to or from an agent in ``out`` (the same graph if none is)."""
-    gone = sorted(set(out))
-    if not gone:
-        return graph
-    a = np.array(graph.adjacency)
-    a[gone, :] = 0.0
-    a[:, gone] = 0.0
-    return Graph(f"{graph.name}-out{','.join(map(str, gone))}", a)
+    """``graph`` without every edge to or from an agent in ``out`` (the same graph if none is).
+
+    The graph in force at step ``k`` is ``mask(base(k), out_at(faults, k))``; the time without a
+    spanning tree rooted at the leader among the agents present is
+    :func:`swarm.rewiring.without_spanning_tree` of the planner's segments."""
+    return graph.without(out)
 
 
 def _span(f: Fault) -> str:
@@ -124,36 +122,14 @@ def check_added(faults: Sequence[Fault], new: Fault) -> None:
             raise FaultError(f"agent {new.agent}: a {new.kind} at {_span(new)} overlaps its {f.kind} at {_span(f)}")
 
 
-# --- Assumption 6 over a run ---------------------------------------------------------------------
+# --- what a run says about them --------------------------------------------------------------
 
 
-def spanning_tree_gaps(in_force: Sequence[tuple[int, Graph, frozenset[int]]], n_steps: int) -> list[tuple[int, int]]:
-    """The step intervals ``[a, b)`` without a spanning tree rooted at the leader (Assumption 6).
-
-    ``in_force`` is the sequence of ``(from_step, graph, out)`` in force (sorted by step, the first at
-    0): the graph and the agents that are out from that step on. Out agents do not need to be reached
-    (they are not in the swarm); a leader that is out leaves no spanning tree at all.
-    """
-    gaps: list[tuple[int, int]] = []
-    for n, (start, graph, out) in enumerate(in_force):
-        stop = in_force[n + 1][0] if n + 1 < len(in_force) else n_steps
-        stop = min(stop, n_steps)
-        if stop <= start:
-            continue
-        broken = 0 in out or bool(set(graph.unreached_followers()) - set(out))
-        if not broken:
-            continue
-        if gaps and gaps[-1][1] == start:
-            gaps[-1] = (gaps[-1][0], stop)
-        else:
-            gaps.append((start, stop))
-    return gaps
-
-
-def time_without_spanning_tree(in_force: Sequence[tuple[int, Graph, frozenset[int]]], n_steps: int,
-                               h: float) -> float:
-    """Seconds of the run without a spanning tree rooted at the leader (see :func:`spanning_tree_gaps`)."""
-    return sum(b - a for a, b in spanning_tree_gaps(in_force, n_steps)) * h
+def format_out(intervals: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
+    """One line for the terminal: when each agent that was out was out (:func:`out_intervals`)."""
+    parts = [f"agent {i} {o['kind']} {o['from_s']:g}-{'end' if o['until_s'] is None else format(o['until_s'], 'g')} s"
+             for i, spans in intervals.items() for o in spans]
+    return "out of the swarm: " + ("; ".join(parts) if parts else "nobody")
 
 
 def out_intervals(faults: Iterable[Fault], n_agents: int, h: float, n_steps: int) -> dict[str, list[dict[str, Any]]]:

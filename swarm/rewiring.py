@@ -12,6 +12,13 @@ A link that is new in the graph starts at ``hold`` (see :class:`swarm.impairment
 With no delay, ``hold == s``. A breakpoint at which the graph does not change costs a hold and
 nothing else.
 
+Faults (:mod:`swarm.faults`): the swarm is also held at every step where a fault begins or ends
+(the orchestrator kills, freezes or brings back the agent there, :attr:`Held.faults`). A change
+that brings an agent (back) in at ``s`` is announced at ``hold = s``: the agent sends nothing
+before ``s``, so no link of it can start earlier. Faults added during the run
+(:meth:`Planner.add_fault`, :meth:`Planner.end_fault`) re-plan the holds still to come, and a
+graph announced earlier for a later step is announced again without the agents that are out then.
+
 The hold steps are fixed in advance; what is decided at a hold may depend on the run: the
 radio graph of the next breakpoint and the link quality of the samples sent from the hold on
 are computed from the agents' consensus coordinates ``z`` at the hold. Network changes at step
@@ -26,6 +33,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from swarm import radio as radio_mod
+from swarm.faults import Fault, FaultEvent, check_added, events_at
 from swarm.graphs import Graph
 from swarm.impairments import NetworkChange
 from swarm.scenario import Scenario, to_consensus
@@ -44,6 +52,7 @@ class Rewire:
     graph: Graph
     sigma: int
     out: frozenset[int] = frozenset()
+    base: Graph | None = None  # the graph before the out agents were taken out of it
 
     def unreached(self) -> list[int]:
         """Present followers the leader cannot reach in this graph (Assumption 6 fails if any)."""
@@ -52,11 +61,13 @@ class Rewire:
 
 @dataclass
 class Held:
-    """What to do while the swarm is held at ``step``: impairment changes first, then rewires."""
+    """What to do while the swarm is held at ``step``: the faults that begin or end there first,
+    then impairment changes, then rewires."""
 
     step: int
     changes: list[NetworkChange] = field(default_factory=list)
     rewires: list[Rewire] = field(default_factory=list)
+    faults: list[FaultEvent] = field(default_factory=list)
 
 
 def initial_z(scenario: Scenario) -> dict[int, tuple[float, ...]]:
@@ -79,7 +90,7 @@ class Planner:
         self.radio = scenario.radio
         self.graphs: list[Graph] = list(scenario.graphs)
         self.rewires: list[Rewire] = []
-        self._faults: list[object] = list(getattr(scenario, "faults", ()))
+        self._faults: list[Fault] = list(scenario.faults)
         self._up: frozenset[radio_mod.Pair] | None = None  # radio links up (hysteresis)
         self._base: Graph | None = None  # the last radio graph
         self._radio_steps = (set(range(self.radio.update_steps(scenario.h), self.n_steps,
@@ -93,18 +104,26 @@ class Planner:
         steps = set(self._radio_steps)
         if self.radio is None:
             steps |= set(self.scenario.schedule.switch_steps(self.n_steps))
-        for f in self._faults:
-            steps |= {s for s in (f.start, f.end) if s is not None}  # type: ignore[attr-defined]
+        steps |= self._fault_steps()
         return sorted(s for s in steps if 0 < s < self.n_steps)
 
-    def _plan_holds(self) -> None:
-        self._hold_of: dict[int, int] = {}  # hold step -> breakpoint
+    def _fault_steps(self) -> set[int]:
+        return {s for f in self._faults for s in (f.start, f.end) if s is not None and 0 < s < self.n_steps}
+
+    def _plan_holds(self, since: int = 0) -> None:
+        """The hold of every breakpoint; those of holds before ``since`` (the past) are kept."""
+        kept = {h: bs for h, bs in getattr(self, "_hold_of", {}).items() if h < since}
+        self._hold_of: dict[int, list[int]] = kept  # hold step -> the breakpoints announced there
+        done = {s for bs in kept.values() for s in bs}
+        back = {f.end for f in self._faults if f.end is not None}  # an agent comes (back) in
         previous = 0
         for s in self.breakpoints():
-            self._hold_of[max(s - self.lead, previous)] = s
+            if s not in done:
+                hold = s if s in back else max(s - self.lead, previous, since)
+                self._hold_of.setdefault(hold, []).append(s)
             previous = s
         changes = {c.step for c in self.scenario.network.changes if 0 < c.step < self.n_steps}
-        self._holds = sorted(set(self._hold_of) | changes)
+        self._holds = sorted(set(self._hold_of) | changes | self._fault_steps())
 
     def hold_steps(self) -> list[int]:
         """Every step at which the swarm is held (sorted, without 0 and the end)."""
@@ -123,8 +142,31 @@ class Planner:
 
     def out_at(self, k: int) -> frozenset[int]:
         """The agents out of the swarm at step ``k`` (faults)."""
-        return frozenset(f.agent for f in self._faults  # type: ignore[attr-defined]
-                         if f.start <= k and (f.end is None or k < f.end))  # type: ignore[attr-defined]
+        return frozenset(f.agent for f in self._faults if f.out_at(k))
+
+    @property
+    def faults(self) -> tuple[Fault, ...]:
+        """Every fault of the run so far: the scenario's and those added during it."""
+        return tuple(self._faults)
+
+    def add_fault(self, fault: Fault, k: int) -> None:
+        """A fault decided during the run while held at ``k`` (before :meth:`at_hold` of ``k``):
+        it begins at ``fault.start >= k``; FaultError if the agent is out then already."""
+        if fault.start < k:
+            raise ValueError(f"agent {fault.agent}: a fault from step {fault.start} is in the past (held at {k})")
+        check_added(self._faults, fault)
+        self._faults.append(fault)
+        self._plan_holds(since=k)
+
+    def end_fault(self, agent: int, k: int) -> Fault | None:
+        """Bring ``agent`` back at step ``k`` (held there, before :meth:`at_hold`): the fault that has
+        it out then ends at ``k``; that fault as it is now, or None if the agent is not out."""
+        for n, f in enumerate(self._faults):
+            if f.agent == agent and f.out_at(k) and f.start < k:
+                self._faults[n] = Fault(f.agent, f.kind, f.start, k)
+                self._plan_holds(since=k)
+                return self._faults[n]
+        return None
 
     def start(self, z: Mapping[int, Sequence[float]] | None = None) -> Held:
         """The initial wiring (epoch 1, from step 0); ``z`` defaults to :func:`initial_z`."""
@@ -135,15 +177,27 @@ class Planner:
 
     def at_hold(self, k: int, z: Mapping[int, Sequence[float]]) -> Held:
         """What to announce while held at ``k``, given every present agent's ``z_k``."""
-        held = Held(k)
-        s = self._hold_of.get(k)
-        if s is not None:
+        held = Held(k, faults=events_at(self._faults, k))
+        self._again(k, held)
+        for s in sorted(self._hold_of.get(k, [])):
             rewire = self._rewire(k, s, z, held)
             last = self.rewires[-1]
             if rewire.sigma != last.sigma or rewire.out != last.out:  # a graph of its own index, or new faults
                 self.rewires.append(rewire)
                 held.rewires.append(rewire)
         return held
+
+    def _again(self, k: int, held: Held) -> None:
+        """Announce again, from ``k``, a graph announced earlier for a later step whose agents out
+        have changed since (a fault added or ended during the run)."""
+        latest = {r.step: r for r in self.rewires if r.step > k}  # the last one announced for each step
+        for step, r in sorted(latest.items()):
+            out = self.out_at(step)
+            if out != r.out and r.base is not None:
+                graph, sigma = self._indexed(r.base.without(out))
+                again = Rewire(len(self.rewires) + 1, k, step, graph, sigma, out, r.base)
+                self.rewires.append(again)
+                held.rewires.append(again)
 
     def _rewire(self, hold: int, step: int, z: Mapping[int, Sequence[float]], held: Held) -> Rewire:
         out = self.out_at(step)
@@ -158,7 +212,7 @@ class Planner:
         graph = base.without(out)
         if out or sigma < 0:
             graph, sigma = self._indexed(graph)
-        rewire = Rewire(len(self.rewires) + 1, hold, step, graph, sigma, out)
+        rewire = Rewire(len(self.rewires) + 1, hold, step, graph, sigma, out, base)
         if step == 0:
             self.rewires.append(rewire)
         return rewire
@@ -188,8 +242,9 @@ class Planner:
 
     def segments(self) -> list[tuple[int, int, Rewire]]:
         """``[(start, stop, rewire)]``: which announced graph was in force over ``[start, stop)``."""
-        starts = [r.step for r in self.rewires]
-        return [(r.step, stop, r) for r, stop in zip(self.rewires, [*starts[1:], self.n_steps], strict=True)]
+        in_force = sorted({r.step: r for r in self.rewires}.values(), key=lambda r: r.step)  # the last for a step
+        starts = [r.step for r in in_force]
+        return [(r.step, stop, r) for r, stop in zip(in_force, [*starts[1:], self.n_steps], strict=True)]
 
 
 def without_spanning_tree(segments: Iterable[tuple[int, int, Rewire]]) -> list[tuple[int, int, list[int]]]:

@@ -9,7 +9,10 @@ switch (by the plan's lead, at least 50 ms of wall time) and applied by the agen
 
 Faults: an agent whose liveliness token disappears before it is done, an ERROR status, a child
 process that exits, or no progress for ``hang_timeout`` seconds all raise :class:`RunFault`
-naming the agent(s); the caller stops the run.
+naming the agent(s); the caller stops the run. Robots that fail and join by plan (``[[faults]]``,
+``python -m orchestrator fault``), and a lost one with ``run.on_agent_loss = "continue"``, are no
+run faults: :mod:`orchestrator.run.fault_desk` takes them out and back (lockstep), and the
+conductor waits only for the agents that compute.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
+from orchestrator.run.fault_desk import FaultDesk
 from swarm import keys, rewiring, wire
 from swarm.impairments import NetworkChange, NetworkSpec
 from swarm.proto import swarm_pb2 as pb
@@ -55,6 +59,7 @@ class AgentState:
     done: bool = False
     error: str = ""
     scenario: str = ""  # the fingerprint the agent reported
+    x: tuple[float, ...] = ()  # its plant outputs at its last REACHED step
     subscriptions: list[int] = field(default_factory=list)
     z: tuple[float, ...] = ()  # its consensus coordinates at `reached` (lockstep) or lately (realtime)
 
@@ -85,7 +90,7 @@ class Conductor:
         self._changed = threading.Condition()
         block = zenoh.CongestionControl.BLOCK
         self._pubs = {what: session.declare_publisher(keys.ctl(run, what), congestion_control=block)
-                      for what in ("grant", "topology", "network", "stop")}
+                      for what in ("grant", "topology", "network", "stop", "fault")}
         self._pub_event = session.declare_publisher(keys.event(run, "orchestrator"), congestion_control=block)
         self._sent = 0
         self._unreached: list[int] = []  # followers the graph in force leaves unreached (Assumption 6)
@@ -95,6 +100,7 @@ class Conductor:
             session.liveliness().declare_subscriber(keys.alive(run), self._on_alive, history=True),
             session.declare_subscriber(keys.ctl(run, "impair"), self._on_impair),
         ]
+        self.faults = FaultDesk(self)
 
     # --- listening ------------------------------------------------------------------------------
 
@@ -115,6 +121,7 @@ class Conductor:
             elif msg.kind == pb.AgentStatus.REACHED:
                 st.reached = max(st.reached, int(msg.step))
                 st.z = tuple(msg.z)
+                st.x = tuple(msg.x)
             elif msg.kind == pb.AgentStatus.DONE:
                 st.done = True
                 st.reached = max(st.reached, int(msg.step))
@@ -134,7 +141,8 @@ class Conductor:
             st.computed = max(st.computed, int(msg.first_step + msg.count))
             if self.scenario.clock == "realtime" and msg.z:
                 st.z = tuple(msg.z)
-            self.progress_step = min(s.computed for s in self.agents.values())
+            self.progress_step = min((s.computed for i, s in self.agents.items() if i not in self.faults.absent),
+                                     default=self.progress_step)
             self._changed.notify_all()
 
     def _on_impair(self, sample: zenoh.Sample) -> None:
@@ -175,12 +183,25 @@ class Conductor:
 
     # --- waiting --------------------------------------------------------------------------------
 
+    def reset_agent(self, agent: int) -> None:
+        """Forget what ``agent`` reported: a new process of it is starting."""
+        with self._changed:
+            self.agents[agent] = AgentState()
+
+    def tolerates_loss(self, agent: int) -> bool:
+        """Whether the end of ``agent``'s process is no fault of the run (see :class:`FaultDesk`)."""
+        return self.faults.tolerates_loss(agent)
+
+    def _gone(self) -> list[int]:
+        return [i for i, st in self.agents.items()
+                if st.was_alive and not st.alive and not st.done and i not in self.faults.absent]
+
     def _faults(self) -> RunFault | None:
         errors = {i: _named(i, st.error) for i, st in self.agents.items() if st.error}
         if errors:
             return RunFault("; ".join(errors.values()), list(errors))
-        gone = [i for i, st in self.agents.items() if st.was_alive and not st.alive and not st.done]
-        if gone:
+        gone = self._gone()
+        if gone and self.scenario.on_agent_loss != "continue":
             return RunFault(", ".join(f"agent {i} ({'leader' if i == 0 else 'follower'})" for i in gone)
                             + " stopped responding (its liveliness token is gone)", gone)
         return None
@@ -193,8 +214,11 @@ class Conductor:
         self.check()
         with self._changed:
             fault = self._faults()
+            gone = self._gone()
         if fault:
             raise fault
+        for agent in gone:  # on_agent_loss = "continue"
+            self.faults.lose(agent)
 
     def wait_for(self, what: str, done: Callable[[], bool], timeout: float | None = None) -> None:
         """Wait until ``done()``; raise RunFault on a fault, a dead child, or a stall."""
@@ -232,6 +256,10 @@ class Conductor:
                            f"(fingerprints {other}, mine {mine}): start them with the same scenario file")
 
     # --- telling --------------------------------------------------------------------------------
+
+    def put(self, what: str, msg: object) -> None:
+        """Publish a control message on ``ctl/<what>`` (see :meth:`_put`)."""
+        self._put(what, msg)
 
     def _put(self, what: str, msg: object) -> None:
         """Publish a control message; its source info names this session (agents check it)."""
@@ -302,31 +330,37 @@ class Conductor:
     def _wire(self, rewire: rewiring.Rewire, hold: int) -> None:
         self.announce_topology(rewire, hold)
         self.wait_for(f"every agent to wire epoch {rewire.epoch}",
-                      lambda: all(st.wired_epoch >= rewire.epoch for st in self.agents.values()))
+                      lambda: all(self.agents[i].wired_epoch >= rewire.epoch for i in self.faults.present()))
 
     def run_lockstep(self, on_progress: Callable[[int], None] | None = None, window: int = 500) -> None:
         """Grant up to each hold of the plan, in windows of at most ``window`` steps (live
-        impairment requests are applied at the next window boundary)."""
+        impairment and fault requests are applied at the next window boundary)."""
         planner = self.planner
         n = planner.n_steps
         self.event("plan", 0, f"lead {self.lead} steps; holds at {planner.hold_steps()}")
         self._start()
-        holds = set(planner.hold_steps())
-        stops = sorted({*holds, n, *range(window, n, window)})
-        for hold in stops:
+        hold = 0
+        while hold < n:
+            hold = min(planner.next_stop(hold), (hold // window + 1) * window, n)
             self.grant(hold, lookahead=self.lookahead)
+            computing = self.faults.computing(hold - 1)
             self.wait_for(f"every agent to reach step {hold}",
-                          lambda hold=hold: all(st.reached >= hold for st in self.agents.values()))
+                          lambda hold=hold, computing=computing: all(
+                              self.agents[i].reached >= hold for i in computing - self.faults.absent))
             self.progress_step = max(self.progress_step, hold)
             if on_progress:
                 on_progress(hold)
             if hold == n:
                 break
-            if hold in holds:
-                self.announce_held(planner.at_hold(hold, self.present_z()), hold, wait=True)
+            self.faults.before_hold(hold)
+            if hold in planner.hold_steps():
+                held = planner.at_hold(hold, self.present_z())
+                self.faults.apply(held.faults, hold)
+                self.announce_held(held, hold, wait=True)
             else:
                 self.apply_requests(hold)
-        self.wait_for("every agent to finish", lambda: all(st.done for st in self.agents.values()))
+        last = self.faults.computing(n - 1)
+        self.wait_for("every agent to finish", lambda: all(self.agents[i].done for i in last - self.faults.absent))
 
     def _start(self) -> None:
         """Announce the impairments and the first graph (epoch 1) and wait until it is wired."""
@@ -367,6 +401,7 @@ class Conductor:
             time.sleep(min(0.05, when - now))
 
     def close(self) -> None:
+        self.faults.close()
         for sub in self._subs:
             sub.undeclare()
         for pub in self._pubs.values():

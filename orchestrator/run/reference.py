@@ -6,7 +6,9 @@ object and :class:`agents.inbox.Inbox` link models as the Zenoh agents, the same
 
 Per step ``k``: every agent "publishes" ``(k, z_k)`` into the inboxes of the followers wired to
 it, then every follower reads its current neighbours through its link models and computes
-``u_k``, and every plant is stepped to ``k + 1``.
+``u_k``, and every plant is stepped to ``k + 1``. Agents out of the swarm (faults) do what the
+agent processes do (:class:`orchestrator.run.fleet.Fleet`): a frozen, crashed or not yet joined
+robot neither publishes nor steps, an isolated one steps alone.
 """
 
 from __future__ import annotations
@@ -15,8 +17,8 @@ import time
 from dataclasses import dataclass
 
 from agents.inbox import Inbox
-from agents.robot import Robot, open_plant
 from agents.step_log import new_trajectory, store
+from orchestrator.run.fleet import Fleet
 from swarm import rewiring
 from swarm.impairments import NetworkSpec
 from swarm.scenario import Scenario
@@ -35,7 +37,7 @@ def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
     planner = rewiring.Planner(scenario, lead)
     n = scenario.n_steps
     traj = new_trajectory(scenario)
-    robots = [Robot(scenario, a.id, open_plant(a)) for a in scenario.agents]
+    fleet = Fleet(scenario)
     inboxes = {a.id: Inbox(scenario, a.id) for a in scenario.followers}
     network = scenario.network  # with the changes made during the run, as the orchestrator keeps it
     first = planner.start()
@@ -52,14 +54,17 @@ def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
             # decided at a hold (wire the new ones), then a switch of that hold's own step.
             current = _switch(inboxes, pending, k, current)
             if k in holds:
-                held = planner.at_hold(k, {robot.id: robot.z for robot in robots})
+                held = planner.at_hold(k, {i: robot.z for i, robot in fleet.robots.items()})
+                fleet.apply(k, held.faults)
                 network = _announce(inboxes, held, network, planner)
                 for rewire in held.rewires:
                     for i, box in inboxes.items():
                         box.wire([j for j, _ in rewire.graph.neighbours(i)], start=k)
                     pending.append(rewire)
+                    pending.sort(key=lambda r: r.step)  # stable: one announced again for a step comes after
                 current = _switch(inboxes, pending, k, current)
             traj.sigma[k] = current.sigma
+            robots = fleet.stepping()
             for robot in robots:
                 for box in inboxes.values():
                     if robot.id in box.links:
@@ -69,8 +74,7 @@ def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
                 nbrs = inboxes[robot.id].neighbours(k, graph.neighbours(robot.id)) if robot.id in inboxes else []
                 store(traj, robot.id, robot.step(k, nbrs))
     finally:
-        for robot in robots:
-            robot.close()
+        fleet.close()
     return ReferenceResult(traj, time.perf_counter() - started, planner)
 
 

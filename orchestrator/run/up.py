@@ -26,9 +26,11 @@ import secrets
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from agents import session as session_mod
@@ -47,8 +49,9 @@ from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_
 from orchestrator.view import profile_report
 from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
-from swarm import acl, keys, metrics, rewiring
+from swarm import acl, faults, keys, metrics, rewiring
 from swarm.scenario import Scenario, ScenarioError
+from swarm.trajectory import Trajectory
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
 AGENT_ENV = {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")} if os.environ.get(
@@ -208,6 +211,8 @@ class SwarmRun:
               f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`", flush=True)
         self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
                                    hang_timeout=self.args.hang_timeout)
+        if not self.args.join:
+            self.conductor.faults.processes = self
         if self.recorder_in_router:
             self._wait_recorder(15.0)
         elif self.record is not None and self.own_recorder:
@@ -357,11 +362,14 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
         "topology": rewiring.topology_report(run.conductor.planner, sc.h) if run.conductor else None,
+        "faults": _faults_report(run, replay.trajectory) if run.conductor else None,
     }
     written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
                                 banner=outcome.banner())
     if not quiet:
         print(outcome.banner() + metrics.format_table(summary))
+        if extra["faults"] and extra["faults"]["events"]:
+            print(faults.format_out(extra["faults"]["out"]))
         if replay.profiles:
             print(profile_report.format_table(replay.profiles))
         print(rejections.format_table(rejected))
@@ -377,6 +385,33 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
         files = existing([run.record, written["trajectories"], written["metrics"]])
         print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
     return outcome
+
+
+def _faults_report(run: SwarmRun, traj: Trajectory) -> dict[str, Any]:
+    """For ``metrics.json``: when each agent was out (an agent lost without a plan: from the first
+    step it did not compute, as recorded) and the fault/join events applied."""
+    assert run.conductor is not None
+    sc, desk = run.scenario, run.conductor.faults
+    realised = []
+    for f in run.conductor.planner.faults:
+        if f.agent in desk.lost:
+            done = np.flatnonzero(np.isfinite(traj.z[f.agent]).all(axis=1))
+            f = replace(f, start=int(done[-1]) + 1 if done.size else 0)
+        realised.append(f)
+    return {"on_agent_loss": sc.on_agent_loss, "out": faults.out_intervals(realised, len(sc.agents), sc.h, sc.n_steps),
+            "events": desk.events}
+
+
+def check_faults(scenario: Scenario, args: argparse.Namespace) -> None:
+    """Refuse (ValueError) faults this run cannot apply: the realtime clock, or agents not ours."""
+    if not scenario.faults:
+        return
+    clock = args.clock or scenario.clock
+    if clock == "realtime":
+        raise ValueError(f"{scenario.source}: faults: [[faults]] and join need the lockstep clock (got realtime)")
+    if args.join and any(f.kind in ("crash", faults.JOIN) for f in scenario.faults):
+        raise ValueError(f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
+                         "join needs agents started by up")
 
 
 def _guard(run: SwarmRun) -> None:
@@ -404,6 +439,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals.stop_on_signals()
     try:
         scenario = scenario_flags.resolve(args)
+        check_faults(scenario, args)
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)

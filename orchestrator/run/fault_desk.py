@@ -1,0 +1,187 @@
+"""The conductor's side of robots that fail and join (:mod:`swarm.faults`), lockstep clock.
+
+While held at a step where a fault begins or ends (:attr:`swarm.rewiring.Held.faults`), before the
+graph without (or with) the agent is announced:
+
+- ``crash``: SIGKILL of the agent's process (its state at that step came with its REACHED status);
+  with an end, a new process is started at once for that end (``--start-step``, ``--initial``), so
+  that it is READY long before it is needed; its liveliness loss and exit are not faults;
+- ``freeze``: ``FaultCommand(freeze)`` on ``ctl/fault``; at the end ``FaultCommand(recover)``;
+- ``isolate``: nothing but the graph (it keeps computing alone);
+- the end of a crash or a join: wait until the agent's (new) process is READY.
+
+Each is recorded as a ``fault`` or ``join`` Event of the orchestrator. An agent whose process dies
+without a plan is taken out when the scenario says ``run.on_agent_loss = "continue"``:
+``FaultCommand(lost)`` at once (a neighbour blocked on its samples wakes and leaves it out from the
+first step it sent nothing for), and out of the graph from the next hold. Live requests
+(``python -m orchestrator fault``, ``ctl/fault-request``) are applied at the next window boundary as
+a fault that begins there.
+"""
+
+from __future__ import annotations
+
+import queue
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Protocol
+
+import zenoh
+
+from swarm import faults, keys, wire
+from swarm.faults import Fault, FaultError, FaultEvent
+from swarm.proto import swarm_pb2 as pb
+
+if TYPE_CHECKING:
+    from orchestrator.run.conductor import Conductor
+
+LOST = "lost"  # the kind of a fault nobody planned (the process died)
+
+
+class AgentProcesses(Protocol):
+    """What starts and kills the agents' processes (``up``'s :class:`SwarmRun`)."""
+
+    def launch_agent(self, agent_id: int, start_step: int = 0, initial: Sequence[float] | None = None) -> None: ...
+
+    def kill_agent(self, agent_id: int) -> None: ...
+
+
+class FaultDesk:
+    """The faults of one conducted run."""
+
+    def __init__(self, conductor: Conductor) -> None:
+        self.c = conductor
+        self.processes: AgentProcesses | None = None  # None: the agents are not ours (up --join)
+        self.absent: set[int] = set()  # agents without a process now (crashed, lost)
+        self.lost: dict[int, int | None] = {}  # agent lost without a plan -> the hold it was taken out at
+        self._held_x: dict[int, tuple[float, ...]] = {}  # a crashed agent's state (its restart's initial)
+        self._requests: queue.SimpleQueue[pb.FaultCommand] = queue.SimpleQueue()
+        self.events: list[dict[str, Any]] = []  # what was applied, for metrics.json
+        self._sub = conductor.session.declare_subscriber(keys.ctl(conductor.run, "fault-request"), self._on_request)
+
+    def _on_request(self, sample: zenoh.Sample) -> None:
+        msg = wire.decode(pb.FaultCommand, sample.payload.to_bytes())
+        if msg is not None:
+            self._requests.put(msg)
+
+    # --- who is there ---------------------------------------------------------------------------
+
+    def computing(self, k: int) -> set[int]:
+        """The agents that compute step ``k`` (not out, or isolated)."""
+        planned = self.c.planner.faults
+        out = {i: f for i in range(self.c.n_agents) if (f := faults.fault_of(planned, i, k)) is not None}
+        return {i for i in range(self.c.n_agents) if i not in self.absent and (i not in out or out[i].stepping)}
+
+    def present(self) -> set[int]:
+        """The agents whose process runs (they answer topology announcements)."""
+        return set(range(self.c.n_agents)) - self.absent
+
+    def tolerates_loss(self, agent: int) -> bool:
+        """Whether the loss of ``agent``'s process is no fault (planned, or the run goes on without it)."""
+        return agent in self.absent or self.c.scenario.on_agent_loss == "continue"
+
+    # --- unplanned loss ---------------------------------------------------------------------------
+
+    def lose(self, agent: int) -> None:
+        """``agent``'s process is gone without a plan (on_agent_loss = "continue")."""
+        if agent in self.absent:
+            return
+        self.absent.add(agent)
+        self.lost[agent] = None
+        step = self.c.progress_step
+        self._tell(LOST, agent, step)
+        self._record("fault", step, agent, LOST, f"agent {agent} lost (its liveliness token is gone): the run goes on "
+                     "without it (run.on_agent_loss = \"continue\"); out of the graph from the next hold")
+
+    # --- at a hold --------------------------------------------------------------------------------
+
+    def before_hold(self, k: int) -> None:
+        """Held at ``k``, before the planner decides it: the agents lost since the last hold and the
+        live requests become faults from ``k``."""
+        for agent, taken in self.lost.items():
+            if taken is None:
+                self.lost[agent] = k
+                try:
+                    self.c.planner.add_fault(Fault(agent, LOST, k), k)
+                except FaultError:  # out already (e.g. frozen): it stays out, now for good
+                    self.c.planner.end_fault(agent, k)
+                    self.c.planner.add_fault(Fault(agent, LOST, k), k)
+        while True:
+            try:
+                req = self._requests.get_nowait()
+            except queue.Empty:
+                return
+            self._request(req, k)
+
+    def _request(self, req: pb.FaultCommand, k: int) -> None:
+        agent, kind, h = int(req.agent), req.kind, self.c.scenario.h
+        try:
+            if not 0 <= agent < self.c.n_agents:
+                raise FaultError(f"agent {agent}: no such agent (0..{self.c.n_agents - 1})")
+            if kind == "recover":
+                ended = self.c.planner.end_fault(agent, k)
+                if ended is None or ended.kind == LOST:
+                    raise FaultError(f"agent {agent}: not out (by a fault that can end) at step {k}")
+                if ended.kind == "crash":
+                    self._restart(agent, k)
+                return
+            if kind not in faults.KINDS:
+                raise FaultError(f"kind {kind!r}: must be one of {', '.join(faults.KINDS)}")
+            end = round(req.until / h) if req.until > 0 else None
+            if end is not None and end <= k:
+                raise FaultError(f"--until {req.until:g}: t = {req.until:g} s has passed (applied at t = {k * h:g} s)")
+            if kind == "crash" and self.processes is None:
+                raise FaultError(f"agent {agent}: cannot crash an agent this orchestrator did not start (up --join)")
+            self.c.planner.add_fault(Fault(agent, kind, k, end if end is None or end < self.c.n_steps else None), k)
+        except (FaultError, ValueError) as exc:
+            self.c.event("rejected", k, f"fault request refused: {exc}")
+
+    def apply(self, events: Sequence[FaultEvent], k: int) -> None:
+        """Act on the faults that begin or end at ``k`` (every computing agent has REACHED ``k``)."""
+        for ev in events:
+            f, i = ev.fault, ev.fault.agent
+            if ev.begin:
+                self._begin(f, k)
+            elif f.kind == "freeze":
+                self._tell("recover", i, k)
+            elif f.kind in ("crash", faults.JOIN):
+                self._wait_back(i)
+            if f.kind != LOST:
+                text = f"agent {i} out ({f.kind}) from step {k}" if ev.begin else f"agent {i} in again from step {k}"
+                self._record(ev.kind, k, i, f.kind, f"{text}: {f.describe(self.c.scenario.h)}")
+
+    def _begin(self, f: Fault, k: int) -> None:
+        i = f.agent
+        if f.kind == "freeze":
+            self._tell("freeze", i, k, f.end or 0)
+        elif f.kind == "crash":
+            assert self.processes is not None, "up refuses crashes of agents it did not start"
+            self._held_x[i] = self.c.agents[i].x
+            self.absent.add(i)
+            self.processes.kill_agent(i)
+            if f.end is not None:
+                self._restart(i, f.end)
+
+    def _restart(self, agent: int, step: int) -> None:
+        """A new process for crashed ``agent``, starting at ``step`` from its held state."""
+        assert self.processes is not None
+        self.c.reset_agent(agent)
+        self.processes.launch_agent(agent, step, self._held_x[agent])
+
+    def _wait_back(self, agent: int) -> None:
+        """Wait until the (new) process of ``agent`` is READY; it is present again."""
+        self.c.wait_for(f"agent {agent} to be ready to join",
+                        lambda: self.c.agents[agent].ready and self.c.agents[agent].alive, timeout=60.0)
+        self.absent.discard(agent)
+
+    # --- telling and recording ------------------------------------------------------------------------
+
+    def _tell(self, kind: str, agent: int, step: int, until: int = 0) -> None:
+        self.c.put("fault", pb.FaultCommand(sender=keys.ORCHESTRATOR_ID, step=step, time=step * self.c.scenario.h,
+                                            agent=agent, kind=kind, until_step=until))
+
+    def _record(self, event: str, step: int, agent: int, kind: str, text: str) -> None:
+        self.c.event(event, step, text)
+        self.events.append({"event": event, "agent": agent, "kind": kind, "step": step,
+                            "t": step * self.c.scenario.h})
+
+    def close(self) -> None:
+        self._sub.undeclare()
