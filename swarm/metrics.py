@@ -181,6 +181,7 @@ def follower_summary(
     out["S"]["reach_time"] = reach_time(t, traj.s[i], bands["sliding"])
     out["chattering"] = chattering(traj.u[i], t, window)
     out["consensus_reached"] = consensus_reached(t, err[:, 0], err[:, 1], bands["position"], hold)
+    out["out_at_end"] = traj.n_steps > 0 and not bool(np.isfinite(traj.z[i][-1]).all())  # a fault took it out
     return out
 
 
@@ -193,8 +194,9 @@ def _worst(values: Sequence[float | None], none_wins: bool) -> float | None:
 
 
 def swarm_summary(per_follower: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
-    """Swarm aggregate: the worst follower for each metric (a never-settled follower makes it ``None``)."""
-    rows = list(per_follower.values())
+    """Swarm aggregate: the worst follower for each metric (a never-settled follower makes it ``None``),
+    over the followers still in the swarm at the end (every follower if none is)."""
+    rows = [r for r in per_follower.values() if not r.get("out_at_end")] or list(per_follower.values())
     out: dict[str, Any] = {}
     for name in (*ERROR_NAMES, "position", "S"):
         keys = _STATS + (("reach_time",) if name == "S" else ())
@@ -223,8 +225,9 @@ def summarize(
         {"bands": {...}, "window": [t_a, t_b], "hold": s, "h": s, "duration": s, "n_steps": K,
          "followers": {"1": {"ex"|"ey"|"ev"|"ephi"|"position"|"S":
                                  {"settle_time", "steady_max", "rms", "iae"} (+ "reach_time" for S),
-                             "chattering": [per input], "consensus_reached": bool}, ...},
-         "swarm": same keys, worst follower}
+                             "chattering": [per input], "consensus_reached": bool,
+                             "out_at_end": bool (no state at the last step: a fault took it out)}, ...},
+         "swarm": same keys, worst follower of those not out at the end}
 
     ``position`` is ``max(|ex|, |ey|)`` and ``S`` the largest ``|S_i|`` component.
     """
@@ -290,7 +293,8 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
 def table_rows(summary: Mapping[str, Any]) -> list[list[str]]:
     """The cells of :func:`format_table`: one row per follower, then the swarm row."""
     rows = []
-    entries = [(f"{i}", f) for i, f in summary["followers"].items()] + [("swarm", summary["swarm"])]
+    entries = [(f"{i} (out)" if f.get("out_at_end") else f"{i}", f) for i, f in summary["followers"].items()]
+    entries.append(("swarm", summary["swarm"]))
     for label, entry in entries:
         cells = [label] + [_fmt(entry[sig][key]) for _, sig, key in TABLE_COLUMNS]
         cells += [_fmt(entry["chattering"], 3), _fmt(entry["consensus_reached"])]
