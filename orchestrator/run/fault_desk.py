@@ -130,7 +130,9 @@ class FaultDesk:
                 raise FaultError(f"--until {req.until:g}: t = {req.until:g} s has passed (applied at t = {k * h:g} s)")
             if kind == "crash" and self.processes is None:
                 raise FaultError(f"agent {agent}: cannot crash an agent this orchestrator did not start (up --join)")
-            self.c.planner.add_fault(Fault(agent, kind, k, end if end is None or end < self.c.planner.n_steps else None), k)
+            if end is not None and end >= self.c.planner.n_steps:
+                end = None  # back after the end: out to the end
+            self.c.planner.add_fault(Fault(agent, kind, k, end), k)
         except (FaultError, ValueError) as exc:
             self.c.event("rejected", k, f"fault request refused: {exc}")
 

@@ -1,0 +1,203 @@
+"""Robots that fail and join in a real swarm (router, recorder, one process per robot): scheduled
+crash, freeze, isolate and join bit-identical with the reference runner, an unplanned SIGKILL with
+``on_agent_loss = "continue"``, and ``python -m orchestrator fault`` on a running swarm."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import signal
+import subprocess
+import sys
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import tomli_w
+
+from orchestrator.record import recording
+from orchestrator.run import reference
+from swarm.faults import Fault
+from swarm.scenario import load
+from swarm.trajectory import Trajectory
+from tests.conftest import (
+    REPO,
+    assert_same,
+    kill_run,
+    no_orphans,
+    reference_of,
+    up,
+    up_background,
+    wait_for_pid,
+    wait_for_recorded_states,
+)
+
+pytestmark = pytest.mark.slow
+
+FOUR = tomllib.loads((REPO / "scenarios" / "four.toml").read_text())
+BAND = 0.05  # the position band of the paper's Fig. 3
+
+
+def scenario(tmp_path: Path, name: str, duration: float, formation: bool = False, **changes: Any) -> Path:
+    """The four-follower scenario as a file, ``duration`` long, with ``changes`` merged in."""
+    table = copy.deepcopy(FOUR)
+    table["run"]["duration"] = duration
+    if formation:
+        for follower, offset in zip(table["followers"], FOUR["variants"]["formation"]["followers"], strict=True):
+            follower.update(offset)
+    for key, value in changes.items():
+        if key == "run":
+            table["run"].update(value)
+        elif key.startswith("follower"):
+            table["followers"][int(key.removeprefix("follower")) - 1].update(value)
+        else:
+            table[key] = value
+    path = tmp_path / f"{name}.toml"
+    path.write_text(tomli_w.dumps(table))
+    return path
+
+
+def final_error(traj: Trajectory, agent: int, last: float = 0.5) -> float:
+    """The largest position error (to the formation offset) of ``agent`` over the last ``last`` s."""
+    e = traj.errors(agent)[-int(round(last / traj.h)):, :2]
+    assert np.isfinite(e).all(), f"agent {agent} has no state at the end"
+    return float(np.abs(e).max())
+
+
+def run_up(path: Path, run: str, out: Path, *flags: str) -> subprocess.CompletedProcess[str]:
+    res = up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures", *flags)
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans(run)
+    return res
+
+
+def test_a_scheduled_crash_leaves_the_others_converging_bit_identically(tmp_path: Path) -> None:
+    path = scenario(tmp_path, "crash", 5.0, run={"on_agent_loss": "continue"},
+                    faults=[{"at": 3.0, "agent": 4, "kind": "crash"}])
+    out = tmp_path / "crash"
+    res = run_up(path, "t-crash", out)
+    assert "out of the swarm: agent 4 crash 3-end s" in res.stdout
+    traj = Trajectory.from_csv(out / "trajectories.csv")
+    assert_same(traj, reference_of(out))
+    assert np.isnan(traj.x[4][3000:]).all() and np.isfinite(traj.x[4][:3000]).all()
+    assert all(final_error(traj, i) < BAND for i in (1, 2, 3))
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["faults"]["out"]["4"] == [{"kind": "crash", "from_step": 3000, "until_step": None, "from_s": 3.0,
+                                          "until_s": None}]
+    assert doc["followers"]["4"]["out_at_end"] and doc["swarm"]["consensus_reached"]
+    assert doc["topology"]["without_spanning_tree_s"] == 0.0
+    events = [(e.kind, e.step) for e in recording.events(out / "run.mcap") if e.sender == 65535 and e.kind == "fault"]
+    assert events == [("fault", 3000)]
+
+
+def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on(tmp_path: Path) -> None:
+    path = scenario(tmp_path, "lost", 8.0, run={"on_agent_loss": "continue"})
+    out, run = tmp_path / "lost", "t-lost"
+    proc = up_background("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures")
+    try:
+        pid = wait_for_pid(f"agents follower --id 4 --run {run}")
+        wait_for_recorded_states(out / "run.mcap", agents=5, steps=3000)  # about t = 3 s
+        os.kill(pid, signal.SIGKILL)
+        text, _ = proc.communicate(timeout=240)
+        no_orphans(run)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        kill_run(run)
+    assert proc.returncode == 0, text
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["outcome"] == "ok"
+    (lost,) = doc["faults"]["out"]["4"]
+    assert lost["kind"] == "lost" and lost["until_step"] is None and 3000 <= lost["from_step"] < 8000
+    assert all(not doc["faults"]["out"][str(i)] for i in range(4))
+    traj = Trajectory.from_csv(out / "trajectories.csv")
+    assert np.isnan(traj.x[4][lost["from_step"]:]).all()
+    assert all(final_error(traj, i) < BAND for i in (1, 2, 3))
+    assert f"agent 4 lost {lost['from_s']:g}-end s" in text
+    texts = [e.text for e in recording.events(out / "run.mcap") if e.kind == "fault"]
+    assert any("agent 4 lost" in t for t in texts), texts
+
+
+def test_a_follower_that_joins_takes_its_place_in_the_formation(tmp_path: Path) -> None:
+    path = scenario(tmp_path, "join", 5.0, formation=True, follower4={"join": 3.0})
+    out = tmp_path / "join"
+    run_up(path, "t-joins", out)
+    traj = Trajectory.from_csv(out / "trajectories.csv")
+    assert_same(traj, reference_of(out))
+    assert np.isnan(traj.x[4][:3000]).all()
+    assert np.array_equal(traj.x[4][3000], FOUR["followers"][3]["initial"])  # from its initial state at 3 s
+    assert abs(traj.errors(4)[3000, 1]) > 1.0  # far from its place when it joins
+    assert all(final_error(traj, i) < BAND for i in (1, 2, 3, 4))
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["faults"]["out"]["4"][0]["kind"] == "join" and doc["faults"]["out"]["4"][0]["until_s"] == 3.0
+    assert [e["event"] for e in doc["faults"]["events"]] == ["join"]
+
+
+def test_isolate_freeze_and_a_restart_with_until_are_bit_identical_with_delays(tmp_path: Path) -> None:
+    """Every kind that comes back, with 20 ms delay, jitter and loss (links wired early by 20 steps)."""
+    path = scenario(tmp_path, "back", 4.0, faults=[
+        {"at": 1.0, "agent": 2, "kind": "freeze", "until": 1.5},
+        {"at": 2.0, "agent": 4, "kind": "crash", "until": 3.0},
+        {"at": 2.5, "agent": 3, "kind": "isolate", "until": 3.5},
+        {"at": 0.5, "agent": 0, "kind": "isolate", "until": 0.7},
+    ])
+    out = tmp_path / "back"
+    run_up(path, "t-back", out, "--delay", "20ms", "--jitter", "5ms", "--loss", "0.05")
+    traj = Trajectory.from_csv(out / "trajectories.csv")
+    assert_same(traj, reference_of(out))
+    assert np.isnan(traj.x[2][1000:1500]).all() and np.isnan(traj.x[4][2000:3000]).all()
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["faults"]["out"]["3"] == [{"kind": "isolate", "from_step": 2500, "until_step": 3500, "from_s": 2.5,
+                                          "until_s": 3.5}]
+    assert doc["topology"]["without_spanning_tree_s"] == pytest.approx(0.2)  # while the leader was isolated
+    restarted = sorted(p.name for p in (out / "logs").glob("agent4*.log"))
+    assert restarted == ["agent4.1.log", "agent4.log"]
+
+
+def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
+    path = scenario(tmp_path, "live", 8.0)
+    out, run = tmp_path / "live", "t-livef"
+    proc = up_background("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures")
+    try:
+        wait_for_pid(f"agents follower --id 4 --run {run}")
+        router = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
+                                capture_output=True).stdout
+        endpoint = next(w for w in router.split() if w.startswith("tls/"))
+        wait_for_recorded_states(out / "run.mcap", agents=5, steps=100)
+        ask = [sys.executable, "-m", "orchestrator", "fault", "--run", run, "--connect", endpoint,
+               "--credentials", str(out / "secrets")]
+        for flags in (["--agent", "2", "--kind", "freeze", "--until", "7.0"], ["--agent", "9", "--kind", "crash"]):
+            asked = subprocess.run([*ask, *flags], cwd=REPO, text=True, capture_output=True, timeout=60)
+            assert asked.returncode == 0, asked.stdout + asked.stderr
+        text, _ = proc.communicate(timeout=240)
+        no_orphans(run)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        kill_run(run)
+    assert proc.returncode == 0, text
+    doc = json.loads((out / "metrics.json").read_text())
+    (frozen,) = doc["faults"]["out"]["2"]
+    assert frozen["kind"] == "freeze" and 0 < frozen["from_step"] < 7000 and frozen["until_step"] == 7000
+    refused = [e.text for e in recording.events(out / "run.mcap") if e.kind == "rejected" and e.sender == 65535]
+    assert any("agent 9: no such agent" in t for t in refused), refused
+    # Applied at a window boundary as a fault from there: the reference with that fault is the same run.
+    sc = load(out / "scenario.toml")
+    applied = tuple(Fault(int(a), o["kind"], o["from_step"], o["until_step"])
+                    for a, spans in doc["faults"]["out"].items() for o in spans)
+    assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference.run(replace(sc, faults=applied)).trajectory)
+
+
+def test_bad_fault_requests_and_runs_that_cannot_apply_faults(tmp_path: Path) -> None:
+    ask = [sys.executable, "-m", "orchestrator", "fault", "--run", "nobody", "--connect", "tcp/127.0.0.1:9"]
+    for flags, problem in ((["--agent", "1"], "--kind crash|freeze|isolate is needed"),
+                           (["--agent", "1", "--recover", "--until", "3"], "--recover and --until: give one")):
+        res = subprocess.run([*ask, *flags], cwd=REPO, text=True, capture_output=True, timeout=60)
+        assert res.returncode == 2 and problem in res.stderr, res.stderr
+    path = scenario(tmp_path, "rt", 1.0, faults=[{"at": 0.5, "agent": 1, "kind": "freeze"}])
+    res = up("--scenario", str(path), "--clock", "realtime", "--out", str(tmp_path / "rt"), "--no-figures")
+    assert res.returncode == 2 and "need the lockstep clock" in res.stderr, res.stderr
