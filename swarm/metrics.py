@@ -181,7 +181,8 @@ def follower_summary(
     out["S"]["reach_time"] = reach_time(t, traj.s[i], bands["sliding"])
     out["chattering"] = chattering(traj.u[i], t, window)
     out["consensus_reached"] = consensus_reached(t, err[:, 0], err[:, 1], bands["position"], hold)
-    out["out_at_end"] = traj.n_steps > 0 and not bool(np.isfinite(traj.z[i][-1]).all())  # a fault took it out
+    x = traj.x[i]
+    out["out_at_end"] = bool(np.isfinite(x).all(axis=1).any() and not np.isfinite(x[-1]).all())  # a fault took it out
     return out
 
 

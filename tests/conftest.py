@@ -5,12 +5,13 @@ completion or in the background), find and kill the processes of a run, wait for
 from __future__ import annotations
 
 import contextlib
+import copy
 import os
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -100,6 +101,33 @@ def rk4(f: Callable[[Sequence[float], float], Sequence[float]], x: Sequence[floa
     k4 = f(tuple(a + h * b for a, b in zip(x, k3, strict=True)), t + h)
     return tuple(a + h / 6.0 * (b + 2 * c + 2 * d + e)
                  for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True))
+
+
+def changed_table(table: dict[str, Any], **changes: Any) -> dict[str, Any]:
+    """A deep copy of a scenario table with ``changes``: ``run={...}`` updates ``[run]``,
+    ``followerN={...}`` updates the N-th ``[[followers]]`` table, any other key replaces that table."""
+    out = copy.deepcopy(table)
+    for key, value in changes.items():
+        if key == "run":
+            out["run"].update(value)
+        elif key.startswith("follower"):
+            out["followers"][int(key.removeprefix("follower")) - 1].update(value)
+        else:
+            out[key] = value
+    return out
+
+
+@contextlib.contextmanager
+def background_up(*args: str) -> Iterator[subprocess.Popen[str]]:
+    """``up ARGS`` in the background; killed (and its run's processes with it) if still running at the end."""
+    run = args[args.index("--run") + 1]
+    proc = up_background(*args)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        kill_run(run)
 
 
 def reference_of(out_dir: Path) -> Trajectory:

@@ -4,7 +4,6 @@ held state, and the agent's late-start flags."""
 
 from __future__ import annotations
 
-import copy
 import math
 import tomllib
 from pathlib import Path
@@ -18,22 +17,14 @@ from orchestrator.run import reference
 from swarm import faults, rewiring
 from swarm.faults import Fault, FaultError
 from swarm.scenario import ScenarioError, from_dict
+from tests.conftest import changed_table
 
 FOUR = tomllib.loads((Path(__file__).resolve().parent.parent / "scenarios" / "four.toml").read_text())
 
 
 def four(**changes: Any) -> dict[str, Any]:
-    """The four-follower scenario table, 2 s long, with ``changes`` merged into it."""
-    table = copy.deepcopy(FOUR)
-    table["run"]["duration"] = 2.0
-    for key, value in changes.items():
-        if key == "run":
-            table["run"].update(value)
-        elif key.startswith("follower"):
-            table["followers"][int(key.removeprefix("follower")) - 1].update(value)
-        else:
-            table[key] = value
-    return table
+    """The four-follower scenario table, 2 s long, with ``changes`` (:func:`changed_table`)."""
+    return changed_table(changed_table(FOUR, run={"duration": 2.0}), **changes)
 
 
 def fails(table: dict[str, Any]) -> str:

@@ -4,7 +4,6 @@ crash, freeze, isolate and join bit-identical with the reference runner, an unpl
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import signal
@@ -24,17 +23,8 @@ from orchestrator.run import reference
 from swarm.faults import Fault
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
-from tests.conftest import (
-    REPO,
-    assert_same,
-    kill_run,
-    no_orphans,
-    reference_of,
-    up,
-    up_background,
-    wait_for_pid,
-    wait_for_recorded_states,
-)
+from tests import conftest
+from tests.conftest import REPO, assert_same, background_up, changed_table, no_orphans, reference_of, up
 
 pytestmark = pytest.mark.slow
 
@@ -44,18 +34,11 @@ BAND = 0.05  # the position band of the paper's Fig. 3
 
 def scenario(tmp_path: Path, name: str, duration: float, formation: bool = False, **changes: Any) -> Path:
     """The four-follower scenario as a file, ``duration`` long, with ``changes`` merged in."""
-    table = copy.deepcopy(FOUR)
-    table["run"]["duration"] = duration
+    table = changed_table(FOUR, run={"duration": duration})
     if formation:
         for follower, offset in zip(table["followers"], FOUR["variants"]["formation"]["followers"], strict=True):
             follower.update(offset)
-    for key, value in changes.items():
-        if key == "run":
-            table["run"].update(value)
-        elif key.startswith("follower"):
-            table["followers"][int(key.removeprefix("follower")) - 1].update(value)
-        else:
-            table[key] = value
+    table = changed_table(table, **changes)
     path = tmp_path / f"{name}.toml"
     path.write_text(tomli_w.dumps(table))
     return path
@@ -97,17 +80,12 @@ def test_a_scheduled_crash_leaves_the_others_converging_bit_identically(tmp_path
 def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on(tmp_path: Path) -> None:
     path = scenario(tmp_path, "lost", 8.0, run={"on_agent_loss": "continue"})
     out, run = tmp_path / "lost", "t-lost"
-    proc = up_background("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures")
-    try:
-        pid = wait_for_pid(f"agents follower --id 4 --run {run}")
-        wait_for_recorded_states(out / "run.mcap", agents=5, steps=3000)  # about t = 3 s
+    with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
+        pid = conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
+        conftest.wait_for_recorded_states(out / "run.mcap", agents=5, steps=3000)  # about t = 3 s
         os.kill(pid, signal.SIGKILL)
         text, _ = proc.communicate(timeout=240)
         no_orphans(run)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        kill_run(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["outcome"] == "ok"
@@ -161,13 +139,12 @@ def test_isolate_freeze_and_a_restart_with_until_are_bit_identical_with_delays(t
 def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
     path = scenario(tmp_path, "live", 8.0)
     out, run = tmp_path / "live", "t-livef"
-    proc = up_background("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures")
-    try:
-        wait_for_pid(f"agents follower --id 4 --run {run}")
+    with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
+        conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
         router = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
                                 capture_output=True).stdout
         endpoint = next(w for w in router.split() if w.startswith("tls/"))
-        wait_for_recorded_states(out / "run.mcap", agents=5, steps=100)
+        conftest.wait_for_recorded_states(out / "run.mcap", agents=5, steps=100)
         ask = [sys.executable, "-m", "orchestrator", "fault", "--run", run, "--connect", endpoint,
                "--credentials", str(out / "secrets")]
         for flags in (["--agent", "2", "--kind", "freeze", "--until", "7.0"], ["--agent", "9", "--kind", "crash"]):
@@ -175,10 +152,6 @@ def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
             assert asked.returncode == 0, asked.stdout + asked.stderr
         text, _ = proc.communicate(timeout=240)
         no_orphans(run)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        kill_run(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     (frozen,) = doc["faults"]["out"]["2"]

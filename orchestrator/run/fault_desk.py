@@ -21,17 +21,15 @@ a fault that begins there.
 from __future__ import annotations
 
 import queue
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Protocol
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Protocol
 
 import zenoh
 
-from swarm import faults, keys, wire
+from swarm import faults, keys, rewiring, wire
 from swarm.faults import Fault, FaultError, FaultEvent
 from swarm.proto import swarm_pb2 as pb
-
-if TYPE_CHECKING:
-    from orchestrator.run.conductor import Conductor
+from swarm.scenario import Scenario
 
 LOST = "lost"  # the kind of a fault nobody planned (the process died)
 
@@ -44,10 +42,42 @@ class AgentProcesses(Protocol):
     def kill_agent(self, agent_id: int) -> None: ...
 
 
+class AgentView(Protocol):
+    """What the conductor knows of one agent (``conductor.AgentState``)."""
+
+    ready: bool
+    alive: bool
+    x: tuple[float, ...]
+
+
+class ConductorView(Protocol):
+    """What the desk uses of the :class:`orchestrator.run.conductor.Conductor` it works for."""
+
+    session: zenoh.Session
+    run: str
+    scenario: Scenario
+    n_agents: int
+    progress_step: int
+
+    @property
+    def planner(self) -> rewiring.Planner: ...
+
+    @property
+    def agents(self) -> Mapping[int, AgentView]: ...
+
+    def put(self, what: str, msg: object) -> None: ...
+
+    def event(self, kind: str, step: int, text: str) -> None: ...
+
+    def reset_agent(self, agent: int) -> None: ...
+
+    def wait_for(self, what: str, done: Callable[[], bool], timeout: float | None = None) -> None: ...
+
+
 class FaultDesk:
     """The faults of one conducted run."""
 
-    def __init__(self, conductor: Conductor) -> None:
+    def __init__(self, conductor: ConductorView) -> None:
         self.c = conductor
         self.processes: AgentProcesses | None = None  # None: the agents are not ours (up --join)
         self.absent: set[int] = set()  # agents without a process now (crashed, lost)
