@@ -91,7 +91,7 @@ def _receive(node: AgentNode, k: int) -> None:
         target = need if need > buf.start else buf.start
         if buf.last_pushed >= target:
             continue
-        handler = node.subs[j].handler
+        handler = node.handlers[j]
         while buf.last_pushed < target:
             try:
                 sample = handler.recv()

@@ -37,6 +37,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import zenoh
 
@@ -56,6 +57,7 @@ from swarm.scenario import Scenario
 LEADER_BATCH = 50  # lockstep: states per message of the leader (it waits for nobody)
 CTL_POLL = 0.05  # s between control-plane checks while held
 READY_REPEAT = 0.5  # s between READY announcements while waiting to be wired
+SYNC_TIMEOUT = 5.0  # s for a new neighbour to answer its ping (_sync_with)
 
 
 class Stopped(Exception):
@@ -99,6 +101,8 @@ class AgentNode:
         self.k = 0  # the step being computed
         self.finished = False  # every step of the run computed
         self.subs: dict[int, zenoh.Subscriber] = {}
+        self.handlers: dict[int, Any] = {}  # each subscription's channel, taken once (see _lost)
+        self._subs_lock = threading.Lock()  # undeclaring: the loop's thread and _lost's
         self.admission = Admission(run, zid_of_role or (lambda role: zid_of(role, run)), len(self.robot.z))
         self.misses = 0
         self.telemetry = TelemetryBuffer(agent_id, scenario.h)
@@ -147,9 +151,10 @@ class AgentNode:
         if sub is not None and self.clock == "lockstep":
             threading.Thread(target=self._undeclare, args=(sub,), daemon=True, name=f"lost-{j}").start()
 
-    @staticmethod
-    def _undeclare(sub: zenoh.Subscriber) -> None:
-        with contextlib.suppress(zenoh.ZError):
+    def _undeclare(self, sub: zenoh.Subscriber) -> None:
+        """Undeclare ``sub`` (a lost neighbour's may have been undeclared by :meth:`_lost` already);
+        the loop only ever uses the subscription's channel (:attr:`handlers`), never ``sub`` itself."""
+        with self._subs_lock, contextlib.suppress(zenoh.ZError):
             sub.undeclare()
 
     def drop_lost(self, j: int, k: int) -> None:
@@ -158,6 +163,7 @@ class AgentNode:
         self.row = [(i, w) for i, w in self.row if i != j]
         self.pending = [(s, [(i, w) for i, w in row if i != j], g) for s, row, g in self.pending]
         self.inbox.unwire([i for i in self.inbox.links if i != j])
+        self.handlers.pop(j, None)
         sub = self.subs.pop(j, None)
         if sub is not None:
             self._undeclare(sub)
@@ -176,9 +182,16 @@ class AgentNode:
         a query sent after the subscription was declared, ``j`` has the declaration too and will
         not filter out its next samples (with a router as with a full mesh of peers).
         """
-        for reply in self.session.get(keys.ping(self.run, j), timeout=5.0):
-            if reply.ok is not None:
+        deadline = time.monotonic() + SYNC_TIMEOUT
+        while True:  # a query with nobody to answer it ends at once: ask again until the deadline
+            for reply in self.session.get(keys.ping(self.run, j), timeout=SYNC_TIMEOUT):
+                if reply.ok is not None:
+                    return
+            if j in self.lost:  # it died, and the run goes on without it (on_agent_loss = "continue")
                 return
+            if time.monotonic() > deadline:
+                break
+            time.sleep(CTL_POLL)
         raise AgentFault(f"agent {self.id}: neighbour agent {j} does not answer (is it running?)")
 
     def _handle_ctl(self, msg: object) -> None:
@@ -224,6 +237,7 @@ class AgentNode:
         added = self.inbox.wire([j for j, _ in row], start=hold)
         for j in added:
             self.subs[j] = self.session.declare_subscriber(keys.state(self.run, j), zenoh.handlers.FifoChannel(4096))
+            self.handlers[j] = self.subs[j].handler
             self.event("subscribe", hold, f"epoch {msg.epoch}: subscribed to agent {j}", [j])
         self.wired = sorted(self.inbox.links)
         for j in added:
@@ -262,7 +276,8 @@ class AgentNode:
             _, row, sigma = self.pending.pop(0)
             self.row, self.sigma = row, sigma
             for j in self.inbox.unwire([j for j, _ in row]):
-                self.subs.pop(j).undeclare()
+                self.handlers.pop(j, None)
+                self._undeclare(self.subs.pop(j))
                 self.event("unsubscribe", k, f"unsubscribed from agent {j}", [j])
             self.wired = sorted(self.inbox.links)
 
@@ -349,7 +364,8 @@ class AgentNode:
 
     def close(self) -> None:
         for sub in self.subs.values():
-            sub.undeclare()
+            self._undeclare(sub)
+        self.handlers.clear()
         self.subs.clear()
         self._ctl_sub.undeclare()
         self._ping.undeclare()

@@ -41,8 +41,8 @@ def run_realtime(node: AgentNode) -> None:
         prof.lap("control")
         node.publish_state(k)
         now = time.time()
-        for j, sub in list(node.subs.items()):
-            while (sample := sub.handler.try_recv()) is not None:
+        for j, handler in list(node.handlers.items()):
+            while (sample := handler.try_recv()) is not None:
                 prof.received += 1
                 for m, z in node.accept(j, sample, None):
                     node.inbox.arrive(j, m, z, now)

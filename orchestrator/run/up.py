@@ -143,7 +143,8 @@ class SwarmRun:
                 tail = child.tail(1 if child.name in ("recorder", "router") else 3)
                 agent = child.name.removeprefix("agent").split(".")[0]
                 if agent.isdigit() and self.conductor is not None and self.conductor.tolerates_loss(int(agent)):
-                    continue  # on_agent_loss = "continue": the conductor takes it out (liveliness)
+                    self.conductor.faults.lose(int(agent))  # on_agent_loss = "continue": taken out (no-op if planned)
+                    continue
                 raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
                                [int(agent)] if agent.isdigit() else [])
 
