@@ -76,6 +76,21 @@ def wait_for_recorded_states(record: Path, agents: int, steps: int = 1, timeout:
     raise AssertionError(f"{record}: fewer than {steps} state samples of {agents} agents within {timeout} s")
 
 
+def wait_for_recorded_event(record: Path, kind: str, text: str, timeout: float = 120.0) -> None:
+    """Wait until the recording (or its ``.part``) holds an Event of ``kind`` whose text has ``text``."""
+    from orchestrator.record import recording
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if any(e.kind == kind and text in e.text for e in recording.events(record)):
+                return
+        except FileNotFoundError:
+            pass
+        time.sleep(0.2)
+    raise AssertionError(f"{record}: no {kind} event with {text!r} within {timeout} s")
+
+
 def no_orphans(run: str, within: float = 3.0) -> None:
     """Assert that no process of ``run`` is left ``within`` seconds from now (and kill any that is)."""
     deadline = time.monotonic() + within

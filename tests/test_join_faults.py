@@ -147,15 +147,25 @@ def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
         conftest.wait_for_recorded_states(out / "run.mcap", agents=5, steps=100)
         ask = [sys.executable, "-m", "orchestrator", "fault", "--run", run, "--connect", endpoint,
                "--credentials", str(out / "secrets")]
-        for flags in (["--agent", "2", "--kind", "freeze", "--until", "7.0"], ["--agent", "9", "--kind", "crash"]):
+
+        def request(*flags: str) -> None:
             asked = subprocess.run([*ask, *flags], cwd=REPO, text=True, capture_output=True, timeout=60)
             assert asked.returncode == 0, asked.stdout + asked.stderr
+
+        request("--agent", "2", "--kind", "freeze", "--until", "7.0")
+        request("--agent", "9", "--kind", "crash")
+        request("--agent", "4", "--kind", "crash")
+        conftest.wait_for_recorded_event(out / "run.mcap", "fault", "agent 4 out (crash)")
+        request("--agent", "4", "--recover")  # a new process, from the state it had
         text, _ = proc.communicate(timeout=240)
         no_orphans(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     (frozen,) = doc["faults"]["out"]["2"]
     assert frozen["kind"] == "freeze" and 0 < frozen["from_step"] < 7000 and frozen["until_step"] == 7000
+    (crashed,) = doc["faults"]["out"]["4"]
+    assert crashed["kind"] == "crash" and crashed["from_step"] < crashed["until_step"] < 8000
+    assert (out / "logs" / "agent4.1.log").exists()  # restarted
     refused = [e.text for e in recording.events(out / "run.mcap") if e.kind == "rejected" and e.sender == 65535]
     assert any("agent 9: no such agent" in t for t in refused), refused
     # Applied at a window boundary as a fault from there: the reference with that fault is the same run.
