@@ -62,7 +62,7 @@ def test_a_scheduled_crash_leaves_the_others_converging_bit_identically(tmp_path
     path = scenario(tmp_path, "crash", 5.0, run={"on_agent_loss": "continue"},
                     faults=[{"at": 3.0, "agent": 4, "kind": "crash"}])
     out = tmp_path / "crash"
-    res = run_up(path, "t-crash", out)
+    res = run_up(path, "tf-crash", out)
     assert "out of the swarm: agent 4 crash 3-end s" in res.stdout
     traj = Trajectory.from_csv(out / "trajectories.csv")
     assert_same(traj, reference_of(out))
@@ -79,7 +79,7 @@ def test_a_scheduled_crash_leaves_the_others_converging_bit_identically(tmp_path
 
 def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on(tmp_path: Path) -> None:
     path = scenario(tmp_path, "lost", 8.0, run={"on_agent_loss": "continue"})
-    out, run = tmp_path / "lost", "t-lost"
+    out, run = tmp_path / "lost", "tf-lost"
     with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
         pid = conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
         conftest.wait_for_recorded_states(out / "run.mcap", agents=5, steps=3000)  # about t = 3 s
@@ -103,7 +103,7 @@ def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on
 def test_a_follower_that_joins_takes_its_place_in_the_formation(tmp_path: Path) -> None:
     path = scenario(tmp_path, "join", 5.0, formation=True, follower4={"join": 3.0})
     out = tmp_path / "join"
-    run_up(path, "t-joins", out)
+    run_up(path, "tf-join", out)
     traj = Trajectory.from_csv(out / "trajectories.csv")
     assert_same(traj, reference_of(out))
     assert np.isnan(traj.x[4][:3000]).all()
@@ -124,7 +124,7 @@ def test_isolate_freeze_and_a_restart_with_until_are_bit_identical_with_delays(t
         {"at": 0.5, "agent": 0, "kind": "isolate", "until": 0.7},
     ])
     out = tmp_path / "back"
-    run_up(path, "t-back", out, "--delay", "20ms", "--jitter", "5ms", "--loss", "0.05")
+    run_up(path, "tf-back", out, "--delay", "20ms", "--jitter", "5ms", "--loss", "0.05")
     traj = Trajectory.from_csv(out / "trajectories.csv")
     assert_same(traj, reference_of(out))
     assert np.isnan(traj.x[2][1000:1500]).all() and np.isnan(traj.x[4][2000:3000]).all()
@@ -138,7 +138,7 @@ def test_isolate_freeze_and_a_restart_with_until_are_bit_identical_with_delays(t
 
 def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
     path = scenario(tmp_path, "live", 8.0)
-    out, run = tmp_path / "live", "t-livef"
+    out, run = tmp_path / "live", "tf-live"
     with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
         conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
         router = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
