@@ -18,9 +18,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from plant_fmu import resolve_fmu
+from plant_fmu.check import check_plant
 from plant_fmu.stepper import FmuPlant
-from swarm.control import CONTROLLERS, Controller, ControlOutput, Neighbour, SelfState
+from swarm.control import Controller, ControlOutput, Neighbour, SelfState, plugins
 from swarm.scenario import AgentSpec, Scenario, to_consensus
 
 
@@ -46,7 +46,8 @@ class StepRecord:
 
 def open_plant(agent: AgentSpec, instance: str | None = None, start_time: float = 0.0,
                initial: Sequence[float] | None = None) -> FmuPlant:
-    """An FMU instance for ``agent`` with its initial state set through the FMU's parameters.
+    """An FMU instance for ``agent`` with its initial state set through the FMU's parameters (the FMU is
+    first checked against the plant declaration, :func:`plant_fmu.check.check_plant`).
 
     A robot that starts late (a join, a restart after a crash) or goes on after a freeze gets an
     instance started at ``start_time`` from ``initial`` (its held state; default the scenario's):
@@ -56,7 +57,7 @@ def open_plant(agent: AgentSpec, instance: str | None = None, start_time: float 
     params: dict[str, float] = dict(spec.parameters)
     params.update(zip(spec.initial_parameters, agent.initial if initial is None else initial, strict=True))
     return FmuPlant(
-        resolve_fmu(spec.fmu),
+        check_plant(spec),
         instance or f"agent{agent.id}",
         inputs=(*spec.control_inputs, *spec.disturbance_inputs),
         outputs=spec.outputs,
@@ -66,7 +67,8 @@ def open_plant(agent: AgentSpec, instance: str | None = None, start_time: float 
 
 
 def make_controller(scenario: Scenario, agent: AgentSpec) -> Controller:
-    cls = CONTROLLERS[scenario.controller.kind]
+    """The follower's controller: a built-in kind, an installed one or the user's own (:mod:`swarm.control.plugins`)."""
+    cls = plugins.resolve(scenario.controller.kind).cls
     params: Mapping[str, Any] = scenario.controller.params
     return cls(params, agent.plant.model)
 
@@ -90,6 +92,20 @@ class Robot:
         self._own_history: deque[tuple[float, ...]] = deque([self.z], maxlen=self._self_delay + 1)
         m = len(self.spec.plant.control_inputs)
         self._nan = tuple(math.nan for _ in range(m))
+        self._output_checked = False
+
+    def _check_output(self, out: object) -> None:
+        """A controller's first output has the sizes the plant and the telemetry need (a user's may not)."""
+        where = f"agent {self.id} ({self.spec.role}): controller {type(self.controller).__name__}"
+        if not isinstance(out, ControlOutput):
+            raise AgentFault(f"{where} returned a {type(out).__name__}, not a ControlOutput")
+        m = len(self._nan)
+        sizes = {"u": len(out.u), "s": len(out.s), "v": len(out.v), "gain": len(out.gain) or m}
+        wrong = [f"{name} has {n} entries" for name, n in sizes.items() if n != m]
+        if wrong:
+            raise AgentFault(f"{where}: {', '.join(wrong)}; the plant has {m} control inputs (u, s, v and gain "
+                             "must have one entry each)")
+        self._output_checked = True
 
     def _check(self, k: int, x: Sequence[float]) -> None:
         if not all(math.isfinite(v) for v in x):
@@ -105,7 +121,13 @@ class Robot:
         else:
             z_seen = self._own_history[0] if self._self_delay else z
             me = SelfState(self.id, x, z_seen, self.spec.offset, self._d_bound)
-            out = self.controller(t, me, neighbours)
+            try:
+                out = self.controller(t, me, neighbours)
+            except Exception as exc:  # a user's controller may fail in any way: name it, the agent and the step
+                raise AgentFault(f"agent {self.id} ({self.spec.role}): controller {type(self.controller).__name__} "
+                                 f"failed at step {k}: {type(exc).__name__}: {exc}") from exc
+            if not self._output_checked:
+                self._check_output(out)
             u = out.u
         d = tuple(sig(t) for sig in self.spec.disturbance)
         x_next = self.plant.step(t, self.h, (*u, *d))

@@ -22,6 +22,7 @@ import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +30,9 @@ import numpy as np
 
 from swarm import faults as faults_mod
 from swarm import graphs as graphs_mod
+from swarm import scenario_paths, wmr
 from swarm import schedule as schedule_mod
-from swarm import wmr
-from swarm.control import CONTROLLERS  # the registry of controller kinds
+from swarm.control import plugins
 from swarm.faults import Fault
 from swarm.graphs import Graph, GraphError
 from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
@@ -54,9 +55,10 @@ class ScenarioError(ValueError):
 class PlantSpec:
     """How an agent's body maps onto an FMI 2.0 co-simulation FMU.
 
-    ``fmu`` is ``builtin:NAME`` (built by ``plant_fmu``) or a path to any ``.fmu``.
-    ``model`` tells how plant outputs map to the consensus coordinates ``z``: ``wmr``
-    (eq. 31, outputs px, py, v, phi) or ``integrator`` (outputs are ``z`` already).
+    ``fmu`` is ``builtin:NAME`` (built by ``plant_fmu``) or a path to any ``.fmu`` (made absolute;
+    relative to the scenario file). ``model`` tells how plant outputs map to the consensus coordinates
+    ``z``: ``wmr`` (eq. 31, outputs px, py, v, phi) or ``integrator`` (outputs are ``z`` already).
+    ``validate``: a foreign FMU must pass ``fmpy.validation.validate_fmu`` (``plant_fmu.check``).
     """
 
     name: str
@@ -67,6 +69,7 @@ class PlantSpec:
     outputs: tuple[str, ...]
     initial_parameters: tuple[str, ...]
     parameters: Mapping[str, float] = field(default_factory=dict)
+    validate: bool = True
 
 
 BUILTIN_PLANTS: dict[str, PlantSpec] = {
@@ -139,8 +142,12 @@ class AgentSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
+    """``kind`` as resolved by :mod:`swarm.control.plugins` (a user file's path made absolute),
+    the parameters, and ``source_digest``: the digest of a user controller's file (``None``: built in)."""
+
     kind: str
     params: Mapping[str, Any]
+    source_digest: str | None = None
 
 
 @dataclass(frozen=True)
@@ -182,10 +189,16 @@ class Scenario:
         """A short hash of what the run computes (the table without variants, clock and rtf).
 
         Agents report it when ready, so an orchestrator joining running agents can tell that
-        they all run the same scenario as itself.
+        they all run the same scenario as itself. A user controller file and plant FMUs count by
+        their content, not their path (:func:`swarm.scenario_paths.portable`).
         """
+        return self._fingerprint
+
+    @cached_property
+    def _fingerprint(self) -> str:
         table = {k: v for k, v in self.raw.items() if k not in ("variants", "selected_variants")}
         table["run"] = {k: v for k, v in dict(table.get("run", {})).items() if k not in ("clock", "rtf")}
+        table = scenario_paths.portable(table, self.controller.source_digest)
         text = json.dumps(table, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -395,8 +408,18 @@ def _plants(ctx: _Ctx, data: Mapping[str, Any]) -> dict[str, PlantSpec]:
         if model not in ("wmr", "integrator"):
             raise ctx.fail(f"{w}model", "must be 'wmr' or 'integrator'", model)
         params = {k: ctx.as_number(v, f"{w}parameters.{k}") for k, v in ctx.table(spec, "parameters", w, False).items()}
-        plants[name] = PlantSpec(name, ctx.string(spec, "fmu", w), model, names("control_inputs"),
-                                 names("disturbance_inputs"), names("outputs"), names("initial_parameters"), params)
+        validate = spec.get("validate", True)
+        if not isinstance(validate, bool):
+            raise ctx.fail(f"{w}validate", "must be true or false", validate)
+        plant = PlantSpec(name, ctx.string(spec, "fmu", w), model, names("control_inputs"), names("disturbance_inputs"),
+                          names("outputs"), names("initial_parameters"), params, validate)
+        if model == "wmr" and (len(plant.outputs) != 4 or len(plant.control_inputs) != 2):
+            raise ctx.fail(f"plants.{name}", "model 'wmr' needs 4 outputs (px, py, v, phi in that order) and 2 "
+                           f"control_inputs (ua, uw), has {len(plant.outputs)} and {len(plant.control_inputs)}")
+        if len(plant.initial_parameters) != len(plant.outputs):
+            raise ctx.fail(f"{w}initial_parameters", f"must name one parameter per output ({len(plant.outputs)}), "
+                           f"has {len(plant.initial_parameters)}", list(plant.initial_parameters))
+        plants[name] = plant
     return plants
 
 
@@ -617,9 +640,16 @@ def _radio(ctx: _Ctx, data: Mapping[str, Any], h: float) -> RadioSpec | None:
     return radio
 
 
-def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a parsed scenario table (variants already applied)."""
+def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_controller: bool = True) -> Scenario:
+    """Validate a parsed scenario table (variants already applied).
+
+    File paths still relative here (the scenario's own were anchored to its folder by :func:`load`)
+    are taken relative to the working directory; the scenario's ``raw`` table holds them absolute.
+    ``load_controller=False`` takes ``controller.kind`` as it is, without loading (or checking) the class:
+    for looking at a recorded run, whose controller file may be gone.
+    """
     ctx = _Ctx(source)
+    data = scenario_paths.anchor(data, Path.cwd())
     unknown = sorted(set(data) - TOP_LEVEL_KEYS)
     if unknown:
         raise ctx.fail(unknown[0], f"unknown table or key; known: {', '.join(sorted(TOP_LEVEL_KEYS - INTERNAL_KEYS))}")
@@ -664,13 +694,19 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
 
     ctrl = ctx.table(data, "controller", "")
     kind = ctx.string(ctrl, "kind", "controller.")
-    if kind not in CONTROLLERS:
-        raise ctx.fail("controller.kind", f"unknown controller; known: {', '.join(sorted(CONTROLLERS))}", kind)
     params = {k: v for k, v in ctrl.items() if k != "kind"}
-    try:
-        CONTROLLERS[kind].validate(params)
-    except ValueError as exc:
-        raise ctx.fail("controller", str(exc)) from None
+    digest = None
+    if load_controller:
+        try:
+            ref = plugins.resolve(kind)
+        except plugins.PluginError as exc:
+            raise ctx.fail("controller.kind", str(exc), kind) from None
+        try:
+            plugins.validate(ref, params)
+        except ValueError as exc:
+            raise ctx.fail("controller", str(exc)) from None
+        kind = ref.kind
+        digest = scenario_paths.file_digest(ref.source) if ref.source is not None else None
 
     network = _network(ctx, data, len(agents), h)
     return Scenario(
@@ -682,7 +718,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
         agents=agents,
         graphs=graph_set,
         schedule=schedule,
-        controller=ControllerSpec(kind, params),
+        controller=ControllerSpec(kind, params, digest),
         network=network,
         clock=clock,
         rtf=rtf,
@@ -705,5 +741,6 @@ def load(path: str | Path, variants: list[str] | None = None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
-    scenario = from_dict(apply_variants(data, variants or [], source), source)
+    table = scenario_paths.anchor(apply_variants(data, variants or [], source), path.resolve().parent)
+    scenario = from_dict(table, source)
     return replace(scenario, source=str(path))
