@@ -21,6 +21,11 @@ sample per link (zero-order hold), step, sleep to the next deadline; misses are 
 The loops are :mod:`agents.lockstep` and :mod:`agents.realtime`; the process around them
 (watchdog, SIGTERM, exit code) is :mod:`agents.serve`. This module is the I/O they share.
 
+Faults (:mod:`swarm.faults`): a robot that starts late (``start_step``, ``initial``) skips the
+wait for every peer; ``FaultCommand`` on ``ctl/fault`` freezes it (the loop holds still, see
+:func:`agents.lockstep.hold_still`) or tells it that a neighbour is lost (:meth:`AgentNode._lost`
+wakes a receive blocked on it); out of the graph comes as a normal ``Topology``.
+
 Robustness: every control message and state sample passes :mod:`agents.admission` (decoded,
 from the right sender and session, in sequence) before anything acts on it; a rejected one is
 counted per key and reason, recorded as a ``rejected`` Event and dropped; a NaN state or an FMU

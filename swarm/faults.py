@@ -11,7 +11,9 @@ What the agent itself does while out depends on the kind:
 ``crash``    the orchestrator kills its process; with ``end``, a new process joins at ``end`` from the
              held state (a fresh controller);
 ``join``     a follower that starts late: out from 0 until ``end``, then a new process from the
-             scenario's initial state.
+             scenario's initial state;
+``lost``     nobody planned it: the agent's process died (``run.on_agent_loss = "continue"``); out
+             from the hold after the loss to the end.
 
 The scenario's ``[[faults]]`` tables and the followers' ``join`` field are parsed here
 (:func:`parse`); the run-time planner and the reference runner read :attr:`Scenario.faults`.
@@ -29,6 +31,7 @@ from swarm.graphs import Graph
 
 KINDS = ("crash", "freeze", "isolate")  # what a [[faults]] table may name
 JOIN = "join"
+LOST = "lost"
 LOSS_POLICIES = ("stop", "continue")
 _FAULT_KEYS = frozenset({"at", "agent", "kind", "until"})
 
@@ -38,7 +41,7 @@ class Fault:
     """Agent ``agent`` is out for ``start <= k < end`` (``end`` None: to the end)."""
 
     agent: int
-    kind: str  # crash | freeze | isolate | join
+    kind: str  # crash | freeze | isolate | join | lost
     start: int
     end: int | None = None
 

@@ -27,11 +27,9 @@ from typing import Any, Protocol
 import zenoh
 
 from swarm import faults, keys, rewiring, wire
-from swarm.faults import Fault, FaultError, FaultEvent
+from swarm.faults import LOST, Fault, FaultError, FaultEvent
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
-
-LOST = "lost"  # the kind of a fault nobody planned (the process died)
 
 
 class AgentProcesses(Protocol):
