@@ -168,6 +168,8 @@ class FaultDesk:
         """Act on the faults that begin or end at ``k`` (every computing agent has REACHED ``k``)."""
         for ev in events:
             f, i = ev.fault, ev.fault.agent
+            if not ev.begin and i in self.lost:
+                continue  # a fault cut short by the loss of the agent: it does not come back
             if ev.begin:
                 self._begin(f, k)
             elif f.kind == "freeze":
