@@ -387,7 +387,8 @@ class Conductor:
             self._sleep_until(start + max(0, hold - ahead) * period, on_progress, start, period)
             self.announce_held(planner.at_hold(hold, self.present_z()), max(0, hold - ahead), wait=False)
         self._sleep_until(start + planner.n_steps * period, on_progress, start, period)
-        self.wait_for("every agent to finish", lambda: all(st.done for st in self.agents.values()),
+        self.wait_for("every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
+                      lambda: all(st.done for i, st in self.agents.items() if i not in self.faults.absent),
                       timeout=max(self.hang_timeout, 5.0))
 
     def _sleep_until(self, when: float, on_progress: Callable[[int], None] | None, start: float,
