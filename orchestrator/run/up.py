@@ -392,8 +392,11 @@ def _faults_report(run: SwarmRun, traj: Trajectory) -> dict[str, Any]:
     assert run.conductor is not None
     sc, desk = run.scenario, run.conductor.faults
     realised = []
-    for f in run.conductor.planner.faults:
-        if f.agent in desk.lost:
+    planned = run.conductor.planner.faults
+    taken = {f.agent for f in planned if f.kind == faults.LOST}
+    unheld = [faults.Fault(i, faults.LOST, 0) for i in desk.lost if i not in taken]  # realtime: no hold
+    for f in [*planned, *unheld]:
+        if f.kind == faults.LOST:
             done = np.flatnonzero(np.isfinite(traj.z[f.agent]).all(axis=1))
             f = replace(f, start=int(done[-1]) + 1 if done.size else 0)
         realised.append(f)
