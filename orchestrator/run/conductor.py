@@ -400,6 +400,7 @@ class Conductor:
             if on_progress:
                 on_progress(step)
             self.apply_requests(step + math.ceil(0.1 / period))  # 100 ms ahead of the agents
+            self.faults.refuse_requests(step, "faults need the lockstep clock")
             if now >= when:
                 return
             time.sleep(min(0.05, when - now))

@@ -139,6 +139,15 @@ class FaultDesk:
                 return
             self._request(req, k)
 
+    def refuse_requests(self, k: int, reason: str) -> None:
+        """Refuse every live request so far (a clock that cannot apply them), recorded with ``reason``."""
+        while True:
+            try:
+                req = self._requests.get_nowait()
+            except queue.Empty:
+                return
+            self.c.event("rejected", k, f"fault request for agent {req.agent} refused: {reason}")
+
     def _request(self, req: pb.FaultCommand, k: int) -> None:
         agent, kind, h = int(req.agent), req.kind, self.c.scenario.h
         try:
