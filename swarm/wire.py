@@ -15,7 +15,7 @@ from google.protobuf.message import DecodeError, Message
 from swarm.impairments import Burst, LinkParams
 from swarm.proto import swarm_pb2 as pb
 
-SCHEMA_VERSION = 3  # v2 (StateSample.count, Grant.lookahead, Telemetry.profile) + AgentStatus.z, Telemetry.z
+SCHEMA_VERSION = 4  # v3 (v2 + AgentStatus.z, Telemetry.z) + AgentStatus.x, FaultCommand (ctl/fault)
 PACKAGE = "swarm.v1"
 M = TypeVar("M", bound=Message)
 

@@ -26,9 +26,11 @@ import secrets
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from agents import session as session_mod
@@ -47,8 +49,9 @@ from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_
 from orchestrator.view import profile_report, radio_figures
 from plant_fmu.check import check_plant
 from plant_fmu.errors import PlantError
-from swarm import acl, keys, metrics, rewiring
+from swarm import acl, faults, keys, metrics, rewiring
 from swarm.scenario import Scenario, ScenarioError
+from swarm.trajectory import Trajectory
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
 AGENT_ENV = {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")} if os.environ.get(
@@ -138,7 +141,10 @@ class SwarmRun:
                 self.expected_exit.add(child.name)
                 # The recorder's (or its host router's) last line says which file it cannot write and why.
                 tail = child.tail(1 if child.name in ("recorder", "router") else 3)
-                agent = child.name.removeprefix("agent")
+                agent = child.name.removeprefix("agent").split(".")[0]
+                if agent.isdigit() and self.conductor is not None and self.conductor.tolerates_loss(int(agent)):
+                    self.conductor.faults.lose(int(agent))  # on_agent_loss = "continue": taken out (no-op if planned)
+                    continue
                 raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
                                [int(agent)] if agent.isdigit() else [])
 
@@ -194,6 +200,7 @@ class SwarmRun:
             def agent_net(i: int) -> list[str]:
                 return zenoh_flags([endpoint])
         self.endpoint = endpoint
+        self._agent_net, self._resolved = agent_net, resolved
         creds = " ".join(self.security.flags())
         print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
               flush=True)
@@ -203,6 +210,8 @@ class SwarmRun:
               f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`", flush=True)
         self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
                                    hang_timeout=self.args.hang_timeout)
+        if not self.args.join:
+            self.conductor.faults.processes = self
         if self.recorder_in_router:
             self._wait_recorder(15.0)
         elif self.record is not None and self.own_recorder:
@@ -214,11 +223,30 @@ class SwarmRun:
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
         if not self.args.join:
+            joins = {f.agent: f.end for f in sc.faults if f.kind == "join"}
             for agent in sc.agents:
-                self.procs.start(f"agent{agent.id}", children.agent(
-                    agent.role, agent.id, self.run_id, str(resolved), agent_net(agent.id), self.clock,
-                    "--rt-priority", str(self.args.rt_priority), *self.security.flags()), env=AGENT_ENV)
+                self.launch_agent(agent.id, joins.get(agent.id) or 0)
         self.conductor.wait_ready(self.args.ready_timeout)
+
+    def launch_agent(self, agent_id: int, start_step: int = 0, initial: Sequence[float] | None = None) -> None:
+        """Start the process of one robot; one that starts late (it joins, or restarts after a crash)
+        begins at ``start_step`` from ``initial`` (default the scenario's initial state)."""
+        agent = self.scenario.agents[agent_id]
+        late = ["--start-step", str(start_step)] if start_step else []
+        if initial is not None:
+            late += ["--initial", ",".join(repr(float(v)) for v in initial)]
+        name = f"agent{agent_id}"
+        restarts = sum(1 for n in self.procs.children if n.split(".")[0] == name)
+        self.procs.start(name if not restarts else f"{name}.{restarts}", children.agent(
+            agent.role, agent_id, self.run_id, str(self._resolved), self._agent_net(agent_id), self.clock,
+            "--rt-priority", str(self.args.rt_priority), *late, *self.security.flags()), env=AGENT_ENV)
+
+    def kill_agent(self, agent_id: int) -> None:
+        """A crash: SIGKILL the running process of one robot (its exit is expected, not a fault)."""
+        for name, child in list(self.procs.children.items()):
+            if name.split(".")[0] == f"agent{agent_id}" and child.proc.poll() is None:
+                self.expected_exit.add(name)
+                self.procs.kill(name)
 
     def _config(self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
                 gossip: bool | None = None) -> zenoh.Config:
@@ -333,6 +361,7 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
         "topology": rewiring.topology_report(run.conductor.planner, sc.h) if run.conductor else None,
+        "faults": _faults_report(run, replay.trajectory) if run.conductor else None,
     }
     written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
                                 banner=outcome.banner())
@@ -341,6 +370,8 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
             written[path.stem] = path
     if not quiet:
         print(outcome.banner() + metrics.format_table(summary))
+        if extra["faults"] and extra["faults"]["events"]:
+            print(faults.format_out(extra["faults"]["out"]))
         if replay.profiles:
             print(profile_report.format_table(replay.profiles))
         print(rejections.format_table(rejected))
@@ -356,6 +387,36 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
         files = existing([run.record, written["trajectories"], written["metrics"]])
         print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
     return outcome
+
+
+def _faults_report(run: SwarmRun, traj: Trajectory) -> dict[str, Any]:
+    """For ``metrics.json``: when each agent was out (an agent lost without a plan: from the first
+    step it did not compute, as recorded) and the fault/join events applied."""
+    assert run.conductor is not None
+    sc, desk = run.scenario, run.conductor.faults
+    realised = []
+    planned = run.conductor.planner.faults
+    taken = {f.agent for f in planned if f.kind == faults.LOST}
+    unheld = [faults.Fault(i, faults.LOST, 0) for i in desk.lost if i not in taken]  # realtime: no hold
+    for f in [*planned, *unheld]:
+        if f.kind == faults.LOST:
+            done = np.flatnonzero(np.isfinite(traj.z[f.agent]).all(axis=1))
+            f = replace(f, start=int(done[-1]) + 1 if done.size else 0)
+        realised.append(f)
+    return {"on_agent_loss": sc.on_agent_loss, "out": faults.out_intervals(realised, len(sc.agents), sc.h, sc.n_steps),
+            "events": desk.events}
+
+
+def check_faults(scenario: Scenario, args: argparse.Namespace) -> None:
+    """Refuse (ValueError) faults this run cannot apply: the realtime clock, or agents not ours."""
+    if not scenario.faults:
+        return
+    clock = args.clock or scenario.clock
+    if clock == "realtime":
+        raise ValueError(f"{scenario.source}: faults: [[faults]] and join need the lockstep clock (got realtime)")
+    if args.join and any(f.kind in ("crash", faults.JOIN) for f in scenario.faults):
+        raise ValueError(f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
+                         "join needs agents started by up")
 
 
 def _guard(run: SwarmRun) -> None:
@@ -383,6 +444,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals.stop_on_signals()
     try:
         scenario = scenario_flags.resolve(args)
+        check_faults(scenario, args)
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
