@@ -63,7 +63,8 @@ class Fault:
 @dataclass(frozen=True)
 class FaultEvent:
     """A fault that begins (``begin``) or ends at ``step``: the event recorded for it is
-    ``fault`` when an agent goes out and ``join`` when it comes (back) in."""
+    ``out`` when an agent goes out and ``back`` when it comes (back) in (a late joiner has only
+    ``back``: it was out from the start)."""
 
     step: int
     fault: Fault
@@ -71,7 +72,7 @@ class FaultEvent:
 
     @property
     def kind(self) -> str:
-        return "fault" if self.begin else "join"
+        return "out" if self.begin else "back"
 
 
 class FaultError(ValueError):

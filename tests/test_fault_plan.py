@@ -74,7 +74,7 @@ def test_faults_and_joins_parse_onto_the_step_grid() -> None:
     assert from_dict(four(), "four.toml").on_agent_loss == "stop"
     assert faults.out_at(sc.faults, 0) == {2} and faults.out_at(sc.faults, 600) == {0, 2}
     assert faults.out_at(sc.faults, 1000) == set() and faults.out_at(sc.faults, 1999) == {4}
-    assert [(e.kind, e.fault.agent) for e in faults.events_at(sc.faults, 1000)] == [("join", 2)]
+    assert [(e.kind, e.fault.agent) for e in faults.events_at(sc.faults, 1000)] == [("back", 2)]
     with pytest.raises(FaultError, match="agent 4: a freeze at steps 1600..end overlaps its crash"):
         faults.check_added(sc.faults, Fault(4, "freeze", 1600))
 
@@ -100,8 +100,8 @@ def test_planner_holds_at_faults_and_wires_a_return_at_its_step() -> None:
     back = next(r for held in announced.values() for r in held.rewires if r.step == 900)
     assert out.hold == 480 and out.out == {4} and out.graph.neighbours(4) == ()
     assert back.hold == 900 and back.out == frozenset()
-    assert [(e.kind, e.step) for e in announced[500].faults] == [("fault", 500)]
-    assert [(e.kind, e.step) for e in announced[900].faults] == [("join", 900)]
+    assert [(e.kind, e.step) for e in announced[500].faults] == [("out", 500)]
+    assert [(e.kind, e.step) for e in announced[900].faults] == [("back", 900)]
     # the switch at 1.6 s (after the return) is not wired before the return either
     assert all(r.hold >= 900 for held in announced.values() for r in held.rewires if r.step > 900)
 

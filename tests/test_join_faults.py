@@ -20,6 +20,7 @@ import tomli_w
 
 from orchestrator.record import recording
 from orchestrator.run import reference
+from orchestrator.view import radio_data, view_data
 from swarm.faults import Fault
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
@@ -73,8 +74,11 @@ def test_a_scheduled_crash_leaves_the_others_converging_bit_identically(tmp_path
                                           "until_s": None}]
     assert doc["followers"]["4"]["out_at_end"] and doc["swarm"]["consensus_reached"]
     assert doc["topology"]["without_spanning_tree_s"] == 0.0
-    events = [(e.kind, e.step) for e in recording.events(out / "run.mcap") if e.sender == 65535 and e.kind == "fault"]
-    assert events == [("fault", 3000)]
+    events = [(e.kind, e.step) for e in recording.events(out / "run.mcap") if e.sender == 65535 and e.kind == "out"]
+    assert events == [("out", 3000)]
+    # What the figures and the Rerun view shade as "out" comes from those recorded events.
+    run = view_data.from_recording(out / "run.mcap")
+    assert [(iv.start, iv.stop) for iv in radio_data.out_intervals(run.events, 5000)[4]] == [(3000, 5000)]
 
 
 def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on(tmp_path: Path) -> None:
@@ -96,7 +100,7 @@ def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on
     assert np.isnan(traj.x[4][lost["from_step"]:]).all()
     assert all(final_error(traj, i) < BAND for i in (1, 2, 3))
     assert f"agent 4 lost {lost['from_s']:g}-end s" in text
-    texts = [e.text for e in recording.events(out / "run.mcap") if e.kind == "fault"]
+    texts = [e.text for e in recording.events(out / "run.mcap") if e.kind == "out"]
     assert any("agent 4 lost" in t for t in texts), texts
 
 
@@ -112,7 +116,7 @@ def test_a_follower_that_joins_takes_its_place_in_the_formation(tmp_path: Path) 
     assert all(final_error(traj, i) < BAND for i in (1, 2, 3, 4))
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["faults"]["out"]["4"][0]["kind"] == "join" and doc["faults"]["out"]["4"][0]["until_s"] == 3.0
-    assert [e["event"] for e in doc["faults"]["events"]] == ["join"]
+    assert [e["event"] for e in doc["faults"]["events"]] == ["back"]
 
 
 def test_isolate_freeze_and_a_restart_with_until_are_bit_identical_with_delays(tmp_path: Path) -> None:
@@ -155,7 +159,7 @@ def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
         request("--agent", "2", "--kind", "freeze", "--until", "7.0")
         request("--agent", "9", "--kind", "crash")
         request("--agent", "4", "--kind", "crash")
-        conftest.wait_for_recorded_event(out / "run.mcap", "fault", "agent 4 out (crash)")
+        conftest.wait_for_recorded_event(out / "run.mcap", "out", "agent 4 out (crash)")
         request("--agent", "4", "--recover")  # a new process, from the state it had
         text, _ = proc.communicate(timeout=240)
         no_orphans(run)

@@ -116,7 +116,7 @@ class FaultDesk:
         self.lost[agent] = None
         step = self.c.progress_step
         self._tell(LOST, agent, step)
-        self._record("fault", step, agent, LOST, f"agent {agent} lost (its liveliness token is gone): the run goes on "
+        self._record("out", step, agent, LOST, f"agent {agent} lost (its liveliness token is gone): the run goes on "
                      "without it (run.on_agent_loss = \"continue\"); out of the graph from the next hold")
 
     # --- at a hold --------------------------------------------------------------------------------
@@ -220,7 +220,7 @@ class FaultDesk:
                                             agent=agent, kind=kind, until_step=until))
 
     def _record(self, event: str, step: int, agent: int, kind: str, text: str) -> None:
-        self.c.event(event, step, text)
+        self.c.event(event, step, text, [agent])
         self.events.append({"event": event, "agent": agent, "kind": kind, "step": step,
                             "t": step * self.c.scenario.h})
 

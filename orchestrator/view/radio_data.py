@@ -76,8 +76,8 @@ def out_intervals(events: Sequence[EventRow], n_steps: int) -> dict[int, list[In
         for agent in e.agents:
             if e.kind == "out":
                 since.setdefault(agent, e.step)
-            elif agent in since:
-                out.setdefault(agent, []).append(Interval(since.pop(agent), e.step, f"agent {agent} out", (agent,)))
+            else:  # a "back" with no "out" before: a late joiner, out from the start
+                out.setdefault(agent, []).append(Interval(since.pop(agent, 0), e.step, f"agent {agent} out", (agent,)))
     for agent, start in since.items():
         out.setdefault(agent, []).append(Interval(start, n_steps, f"agent {agent} out", (agent,)))
     return {a: [i for i in ivs if i.stop > i.start] for a, ivs in sorted(out.items())}

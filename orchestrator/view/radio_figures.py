@@ -214,6 +214,6 @@ def write_for_recording(path: str | Path, scenario: Scenario, trajectory: Trajec
                         dpi: int = DPI) -> list[Path]:
     """The radio figures of a recording (``trajectory``: the one rebuilt from it); none, and
     nothing read but the events, for a run without radio links or agents out."""
-    if scenario.radio is None and not any(e.kind == "out" for e in recording.events(path)):
+    if scenario.radio is None and not any(e.kind in ("out", "back") for e in recording.events(path)):
         return []
     return write_radio_figures(view_data.from_recording(path, scenario, trajectory), out_dir, dpi=dpi)

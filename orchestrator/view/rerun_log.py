@@ -41,7 +41,7 @@ def view_spec(scenario: Scenario, trajectory: Trajectory | None = None, events: 
     if trajectory is not None and followers:
         err = trajectory.errors(followers[0])
         has_speed, has_heading = bool(np.isfinite(err[:, 2]).any()), bool(np.isfinite(err[:, 3]).any())
-    out = any(e.kind == "out" for e in events)
+    out = any(e.kind in ("out", "back") for e in events)
     return L.ViewSpec(followers, tuple(inputs), has_speed, has_heading, radio=scenario.radio is not None, out=out)
 
 
