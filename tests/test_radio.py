@@ -157,3 +157,26 @@ def test_a_short_range_breaks_assumption_6_and_the_run_says_for_how_long(tmp_pat
     report = rewiring.topology_report(planner, 0.001)
     assert report["without_spanning_tree_s"] > 0.5
     assert all(gap["unreached"] for gap in report["without_spanning_tree"])
+
+
+@pytest.mark.slow
+def test_radio_links_in_the_realtime_clock_follow_the_reported_positions(tmp_path: Path) -> None:
+    """Realtime: the graph follows the positions the agents' telemetry reports (not reproducible,
+    so checked for what it must be: radio graphs, announced ahead, rewired as the V opens)."""
+    out = tmp_path / "radio-rt"
+    res = up("--scenario", str(RADIO), "--duration", "1.5", "--clock", "realtime", "--rtf", "0.5", "--max-late", "1",
+             "--run", "t-radio-rt", "--out", str(out), "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans("t-radio-rt")
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["topology"]["source"] == "radio" and doc["topology"]["rewires"] >= 2
+    path = out / "run.mcap"
+    announced = [m.msg for m in recording.control(path) if isinstance(m.msg, pb.Topology)]
+    assert announced[0].graph_name.startswith("radio") and len(announced) == doc["topology"]["rewires"]
+    assert len(announced[0].edges) > len(announced[-1].edges)  # bunched up at first, a V at the end
+    # Every agent switched to every announced graph: its last subscriptions are its last neighbours.
+    last = {(e.dst, e.src) for e in announced[-1].edges}
+    subs = recording.statuses(path)
+    for i in range(1, 8):
+        done = [s for s in subs[i] if s.kind == pb.AgentStatus.DONE]
+        assert done and set(done[-1].subscriptions) == {src for dst, src in last if dst == i}
