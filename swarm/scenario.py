@@ -20,134 +20,38 @@ import hashlib
 import json
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from swarm import faults as faults_mod
-from swarm import graphs as graphs_mod
-from swarm import scenario_paths, wmr
-from swarm import schedule as schedule_mod
+from swarm import scenario_paths
+from swarm.agent_spec import BUILTIN_PLANTS, AgentSpec, ControllerSpec, PlantSpec, consensus_size, to_consensus
 from swarm.control import plugins
 from swarm.faults import Fault
-from swarm.graphs import Graph, GraphError
-from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange, NetworkSpec
-from swarm.radio import MODELS as RADIO_MODELS
+from swarm.graphs import Graph
+from swarm.impairments import NetworkSpec
 from swarm.radio import RadioSpec
-from swarm.schedule import Schedule, ScheduleError
-from swarm.signals import ZERO, Signal, Sine
+from swarm.scenario_sections import (
+    check_assumption_6,
+    parse_agent,
+    parse_graphs,
+    parse_network,
+    parse_plants,
+    parse_radio,
+    parse_schedule,
+)
+from swarm.schedule import Schedule
+from swarm.table_reader import ScenarioError, TableReader
 
 # What a scenario file may hold at its top level ([study] is read by the sweep, [docker] by compose).
 TOP_LEVEL_KEYS = frozenset({"run", "leader", "followers", "graphs", "schedule", "controller", "network", "plants",
                             "faults", "variants", "study", "docker", "selected_variants"})
 INTERNAL_KEYS = frozenset({"selected_variants"})
 
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message names file, field and value."""
-
-
-@dataclass(frozen=True)
-class PlantSpec:
-    """How an agent's body maps onto an FMI 2.0 co-simulation FMU.
-
-    ``fmu`` is ``builtin:NAME`` (built by ``plant_fmu``) or a path to any ``.fmu`` (made absolute;
-    relative to the scenario file). ``model`` tells how plant outputs map to the consensus coordinates
-    ``z``: ``wmr`` (eq. 31, outputs px, py, v, phi) or ``integrator`` (outputs are ``z`` already).
-    ``validate``: a foreign FMU must pass ``fmpy.validation.validate_fmu`` (``plant_fmu.check``).
-    """
-
-    name: str
-    fmu: str
-    model: str
-    control_inputs: tuple[str, ...]
-    disturbance_inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-    initial_parameters: tuple[str, ...]
-    parameters: Mapping[str, float] = field(default_factory=dict)
-    validate: bool = True
-
-
-BUILTIN_PLANTS: dict[str, PlantSpec] = {
-    "wmr": PlantSpec(
-        name="wmr",
-        fmu="builtin:wmr",
-        model="wmr",
-        control_inputs=("ua", "uw"),
-        disturbance_inputs=("d1", "d2", "d3", "d4"),
-        outputs=("px", "py", "v", "phi"),
-        initial_parameters=("px0", "py0", "v0", "phi0"),
-        parameters={"max_step": 1e-4},
-    ),
-    "single-integrator": PlantSpec(
-        name="single-integrator",
-        fmu="builtin:integrator_o1_n2",
-        model="integrator",
-        control_inputs=("u1", "u2"),
-        disturbance_inputs=("d1", "d2"),
-        outputs=("x1", "x2"),
-        initial_parameters=("x1_0", "x2_0"),
-        parameters={"max_step": 1e-4},
-    ),
-    "double-integrator": PlantSpec(
-        name="double-integrator",
-        fmu="builtin:integrator_o2_n2",
-        model="integrator",
-        control_inputs=("u1", "u2"),
-        disturbance_inputs=("d1", "d2", "d3", "d4"),
-        outputs=("x1", "x2", "x3", "x4"),
-        initial_parameters=("x1_0", "x2_0", "x3_0", "x4_0"),
-        parameters={"max_step": 1e-4},
-    ),
-}
-
-
-def to_consensus(model: str, x: Sequence[float]) -> tuple[float, ...]:
-    """Consensus coordinates z of plant outputs x: eq. (31) for a WMR, x itself otherwise."""
-    return wmr.z_from_x(x) if model == "wmr" else tuple(float(v) for v in x)
-
-
-def consensus_size(plant: PlantSpec) -> int:
-    """Size of the consensus coordinates z: 4 for a WMR (eq. 31), else the number of outputs."""
-    return 4 if plant.model == "wmr" else len(plant.outputs)
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """One robot. ``id`` 0 is the leader; followers are ``1..M``."""
-
-    id: int
-    plant: PlantSpec
-    initial: tuple[float, ...]
-    offset: tuple[float, ...] = ()  # formation offset p_i in consensus coordinates z (section 6)
-    disturbance: tuple[Signal, ...] = ()
-    inputs: tuple[Signal, ...] = ()  # the leader's own inputs (uF_d, omega_d for a WMR)
-
-    @property
-    def is_leader(self) -> bool:
-        return self.id == 0
-
-    @property
-    def role(self) -> str:
-        return "leader" if self.is_leader else "follower"
-
-    def disturbance_bound(self) -> float:
-        """``d̄_i`` of Assumption 4: a bound of ``||d_i||`` (2-norm of the component bounds)."""
-        return float(math.hypot(*(s.bound() for s in self.disturbance)))
-
-
-@dataclass(frozen=True)
-class ControllerSpec:
-    """``kind`` as resolved by :mod:`swarm.control.plugins` (a user file's path made absolute),
-    the parameters, and ``source_digest``: the digest of a user controller's file (``None``: built in)."""
-
-    kind: str
-    params: Mapping[str, Any]
-    source_digest: str | None = None
+# What a scenario file may hold at its top level ([study] is read by the sweep, [docker] by compose).
 
 
 @dataclass(frozen=True)
@@ -257,106 +161,7 @@ def with_overrides(table: Mapping[str, Any], *, run: Mapping[str, Any] | None = 
     return out
 
 
-# --- parsing helpers ---------------------------------------------------------------------------
-
-
-class _Ctx:
-    """Carries the file name so that every error names it."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, where: str, problem: str, value: Any = None) -> ScenarioError:
-        got = f" (got {value!r})" if value is not None else ""
-        return ScenarioError(f"{self.source}: {where}: {problem}{got}")
-
-    def table(self, data: Mapping[str, Any], key: str, where: str, required: bool = True) -> dict[str, Any]:
-        if key not in data:
-            if required:
-                raise self.fail(f"{where}{key}", "missing table")
-            return {}
-        value = data[key]
-        if not isinstance(value, Mapping):
-            raise self.fail(f"{where}{key}", "must be a table", value)
-        return dict(value)
-
-    def number(self, data: Mapping[str, Any], key: str, where: str, default: float | None = None,
-               positive: bool = False, non_negative: bool = False) -> float:
-        if key not in data:
-            if default is None:
-                raise self.fail(f"{where}{key}", "missing field")
-            return default
-        return self.as_number(data[key], f"{where}{key}", positive=positive, non_negative=non_negative)
-
-    def as_number(self, value: Any, where: str, positive: bool = False, non_negative: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(where, "must be a number", value)
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.fail(where, "must be finite", value)
-        if positive and value <= 0:
-            raise self.fail(where, "must be > 0", value)
-        if non_negative and value < 0:
-            raise self.fail(where, "must be >= 0", value)
-        return value
-
-    def vector(self, value: Any, where: str, length: int | None = None) -> tuple[float, ...]:
-        if not isinstance(value, list):
-            raise self.fail(where, "must be a list of numbers", value)
-        if length is not None and len(value) != length:
-            raise self.fail(where, f"must have {length} entries, has {len(value)}", value)
-        return tuple(self.as_number(v, f"{where}[{n}]") for n, v in enumerate(value))
-
-    def matrix(self, value: Any, where: str) -> np.ndarray:
-        if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
-            raise self.fail(where, "must be a list of rows", value)
-        rows = [self.vector(r, f"{where}[{n}]") for n, r in enumerate(value)]
-        widths = {len(r) for r in rows}
-        if len(widths) > 1:
-            raise self.fail(where, f"rows have different lengths {sorted(widths)}")
-        return np.array(rows, dtype=float)
-
-    def string(self, data: Mapping[str, Any], key: str, where: str, default: str | None = None) -> str:
-        if key not in data:
-            if default is None:
-                raise self.fail(f"{where}{key}", "missing field")
-            return default
-        value = data[key]
-        if not isinstance(value, str):
-            raise self.fail(f"{where}{key}", "must be a string", value)
-        return value
-
-    def integer(self, data: Mapping[str, Any], key: str, where: str, default: int | None = None) -> int:
-        if key not in data:
-            if default is None:
-                raise self.fail(f"{where}{key}", "missing field")
-            return default
-        value = data[key]
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(f"{where}{key}", "must be an integer", value)
-        return int(value)
-
-    def signal(self, value: Any, where: str) -> Signal:
-        """A number, or a table ``{bias, sin = [{amp, omega, phase}], steps = [[t, value]]}``."""
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            return Signal(bias=self.as_number(value, where))
-        if not isinstance(value, Mapping):
-            raise self.fail(where, "must be a number or a table {bias, sin, steps}", value)
-        unknown = set(value) - {"bias", "sin", "steps"}
-        if unknown:
-            raise self.fail(where, f"unknown keys {sorted(unknown)}; allowed: bias, sin, steps")
-        sines = []
-        for n, term in enumerate(value.get("sin", [])):
-            w = f"{where}.sin[{n}]"
-            if not isinstance(term, Mapping):
-                raise self.fail(w, "must be a table {amp, omega, phase}", term)
-            sines.append(Sine(self.number(term, "amp", w + "."), self.number(term, "omega", w + "."),
-                              self.number(term, "phase", w + ".", default=0.0)))
-        steps = []
-        for n, pair in enumerate(value.get("steps", [])):
-            t, v = self.vector(pair, f"{where}.steps[{n}]", length=2)
-            steps.append((t, v))
-        return Signal(self.number(value, "bias", where + ".", default=0.0), tuple(sines), tuple(sorted(steps)))
+# --- variants ---------------------------------------------------------------------------------
 
 
 def _tables(value: Any) -> bool:
@@ -388,258 +193,6 @@ def apply_variants(data: Mapping[str, Any], variants: list[str], source: str) ->
     return out
 
 
-# --- sections ----------------------------------------------------------------------------------
-
-
-def _plants(ctx: _Ctx, data: Mapping[str, Any]) -> dict[str, PlantSpec]:
-    plants = dict(BUILTIN_PLANTS)
-    for name, spec in ctx.table(data, "plants", "", required=False).items():
-        w = f"plants.{name}."
-        if not isinstance(spec, Mapping):
-            raise ctx.fail(f"plants.{name}", "must be a table", spec)
-
-        def names(key: str, spec: Mapping[str, Any] = spec, w: str = w) -> tuple[str, ...]:
-            value = spec.get(key, [])
-            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-                raise ctx.fail(f"{w}{key}", "must be a list of variable names", value)
-            return tuple(value)
-
-        model = ctx.string(spec, "model", w, default="integrator")
-        if model not in ("wmr", "integrator"):
-            raise ctx.fail(f"{w}model", "must be 'wmr' or 'integrator'", model)
-        params = {k: ctx.as_number(v, f"{w}parameters.{k}") for k, v in ctx.table(spec, "parameters", w, False).items()}
-        validate = spec.get("validate", True)
-        if not isinstance(validate, bool):
-            raise ctx.fail(f"{w}validate", "must be true or false", validate)
-        plant = PlantSpec(name, ctx.string(spec, "fmu", w), model, names("control_inputs"), names("disturbance_inputs"),
-                          names("outputs"), names("initial_parameters"), params, validate)
-        if model == "wmr" and (len(plant.outputs) != 4 or len(plant.control_inputs) != 2):
-            raise ctx.fail(f"plants.{name}", "model 'wmr' needs 4 outputs (px, py, v, phi in that order) and 2 "
-                           f"control_inputs (ua, uw), has {len(plant.outputs)} and {len(plant.control_inputs)}")
-        if len(plant.initial_parameters) != len(plant.outputs):
-            raise ctx.fail(f"{w}initial_parameters", f"must name one parameter per output ({len(plant.outputs)}), "
-                           f"has {len(plant.initial_parameters)}", list(plant.initial_parameters))
-        plants[name] = plant
-    return plants
-
-
-def _agent(ctx: _Ctx, spec: Any, where: str, agent_id: int, plants: Mapping[str, PlantSpec],
-           default_plant: str) -> AgentSpec:
-    if not isinstance(spec, Mapping):
-        raise ctx.fail(where, "must be a table", spec)
-    w = where + "."
-    plant_name = ctx.string(spec, "plant", w, default=default_plant)
-    if plant_name not in plants:
-        raise ctx.fail(f"{w}plant", f"unknown plant; known: {', '.join(sorted(plants))}", plant_name)
-    plant = plants[plant_name]
-    n_out = len(plant.outputs)
-    if "initial" not in spec:
-        raise ctx.fail(f"{w}initial", "missing field")
-    initial = ctx.vector(spec["initial"], f"{w}initial", length=n_out)
-    n_z = consensus_size(plant)
-    offset = ctx.vector(spec.get("offset", [0.0] * n_z), f"{w}offset", length=n_z)
-    dist_raw = spec.get("disturbance", [])
-    if not isinstance(dist_raw, list):
-        raise ctx.fail(f"{w}disturbance", "must be a list of signals, one per disturbance input", dist_raw)
-    if dist_raw and len(dist_raw) != len(plant.disturbance_inputs):
-        raise ctx.fail(f"{w}disturbance", f"must have {len(plant.disturbance_inputs)} signals "
-                       f"({', '.join(plant.disturbance_inputs)}), has {len(dist_raw)}")
-    disturbance = tuple(ctx.signal(s, f"{w}disturbance[{n}]") for n, s in enumerate(dist_raw)) or tuple(
-        ZERO for _ in plant.disturbance_inputs)
-    inputs_raw = spec.get("inputs", [])
-    if not isinstance(inputs_raw, list):
-        raise ctx.fail(f"{w}inputs", "must be a list of signals, one per control input", inputs_raw)
-    if inputs_raw and len(inputs_raw) != len(plant.control_inputs):
-        raise ctx.fail(f"{w}inputs", f"must have {len(plant.control_inputs)} signals "
-                       f"({', '.join(plant.control_inputs)}), has {len(inputs_raw)}")
-    inputs = tuple(ctx.signal(s, f"{w}inputs[{n}]") for n, s in enumerate(inputs_raw)) or tuple(
-        ZERO for _ in plant.control_inputs)
-    return AgentSpec(agent_id, plant, initial, offset, disturbance, inputs)
-
-
-def _graphs(ctx: _Ctx, data: Mapping[str, Any], n_followers: int) -> tuple[Graph, ...]:
-    raw = data.get("graphs")
-    if raw is None:
-        raise ctx.fail("graphs", "missing: give [[graphs]] tables or a generated topology")
-    if isinstance(raw, Mapping) and "generate" in raw:
-        kind = ctx.string(raw, "generate", "graphs.")
-        try:
-            found = graphs_mod.generated_set(kind, n_followers, ctx.integer(raw, "seed", "graphs.", default=0))
-        except GraphError as exc:
-            raise ctx.fail("graphs.generate", str(exc), kind) from None
-        return tuple(found)
-    if not isinstance(raw, list) or not raw:
-        raise ctx.fail("graphs", "must be a non-empty array of tables [[graphs]]", raw)
-    out = []
-    for n, g in enumerate(raw):
-        w = f"graphs[{n}]"
-        if not isinstance(g, Mapping):
-            raise ctx.fail(w, "must be a table", g)
-        name = ctx.string(g, "name", w + ".", default=f"G{n + 1}")
-        try:
-            if "L1" in g:
-                l1 = ctx.matrix(g["L1"], f"{w}.L1")
-                if l1.shape[0] != l1.shape[1]:
-                    raise ctx.fail(f"{w}.L1", f"Laplacian block must be square, got {l1.shape[0]}x{l1.shape[1]}")
-                if "L2" not in g:
-                    raise ctx.fail(f"{w}.L2", "missing field (the leader column of eq. 1)")
-                graph = graphs_mod.from_laplacian_blocks(name, l1, np.array(ctx.vector(g["L2"], f"{w}.L2")))
-            elif "edges" in g:
-                edges = []
-                for e_n, e in enumerate(g["edges"]):
-                    ew = f"{w}.edges[{e_n}]"
-                    if not isinstance(e, list) or len(e) not in (2, 3):
-                        raise ctx.fail(ew, "must be [i, j] or [i, j, weight] (i receives from j)", e)
-                    i, j = (int(ctx.as_number(v, ew)) for v in e[:2])
-                    weight = ctx.as_number(e[2], ew, positive=True) if len(e) == 3 else 1.0
-                    edges.append((i, j, weight))
-                undirected = g.get("undirected", True)
-                if not isinstance(undirected, bool):
-                    raise ctx.fail(f"{w}.undirected", "must be true or false", undirected)
-                graph = graphs_mod.from_edges(name, n_followers, edges, undirected)
-            else:
-                raise ctx.fail(w, "needs either edges = [[i, j, w], ...] or L1 and L2 (eq. 1)")
-        except GraphError as exc:
-            raise ctx.fail(w, str(exc)) from None
-        if graph.n_agents != n_followers + 1:
-            raise ctx.fail(w, f"graph {name} has {graph.n_agents - 1} followers, the scenario has {n_followers}")
-        out.append(graph)
-    return tuple(out)
-
-
-def _check_assumption_6(ctx: _Ctx, graphs: tuple[Graph, ...]) -> None:
-    for n, g in enumerate(graphs):
-        missing = g.unreached_followers()
-        if missing:
-            raise ctx.fail(f"graphs[{n}]", f"graph {g.name} has no spanning tree rooted at the leader "
-                           f"(Assumption 6): followers {missing} are unreachable from agent 0")
-
-
-def _schedule(ctx: _Ctx, data: Mapping[str, Any], graphs: tuple[Graph, ...], h: float, duration: float) -> Schedule:
-    spec = ctx.table(data, "schedule", "", required=False) or {"period": duration, "order": [1]}
-    names = {g.name: n for n, g in enumerate(graphs)}
-
-    def index(ref: Any, where: str) -> int:
-        if isinstance(ref, str):
-            if ref not in names:
-                raise ctx.fail(where, f"unknown graph; known: {', '.join(names)}", ref)
-            return names[ref]
-        if isinstance(ref, int) and not isinstance(ref, bool) and 1 <= ref <= len(graphs):
-            return ref - 1
-        raise ctx.fail(where, f"must be a graph name or a 1-based index 1..{len(graphs)}", ref)
-
-    try:
-        if "times" in spec:
-            times = spec["times"]
-            if not isinstance(times, list):
-                raise ctx.fail("schedule.times", "must be a list of [t, graph]", times)
-            pairs = []
-            for n, p in enumerate(times):
-                if not isinstance(p, list) or len(p) != 2:
-                    raise ctx.fail(f"schedule.times[{n}]", "must be [t, graph]", p)
-                pairs.append((ctx.as_number(p[0], f"schedule.times[{n}][0]", non_negative=True),
-                              index(p[1], f"schedule.times[{n}][1]")))
-            return schedule_mod.explicit(pairs, h)
-        order = spec.get("order", list(range(1, len(graphs) + 1)))
-        if not isinstance(order, list):
-            raise ctx.fail("schedule.order", "must be a list of graphs", order)
-        period = ctx.number(spec, "period", "schedule.", positive=True)
-        return schedule_mod.periodic(period, [index(r, f"schedule.order[{n}]") for n, r in enumerate(order)],
-                                     h, duration)
-    except ScheduleError as exc:
-        raise ctx.fail("schedule", str(exc)) from None
-
-
-def _link_params(ctx: _Ctx, spec: Mapping[str, Any], where: str, base: LinkParams) -> LinkParams:
-    burst = base.burst
-    if "burst" in spec:
-        b = ctx.table(spec, "burst", where)
-        bw = f"{where}burst."
-        burst = Burst(ctx.number(b, "p_gb", bw), ctx.number(b, "p_bg", bw),
-                      ctx.number(b, "loss_good", bw, default=0.0), ctx.number(b, "loss_bad", bw, default=1.0))
-    params = LinkParams(
-        delay=ctx.number(spec, "delay", where, default=base.delay),
-        jitter=ctx.number(spec, "jitter", where, default=base.jitter),
-        loss=ctx.number(spec, "loss", where, default=base.loss),
-        burst=burst,
-    )
-    try:
-        params.validate(where.rstrip("."))
-    except ImpairmentError as exc:
-        raise ctx.fail(where.rstrip("."), str(exc)) from None
-    return params
-
-
-def _links(ctx: _Ctx, spec: Mapping[str, Any], where: str, n_agents: int,
-           default: LinkParams) -> dict[tuple[int, int], LinkParams]:
-    out = {}
-    for n, link in enumerate(spec.get("links", [])):
-        w = f"{where}links[{n}]."
-        if not isinstance(link, Mapping):
-            raise ctx.fail(w.rstrip("."), "must be a table {from, to, delay, ...}", link)
-        src, dst = ctx.integer(link, "from", w), ctx.integer(link, "to", w)
-        for key, idx in (("from", src), ("to", dst)):
-            if not 0 <= idx < n_agents:
-                raise ctx.fail(f"{w}{key}", f"agent must be in 0..{n_agents - 1}", idx)
-        out[(src, dst)] = _link_params(ctx, link, w, default)
-    return out
-
-
-def _network(ctx: _Ctx, data: Mapping[str, Any], n_agents: int, h: float) -> NetworkSpec:
-    spec = ctx.table(data, "network", "", required=False)
-    default = _link_params(ctx, spec, "network.", LinkParams())
-    links = _links(ctx, spec, "network.", n_agents, default)
-    changes = []
-    for n, ch in enumerate(spec.get("changes", [])):
-        w = f"network.changes[{n}]."
-        at = ctx.number(ch, "at", w, non_negative=True)
-        try:
-            step = schedule_mod.to_step(at, h, f"{w}at")
-        except ScheduleError as exc:
-            raise ctx.fail(f"{w}at", str(exc)) from None
-        keys = set(ch) - {"at", "links"}
-        new_default = _link_params(ctx, ch, w, default) if keys else None
-        changes.append(NetworkChange(step, new_default, _links(ctx, ch, w, n_agents, new_default or default)))
-    changes.sort(key=lambda c: c.step)
-    return NetworkSpec(default, links, ctx.number(spec, "self_delay", "network.", default=0.0, non_negative=True),
-                       tuple(changes))
-
-
-RADIO_NUMBERS = {
-    # key: (must be > 0, may be 0)
-    "range": (True, False), "hysteresis": (False, True), "update": (True, False), "loss_max": (False, True),
-    "edge": (True, False), "softness": (True, False), "tx_power": (False, False), "pl0": (False, False),
-    "d0": (True, False), "exponent": (True, False), "noise_floor": (False, False), "snr50": (False, False),
-    "snr_width": (True, False), "delay_per_m": (False, True),
-}
-
-
-def _radio(ctx: _Ctx, data: Mapping[str, Any], h: float) -> RadioSpec | None:
-    """``[network.radio]`` (see :mod:`swarm.radio`), or None."""
-    spec = ctx.table(ctx.table(data, "network", "", required=False), "radio", "network.", required=False)
-    if not spec:
-        return None
-    w = "network.radio."
-    unknown = sorted(set(spec) - set(RADIO_NUMBERS) - {"model"})
-    if unknown:
-        raise ctx.fail(w + unknown[0], f"unknown key; known: {', '.join(sorted([*RADIO_NUMBERS, 'model']))}")
-    if "range" not in spec:
-        raise ctx.fail(w + "range", "missing field (the communication range [m])")
-    model = ctx.string(spec, "model", w, default="soft-edge")
-    if model not in RADIO_MODELS:
-        raise ctx.fail(w + "model", f"must be one of {', '.join(RADIO_MODELS)}", model)
-    values = {key: ctx.as_number(spec[key], w + key, positive=pos, non_negative=nonneg)
-              for key, (pos, nonneg) in RADIO_NUMBERS.items() if key in spec}
-    if not values.get("loss_max", 1.0) <= 1.0:
-        raise ctx.fail(w + "loss_max", "must be a probability in [0, 1]", values["loss_max"])
-    radio = RadioSpec(model=model, **values)
-    try:
-        schedule_mod.to_step(radio.update, h, w + "update")
-    except ScheduleError as exc:
-        raise ctx.fail(w + "update", str(exc)) from None
-    return radio
-
-
 def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_controller: bool = True) -> Scenario:
     """Validate a parsed scenario table (variants already applied).
 
@@ -648,7 +201,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
     ``load_controller=False`` takes ``controller.kind`` as it is, without loading (or checking) the class:
     for looking at a recorded run, whose controller file may be gone.
     """
-    ctx = _Ctx(source)
+    ctx = TableReader(source)
     data = scenario_paths.anchor(data, Path.cwd())
     unknown = sorted(set(data) - TOP_LEVEL_KEYS)
     if unknown:
@@ -665,12 +218,12 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
     rtf = ctx.number(run, "rtf", "run.", default=1.0, positive=True)
     on_agent_loss = faults_mod.loss_policy(run.get("on_agent_loss", "stop"), ctx.fail)
 
-    plants = _plants(ctx, data)
-    leader = _agent(ctx, ctx.table(data, "leader", ""), "leader", 0, plants, "wmr")
+    plants = parse_plants(ctx, data)
+    leader = parse_agent(ctx, ctx.table(data, "leader", ""), "leader", 0, plants, "wmr")
     followers_raw = data.get("followers")
     if not isinstance(followers_raw, list) or not followers_raw:
         raise ctx.fail("followers", "must be a non-empty array of tables [[followers]]", followers_raw)
-    followers = tuple(_agent(ctx, f, f"followers[{n}]", n + 1, plants, "wmr") for n, f in enumerate(followers_raw))
+    followers = tuple(parse_agent(ctx, f, f"followers[{n}]", n + 1, plants, "wmr") for n, f in enumerate(followers_raw))
     agents = (leader, *followers)
     if "join" in data["leader"]:
         raise ctx.fail("leader.join", "the leader cannot join late (it is the root of every graph)",
@@ -681,11 +234,11 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
     if len(set(sizes.values())) > 1:
         raise ctx.fail("followers", f"all agents must share the consensus-state size, got {sizes} (agent: size)")
 
-    radio = _radio(ctx, data, h)
+    radio = parse_radio(ctx, data, h)
     if radio is None:
-        graph_set = _graphs(ctx, data, len(followers))
-        _check_assumption_6(ctx, graph_set)
-        schedule = _schedule(ctx, data, graph_set, h, duration)
+        graph_set = parse_graphs(ctx, data, len(followers))
+        check_assumption_6(ctx, graph_set)
+        schedule = parse_schedule(ctx, data, graph_set, h, duration)
     else:
         for key in ("graphs", "schedule"):
             if key in data:
@@ -708,7 +261,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
         kind = ref.kind
         digest = scenario_paths.file_digest(ref.source) if ref.source is not None else None
 
-    network = _network(ctx, data, len(agents), h)
+    network = parse_network(ctx, data, len(agents), h)
     return Scenario(
         name=ctx.string(run, "name", "run.", default=Path(source).stem),
         source=source,
@@ -744,3 +297,7 @@ def load(path: str | Path, variants: list[str] | None = None) -> Scenario:
     table = scenario_paths.anchor(apply_variants(data, variants or [], source), path.resolve().parent)
     scenario = from_dict(table, source)
     return replace(scenario, source=str(path))
+
+
+__all__ = ["BUILTIN_PLANTS", "AgentSpec", "ControllerSpec", "PlantSpec", "Scenario", "ScenarioError", "apply_variants",
+           "consensus_size", "from_dict", "load", "merge_tables", "to_consensus", "with_overrides"]
