@@ -260,8 +260,10 @@ def _latencies_ms(path: Path) -> dict[int, list[float]]:
     return out
 
 
-def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[int, float]:
-    """Exit codes, the recording and the outputs of one finished compose run; median latency per agent."""
+def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[int, tuple[float, float]]:
+    """Exit codes, the recording and the outputs of one finished compose run; per agent the 10th
+    percentile and the median of the latency (queueing on a loaded machine moves the median by tens of
+    ms; the fast tenth of the samples shows the path's own delay)."""
     from orchestrator.record import recording
 
     assert done.returncode == 0, f"compose up exited {done.returncode}:\n{done.stdout[-4000:]}\n{done.stderr[-2000:]}"
@@ -280,7 +282,7 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
     assert metrics["run"] == "paper"
     assert metrics["security"] == "mtls+usrpwd+acl" and metrics["rejected"] == []
     assert (run.data / "trajectories.csv").stat().st_size > 0
-    return {a: statistics.median(v) for a, v in latencies.items()}
+    return {a: (statistics.quantiles(v, n=10)[0], statistics.median(v)) for a, v in latencies.items()}
 
 
 @pytest.fixture(scope="module")
@@ -298,7 +300,8 @@ def test_paper_swarm_runs_in_containers_and_is_recorded(compose_run):
     done, wall = compose_run.up()
     medians = _check_run(compose_run, done)
     _say(f"compose run ({DURATION:g} s lockstep, h = {H:g} s): {wall:.1f} s wall; "
-         f"median latency per agent {', '.join(f'{a}: {m:.2f} ms' for a, m in medians.items())}")
+         f"latency per agent (10th percentile / median) "
+         f"{', '.join(f'{a}: {p:.2f} / {m:.2f} ms' for a, (p, m) in medians.items())}")
     compose_run.baseline = medians
 
 
@@ -345,8 +348,8 @@ def test_netem_delay_on_every_agent_shows_in_the_recorded_latency(compose_run, d
     medians = _check_run(compose_run, done)
     for agent in ("leader", "follower-1", "follower-2", "follower-3"):
         assert f"delay={NETEM_DELAY_MS:g}ms" in compose_run.logs(agent) or "netem delay" in compose_run.logs(agent)
-    grown = {a: medians[a] - baseline[a] for a in medians}
-    _say(f"netem {NETEM_DELAY_MS:g} ms via {mode}: {wall:.1f} s wall; median latency grew by "
+    grown = {a: medians[a][0] - baseline[a][0] for a in medians}
+    _say(f"netem {NETEM_DELAY_MS:g} ms via {mode}: {wall:.1f} s wall; 10th percentile of the latency grew by "
          f"{', '.join(f'{a}: {g:.1f} ms' for a, g in grown.items())}")
     for agent, extra in grown.items():
         # One-way: the sample leaves the agent 20 ms late (TCP adds a little on top).
