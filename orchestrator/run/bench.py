@@ -10,8 +10,9 @@ Every case runs, in the same invocation:
 The default cases: the paper scenario in lockstep with the recorder inside the router (the
 default), with the recorder as a process of its own (the layout it replaced), and as a full mesh
 of peers; the paper with 20 ms of delay on every link (lookahead batching; compared with the
-paper without delay); a ring of 30 followers; and the paper in the realtime clock at h = 1 ms
-(late steps per agent). For each it prints steps per second, the ratio to the reference, CPU per
+paper without delay); a ring of 30 followers; the paper in the realtime clock at h = 1 ms
+(late steps per agent); and ``scenarios/radio.toml`` (8 robots whose graph follows their positions,
+a hold every 0.1 s). For each it prints steps per second, the ratio to the reference, CPU per
 step of the whole swarm against the reference's, memory per role, where the agents' time went
 (mean over the followers of each share of the loop, from their telemetry profiles) and, for
 realtime, the share of late steps. Figures drift with machine load: compare rows of one
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import scenarios
 from orchestrator.run import procfs, reference, scenario_flags, soak
 from swarm.scenario import Scenario
 
@@ -165,6 +167,7 @@ def default_cases(duration: float, realtime_duration: float, ring: int) -> list[
         Case("paper delay-20ms", [*paper, "--delay", "20ms"], duration, "paper"),
         Case(f"ring-{ring}", ["--topology", "ring", "--agents", str(ring)], max(0.5, duration / 3)),
         Case("paper realtime", [*paper, "--clock", "realtime"], realtime_duration),
+        Case("radio-8", ["--scenario", str(Path(scenarios.__file__).parent / "radio.toml")], duration),
     ]
 
 
