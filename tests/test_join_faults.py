@@ -141,7 +141,9 @@ def test_isolate_freeze_and_a_restart_with_until_are_bit_identical_with_delays(t
 
 
 def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
-    path = scenario(tmp_path, "live", 8.0)
+    # 20 s: on a loaded machine the four requests (each a process opening a secure session) can take
+    # seconds of wall time while the swarm runs on; the recovery must still land inside the run.
+    path = scenario(tmp_path, "live", 20.0)
     out, run = tmp_path / "live", "tf-live"
     with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
         conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
@@ -156,7 +158,7 @@ def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
             asked = subprocess.run([*ask, *flags], cwd=REPO, text=True, capture_output=True, timeout=60)
             assert asked.returncode == 0, asked.stdout + asked.stderr
 
-        request("--agent", "2", "--kind", "freeze", "--until", "7.0")
+        request("--agent", "2", "--kind", "freeze", "--until", "15.0")
         request("--agent", "9", "--kind", "crash")
         request("--agent", "4", "--kind", "crash")
         conftest.wait_for_recorded_event(out / "run.mcap", "out", "agent 4 out (crash)")
@@ -166,9 +168,11 @@ def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     (frozen,) = doc["faults"]["out"]["2"]
-    assert frozen["kind"] == "freeze" and 0 < frozen["from_step"] < 7000 and frozen["until_step"] == 7000
+    assert frozen["kind"] == "freeze" and 0 < frozen["from_step"] < 15000 and frozen["until_step"] == 15000
     (crashed,) = doc["faults"]["out"]["4"]
-    assert crashed["kind"] == "crash" and crashed["from_step"] < crashed["until_step"] < 8000
+    events = [(e.kind, e.step, e.text) for e in recording.events(out / "run.mcap") if e.sender == 65535]
+    assert crashed["kind"] == "crash" and crashed["until_step"] is not None, (crashed, events)
+    assert crashed["from_step"] < crashed["until_step"] < 20000
     assert (out / "logs" / "agent4.1.log").exists()  # restarted
     refused = [e.text for e in recording.events(out / "run.mcap") if e.kind == "rejected" and e.sender == 65535]
     assert any("agent 9: no such agent" in t for t in refused), refused
