@@ -180,3 +180,24 @@ def test_radio_links_in_the_realtime_clock_follow_the_reported_positions(tmp_pat
     for i in range(1, 8):
         done = [s for s in subs[i] if s.kind == pb.AgentStatus.DONE]
         assert done and set(done[-1].subscriptions) == {src for dst, src in last if dst == i}
+
+
+@pytest.mark.slow
+def test_radio_with_a_distance_delay_wires_early_and_equals_reference(tmp_path: Path) -> None:
+    """5 ms on every link plus 4 ms per metre: the lead D covers the longest link a radio keeps up,
+    new radio links are wired D steps before they count, and the run is still the reference's."""
+    table = _table()
+    table["network"]["radio"]["delay_per_m"] = 0.004
+    path = tmp_path / "radio-delay.toml"
+    path.write_text(tomli_w.dumps(table))
+    out = tmp_path / "radio-delay"
+    res = up("--scenario", str(path), "--duration", "1.5", "--delay", "5ms", "--run", "t-radio-delay",
+             "--out", str(out), "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans("t-radio-delay")
+    assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["lead_steps"] == 5 + math.ceil(0.004 * 3.6 / 0.001) + 1
+    delays = {round(lk.delay, 6) for m in recording.control(out / "run.mcap") if isinstance(m.msg, pb.NetworkUpdate)
+              for lk in m.msg.links}
+    assert len(delays) > 10 and min(delays) >= 0.005  # the distance shows in every link's delay
