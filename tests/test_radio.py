@@ -201,3 +201,30 @@ def test_radio_with_a_distance_delay_wires_early_and_equals_reference(tmp_path: 
     delays = {round(lk.delay, 6) for m in recording.control(out / "run.mcap") if isinstance(m.msg, pb.NetworkUpdate)
               for lk in m.msg.links}
     assert len(delays) > 10 and min(delays) >= 0.005  # the distance shows in every link's delay
+
+
+@pytest.mark.slow
+def test_radio_with_faults_leaves_the_out_robots_off_the_air(tmp_path: Path) -> None:
+    """A crash and an isolation in a radio swarm: an out robot has no radio (no link in any graph
+    while out), the follower that heard the others only through them is cut off (Assumption 6,
+    reported), and the run is still the reference's, bit for bit."""
+    table = _table()
+    table["run"]["on_agent_loss"] = "continue"
+    table["faults"] = [{"at": 0.6, "agent": 5, "kind": "crash"},
+                       {"at": 0.8, "agent": 3, "kind": "isolate", "until": 1.2}]
+    path = tmp_path / "radio-faults.toml"
+    path.write_text(tomli_w.dumps(table))
+    out = tmp_path / "radio-faults"
+    res = up("--scenario", str(path), "--duration", "1.5", "--run", "t-radio-faults", "--out", str(out),
+             "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans("t-radio-faults")
+    assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
+    planner = reference.run(load(out / "scenario.toml")).planner
+    for start, stop, r in planner.segments():
+        for agent, (t0, t1) in ((5, (600, None)), (3, (800, 1200))):
+            if start >= t0 and (t1 is None or stop <= t1):
+                assert agent in r.out and not any(agent in (i, j) for i, j, _ in r.graph.edges())
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["topology"]["without_spanning_tree_s"] > 0
+    assert {u for gap in doc["topology"]["without_spanning_tree"] for u in gap["unreached"]} == {6}
