@@ -26,11 +26,9 @@ import secrets
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import zenoh
 
 from agents import session as session_mod
@@ -38,7 +36,7 @@ from agents.priority import DEFAULT_RT_PRIORITY
 from orchestrator.record import recording
 from orchestrator.record.replay import from_recording
 from orchestrator.run import child_commands as children
-from orchestrator.run import guards, output_paths, rejections, scenario_flags, security, signals
+from orchestrator.run import fault_report, guards, output_paths, rejections, scenario_flags, security, signals
 from orchestrator.run.child_commands import zenoh_flags
 from orchestrator.run.conductor import Conductor, RunFault
 from orchestrator.run.launch import Processes
@@ -51,7 +49,6 @@ from plant_fmu.check import check_plant
 from plant_fmu.errors import PlantError
 from swarm import acl, faults, keys, metrics, rewiring
 from swarm.scenario import Scenario, ScenarioError
-from swarm.trajectory import Trajectory
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
 AGENT_ENV = {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")} if os.environ.get(
@@ -361,7 +358,7 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
         "topology": rewiring.topology_report(run.conductor.planner, sc.h) if run.conductor else None,
-        "faults": _faults_report(run, replay.trajectory) if run.conductor else None,
+        "faults": fault_report.realised(run.conductor, replay.trajectory) if run.conductor else None,
     }
     written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
                                 banner=outcome.banner())
@@ -389,36 +386,6 @@ def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = Fa
     return outcome
 
 
-def _faults_report(run: SwarmRun, traj: Trajectory) -> dict[str, Any]:
-    """For ``metrics.json``: when each agent was out (an agent lost without a plan: from the first
-    step it did not compute, as recorded) and the fault/join events applied."""
-    assert run.conductor is not None
-    sc, desk = run.scenario, run.conductor.faults
-    realised = []
-    planned = run.conductor.planner.faults
-    taken = {f.agent for f in planned if f.kind == faults.LOST}
-    unheld = [faults.Fault(i, faults.LOST, 0) for i in desk.lost if i not in taken]  # realtime: no hold
-    for f in [*planned, *unheld]:
-        if f.kind == faults.LOST:
-            done = np.flatnonzero(np.isfinite(traj.z[f.agent]).all(axis=1))
-            f = replace(f, start=int(done[-1]) + 1 if done.size else 0)
-        realised.append(f)
-    return {"on_agent_loss": sc.on_agent_loss, "out": faults.out_intervals(realised, len(sc.agents), sc.h, sc.n_steps),
-            "events": desk.events}
-
-
-def check_faults(scenario: Scenario, args: argparse.Namespace) -> None:
-    """Refuse (ValueError) faults this run cannot apply: the realtime clock, or agents not ours."""
-    if not scenario.faults:
-        return
-    clock = args.clock or scenario.clock
-    if clock == "realtime":
-        raise ValueError(f"{scenario.source}: faults: [[faults]] and join need the lockstep clock (got realtime)")
-    if args.join and any(f.kind in ("crash", faults.JOIN) for f in scenario.faults):
-        raise ValueError(f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
-                         "join needs agents started by up")
-
-
 def _guard(run: SwarmRun) -> None:
     """Refuse (GuardError) a launch this machine cannot hold, unless --force."""
     args, n = run.args, len(run.scenario.agents)
@@ -444,7 +411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals.stop_on_signals()
     try:
         scenario = scenario_flags.resolve(args)
-        check_faults(scenario, args)
+        fault_report.check_runnable(scenario, args.clock or scenario.clock, bool(args.join))
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)

@@ -1,0 +1,41 @@
+"""What a run with faults reports, and which faults a run can apply at all (:mod:`swarm.faults`)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from orchestrator.run.conductor import Conductor
+from swarm import faults
+from swarm.scenario import Scenario
+from swarm.trajectory import Trajectory
+
+
+def realised(conductor: Conductor, traj: Trajectory) -> dict[str, Any]:
+    """For ``metrics.json``: when each agent was out (an agent lost without a plan: from the first
+    step it did not compute, as recorded) and the fault/join events applied."""
+    sc, desk = conductor.scenario, conductor.faults
+    out = []
+    planned = conductor.planner.faults
+    taken = {f.agent for f in planned if f.kind == faults.LOST}
+    unheld = [faults.Fault(i, faults.LOST, 0) for i in desk.lost if i not in taken]  # realtime: no hold
+    for f in [*planned, *unheld]:
+        if f.kind == faults.LOST:
+            done = np.flatnonzero(np.isfinite(traj.z[f.agent]).all(axis=1))
+            f = replace(f, start=int(done[-1]) + 1 if done.size else 0)
+        out.append(f)
+    return {"on_agent_loss": sc.on_agent_loss, "out": faults.out_intervals(out, len(sc.agents), sc.h, sc.n_steps),
+            "events": desk.events}
+
+
+def check_runnable(scenario: Scenario, clock: str, join: bool) -> None:
+    """Refuse (ValueError) faults this run cannot apply: the realtime clock, or agents not ours (``join``)."""
+    if not scenario.faults:
+        return
+    if clock == "realtime":
+        raise ValueError(f"{scenario.source}: faults: [[faults]] and join need the lockstep clock (got realtime)")
+    if join and any(f.kind in ("crash", faults.JOIN) for f in scenario.faults):
+        raise ValueError(f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
+                         "join needs agents started by up")
