@@ -7,7 +7,7 @@ the next window boundary (lockstep: every 0.5 s of simulated time at most), exac
 ``isolate`` keeps it running alone, ``freeze`` holds it still, ``crash`` kills its process. With
 ``--until SECONDS`` (simulated time) it comes back then (a crashed robot as a new process from the
 state it had); ``--recover`` brings back an agent that is out now, at the next window boundary. The
-orchestrator records what it applied (``fault`` / ``join`` events, ``metrics.json``) and refuses,
+orchestrator records what it applied (``out`` / ``back`` events, ``metrics.json``) and refuses,
 with a ``rejected`` event naming the reason, what it cannot apply (an unknown agent, an agent that
 is out already, an ``--until`` that has passed).
 """

@@ -10,7 +10,7 @@ graph without (or with) the agent is announced:
 - ``isolate``: nothing but the graph (it keeps computing alone);
 - the end of a crash or a join: wait until the agent's (new) process is READY.
 
-Each is recorded as a ``fault`` or ``join`` Event of the orchestrator. An agent whose process dies
+Each is recorded as an ``out`` or ``back`` Event of the orchestrator naming the agent. An agent whose process dies
 without a plan is taken out when the scenario says ``run.on_agent_loss = "continue"``:
 ``FaultCommand(lost)`` at once (a neighbour blocked on its samples wakes and leaves it out from the
 first step it sent nothing for), and out of the graph from the next hold. Live requests
@@ -65,7 +65,7 @@ class ConductorView(Protocol):
 
     def put(self, what: str, msg: object) -> None: ...
 
-    def event(self, kind: str, step: int, text: str) -> None: ...
+    def event(self, kind: str, step: int, text: str, agents: Sequence[int] = ()) -> None: ...
 
     def reset_agent(self, agent: int) -> None: ...
 

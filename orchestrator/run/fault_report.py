@@ -15,7 +15,7 @@ from swarm.trajectory import Trajectory
 
 def realised(conductor: Conductor, traj: Trajectory) -> dict[str, Any]:
     """For ``metrics.json``: when each agent was out (an agent lost without a plan: from the first
-    step it did not compute, as recorded) and the fault/join events applied."""
+    step it did not compute, as recorded) and the out/back events applied."""
     sc, desk = conductor.scenario, conductor.faults
     out = []
     planned = conductor.planner.faults
