@@ -22,6 +22,7 @@ from orchestrator.record import recording
 from orchestrator.run import reference
 from orchestrator.view import radio_data, view_data
 from swarm.faults import Fault
+from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import load
 from swarm.trajectory import Trajectory
 from tests import conftest
@@ -191,4 +192,28 @@ def test_bad_fault_requests_and_runs_that_cannot_apply_faults(tmp_path: Path) ->
         assert res.returncode == 2 and problem in res.stderr, res.stderr
     path = scenario(tmp_path, "rt", 1.0, faults=[{"at": 0.5, "agent": 1, "kind": "freeze"}])
     res = up("--scenario", str(path), "--clock", "realtime", "--out", str(tmp_path / "rt"), "--no-figures")
-    assert res.returncode == 2 and "need the lockstep clock" in res.stderr, res.stderr
+    assert res.returncode == 2 and "agent 1: freeze needs the lockstep clock" in res.stderr, res.stderr
+    path = scenario(tmp_path, "rt-back", 1.0, faults=[{"at": 0.5, "agent": 1, "kind": "crash", "until": 0.8}])
+    res = up("--scenario", str(path), "--clock", "realtime", "--out", str(tmp_path / "rt-back"), "--no-figures")
+    assert res.returncode == 2 and "crash with until needs the lockstep clock" in res.stderr, res.stderr
+
+
+def test_isolate_and_crash_in_the_realtime_clock(tmp_path: Path) -> None:
+    """Realtime: the graph without the agent is announced ahead; the crash is a SIGKILL when the wall
+    clock reaches its step; an isolated follower hears nobody and comes back at its end."""
+    path = scenario(tmp_path, "rt-faults", 3.0, faults=[{"at": 1.0, "agent": 2, "kind": "isolate", "until": 2.0},
+                                                       {"at": 1.5, "agent": 4, "kind": "crash"}])
+    out = tmp_path / "rt-faults"
+    run_up(path, "tf-rtfaults", out, "--clock", "realtime", "--rtf", "0.5", "--max-late", "1")
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["faults"]["out"]["2"] == [{"kind": "isolate", "from_step": 1000, "until_step": 2000, "from_s": 1.0,
+                                          "until_s": 2.0}]
+    assert doc["faults"]["out"]["4"][0]["from_step"] == 1500
+    assert [(e["event"], e["agent"], e["step"]) for e in doc["faults"]["events"]] == [
+        ("out", 2, 1000), ("out", 4, 1500), ("back", 2, 2000)]
+    states = recording.per_agent_states(out / "run.mcap")
+    assert 1000 <= len(states[4]) <= 1600 and all(len(states[i]) == 3000 for i in (0, 1, 2, 3))
+    # While isolated, follower 2 is in no edge of the graph announced for its time out.
+    topologies = [m.msg for m in recording.control(out / "run.mcap") if isinstance(m.msg, pb.Topology)]
+    during = [t for t in topologies if 1000 <= t.step < 2000]
+    assert during and all(2 not in (e.dst, e.src) for t in during for e in t.edges)

@@ -30,6 +30,7 @@ import zenoh
 
 from orchestrator.run.fault_desk import FaultDesk
 from swarm import keys, rewiring, wire
+from swarm.faults import FaultEvent
 from swarm.impairments import NetworkChange, NetworkSpec
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
@@ -375,7 +376,9 @@ class Conductor:
 
     def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
         """One grant; every hold of the plan is decided ahead of its step by ``lead_wall`` seconds
-        of wall time at least (radio graphs from the positions the telemetry reported last)."""
+        of wall time at least (radio graphs from the positions the telemetry reported last); a
+        scheduled fault is acted on when the wall clock reaches its step (a crash: the process is
+        killed then; its neighbours leave it at that step, as announced)."""
         planner = self.planner
         sc = self.scenario
         period = sc.h / sc.rtf
@@ -383,10 +386,22 @@ class Conductor:
         self._start()
         start = time.time() + 0.5
         self.grant(planner.n_steps, start_wall=start)
+        due: list[tuple[int, list[FaultEvent]]] = []  # faults decided at a hold, acted on at its step
+
+        def until(when: float) -> None:  # sleep until ``when``, acting on every fault due by then
+            while due and start + due[0][0] * period <= when:
+                step, events = due.pop(0)
+                self._sleep_until(start + step * period, on_progress, start, period)
+                self.faults.apply(events, step)
+            self._sleep_until(when, on_progress, start, period)
+
         for hold in planner.hold_steps():
-            self._sleep_until(start + max(0, hold - ahead) * period, on_progress, start, period)
-            self.announce_held(planner.at_hold(hold, self.present_z()), max(0, hold - ahead), wait=False)
-        self._sleep_until(start + planner.n_steps * period, on_progress, start, period)
+            until(start + max(0, hold - ahead) * period)
+            held = planner.at_hold(hold, self.present_z())
+            self.announce_held(held, max(0, hold - ahead), wait=False)
+            if held.faults:
+                due.append((hold, held.faults))
+        until(start + planner.n_steps * period)
         self.wait_for("every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
                       lambda: all(st.done for i, st in self.agents.items() if i not in self.faults.absent),
                       timeout=max(self.hang_timeout, 5.0))

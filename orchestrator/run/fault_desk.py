@@ -1,4 +1,5 @@
-"""The conductor's side of robots that fail and join (:mod:`swarm.faults`), lockstep clock.
+"""The conductor's side of robots that fail and join (:mod:`swarm.faults`); in the realtime clock
+only ``isolate`` and ``crash`` without an end, acted on when the wall clock reaches their step.
 
 While held at a step where a fault begins or ends (:attr:`swarm.rewiring.Held.faults`), before the
 graph without (or with) the agent is announced:

@@ -35,7 +35,11 @@ def check_runnable(scenario: Scenario, clock: str, join: bool) -> None:
     if not scenario.faults:
         return
     if clock == "realtime":
-        raise ValueError(f"{scenario.source}: faults: [[faults]] and join need the lockstep clock (got realtime)")
+        for f in scenario.faults:
+            if f.kind == faults.JOIN or f.kind == "freeze" or (f.kind == "crash" and f.end is not None):
+                what = "a join" if f.kind == faults.JOIN else f"{f.kind}" + (" with until" if f.kind == "crash" else "")
+                raise ValueError(f"{scenario.source}: faults: agent {f.agent}: {what} needs the lockstep clock; the "
+                                 "realtime clock takes isolate (with or without until) and crash without until")
     if join and any(f.kind in ("crash", faults.JOIN) for f in scenario.faults):
         raise ValueError(f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
                          "join needs agents started by up")
