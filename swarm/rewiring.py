@@ -68,6 +68,7 @@ class Held:
     changes: list[NetworkChange] = field(default_factory=list)
     rewires: list[Rewire] = field(default_factory=list)
     faults: list[FaultEvent] = field(default_factory=list)
+    network_update: bool = False  # every link's impairment is announced from ``step`` (a change, or the start)
 
 
 def initial_z(scenario: Scenario) -> dict[int, tuple[float, ...]]:
@@ -93,8 +94,9 @@ class Planner:
         self._faults: list[Fault] = list(scenario.faults)
         self._up: frozenset[radio_mod.Pair] | None = None  # radio links up (hysteresis)
         self._base: Graph | None = None  # the last radio graph
-        self._radio_steps = (set(range(self.radio.update_steps(scenario.h), self.n_steps,
-                                       self.radio.update_steps(scenario.h))) if self.radio else set())
+        every = self.radio.update_steps(scenario.h) if self.radio else 0
+        self._radio_steps = set(range(every, self.n_steps, every)) if every else set()
+        self._hold_of: dict[int, list[int]] = {}  # hold step -> the breakpoints announced there
         self._plan_holds()
 
     # --- the fixed part ---------------------------------------------------------------------------
@@ -112,8 +114,8 @@ class Planner:
 
     def _plan_holds(self, since: int = 0) -> None:
         """The hold of every breakpoint; those of holds before ``since`` (the past) are kept."""
-        kept = {h: bs for h, bs in getattr(self, "_hold_of", {}).items() if h < since}
-        self._hold_of: dict[int, list[int]] = kept  # hold step -> the breakpoints announced there
+        kept = {h: bs for h, bs in self._hold_of.items() if h < since}
+        self._hold_of = kept
         done = {s for bs in kept.values() for s in bs}
         back = {f.end for f in self._faults if f.end is not None}  # an agent comes (back) in
         previous = 0
@@ -170,9 +172,11 @@ class Planner:
 
     def start(self, z: Mapping[int, Sequence[float]] | None = None) -> Held:
         """The initial wiring (epoch 1, from step 0); ``z`` defaults to :func:`initial_z`."""
-        held = Held(0)
+        held = Held(0, network_update=True)
         z = initial_z(self.scenario) if z is None else z
-        held.rewires.append(self._rewire(0, 0, z, held))
+        first = self._rewire(0, 0, z, held)
+        self.rewires.append(first)
+        held.rewires.append(first)
         return held
 
     def at_hold(self, k: int, z: Mapping[int, Sequence[float]]) -> Held:
@@ -185,6 +189,7 @@ class Planner:
             if rewire.sigma != last.sigma or rewire.out != last.out:  # a graph of its own index, or new faults
                 self.rewires.append(rewire)
                 held.rewires.append(rewire)
+        held.network_update = bool(held.changes or self.static_changes_at(k))
         return held
 
     def _again(self, k: int, held: Held) -> None:
@@ -212,10 +217,7 @@ class Planner:
         graph = base.without(out)
         if out or sigma < 0:
             graph, sigma = self._indexed(graph)
-        rewire = Rewire(len(self.rewires) + 1, hold, step, graph, sigma, out, base)
-        if step == 0:
-            self.rewires.append(rewire)
-        return rewire
+        return Rewire(len(self.rewires) + 1, hold, step, graph, sigma, out, base)
 
     def _radio_update(self, hold: int, positions: Mapping[int, radio_mod.Position], held: Held) -> None:
         """The radio links from the positions at ``hold``, and their quality from ``hold`` on."""
@@ -252,11 +254,6 @@ def without_spanning_tree(segments: Iterable[tuple[int, int, Rewire]]) -> list[t
     return [(start, stop, r.unreached()) for start, stop, r in segments if r.unreached()]
 
 
-def steps_without_spanning_tree(segments: Iterable[tuple[int, int, Rewire]]) -> int:
-    """How many steps Assumption 6 failed (a present follower the leader could not reach)."""
-    return sum(stop - start for start, stop, _ in without_spanning_tree(segments))
-
-
 def topology_report(planner: Planner, h: float) -> dict[str, object]:
     """For ``metrics.json``: how many graphs and rewires the run used, and when Assumption 6 failed."""
     gaps = without_spanning_tree(planner.segments())
@@ -277,11 +274,6 @@ class Plan:
     rewires: tuple[Rewire, ...]
     changes: tuple[NetworkChange, ...]
     n_steps: int
-
-    def hold_steps(self) -> list[int]:
-        """Every step at which the swarm is held (sorted, without 0 and the end)."""
-        steps = {r.hold for r in self.rewires[1:]} | {c.step for c in self.changes}
-        return sorted(s for s in steps if 0 < s < self.n_steps)
 
 
 def plan(scenario: Scenario, lead: int | None = None) -> Plan:

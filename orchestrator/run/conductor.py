@@ -165,15 +165,11 @@ class Conductor:
             default = next((wire.link_params(lk) for lk in req.links if lk.is_default), None)
             links = {(int(lk.src), int(lk.dst)): wire.link_params(lk) for lk in req.links if not lk.is_default}
             change = NetworkChange(step, default, links)
-            self._add_change(change)
+            self.network = self.network.with_change(change)
             self.live_changes.append(change)
             self.lookahead = min(self.lookahead, self.network.min_delay_steps(self.scenario.h))
             self.announce_network(step, live=True)
             applied = True
-
-    def _add_change(self, change: NetworkChange) -> None:
-        """Put ``change`` into the impairments in force (after every change at an earlier step)."""
-        self.network = self.network.with_change(change)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         agent = keys.agent_of(str(sample.key_expr))
@@ -294,10 +290,7 @@ class Conductor:
     def announce_held(self, held: rewiring.Held, hold: int, wait: bool) -> None:
         """Announce what the planner decided at ``held.step``: its impairments, then its rewires
         (announced as held at ``hold``); ``wait`` (lockstep) for every agent to be wired."""
-        for change in held.changes:
-            self._add_change(change)
-        if held.changes or self.planner.static_changes_at(held.step):
-            self.announce_network(held.step)
+        self._impairments(held)
         if not wait:  # realtime: nobody is held; the agents wire at once and switch at the step
             for rewire in held.rewires:
                 self.announce_topology(rewire, hold)
@@ -305,6 +298,13 @@ class Conductor:
         self.apply_requests(hold)
         for rewire in held.rewires:
             self._wire(rewire, hold)
+
+    def _impairments(self, held: rewiring.Held) -> None:
+        """Put the impairment changes decided at a hold in force and announce them (every link's)."""
+        for change in held.changes:
+            self.network = self.network.with_change(change)
+        if held.network_update:
+            self.announce_network(held.step)
 
     def present_z(self) -> dict[int, tuple[float, ...]]:
         """The consensus coordinates last reported by every agent that reported any."""
@@ -369,9 +369,7 @@ class Conductor:
     def _start(self) -> None:
         """Announce the impairments and the first graph (epoch 1) and wait until it is wired."""
         held = self.planner.start()
-        for change in held.changes:
-            self._add_change(change)
-        self.announce_network(0)
+        self._impairments(held)
         self._wire(held.rewires[0], 0)
 
     def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:

@@ -94,7 +94,7 @@ def _announce(inboxes: dict[int, Inbox], held: rewiring.Held, network: NetworkSp
     orchestrator's ``NetworkUpdate`` (every link's parameters at that step)."""
     for change in held.changes:
         network = network.with_change(change)
-    if held.step == 0 or held.changes or planner.static_changes_at(held.step):
+    if held.network_update:
         for me, box in inboxes.items():
             for src in range(len(planner.scenario.agents)):
                 if src != me:
