@@ -2,7 +2,7 @@
 
 A :class:`Fault` takes one agent *out* of the swarm for the steps ``start <= k < end`` (``end``
 None: to the end of the run). While an agent is out, every edge to or from it is removed from the
-graph in force (:func:`mask`): its neighbours unsubscribe from it and it subscribes to no one.
+graph in force (:meth:`swarm.graphs.Graph.without`): its neighbours unsubscribe from it and it subscribes to no one.
 What the agent itself does while out depends on the kind:
 
 ``isolate``  it keeps running its controller (with no neighbours) and its plant;
@@ -26,8 +26,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from swarm.graphs import Graph
 
 KINDS = ("crash", "freeze", "isolate")  # what a [[faults]] table may name
 JOIN = "join"
@@ -104,15 +102,6 @@ def breakpoints(faults: Iterable[Fault], n_steps: int) -> set[int]:
     """The steps ``0 < k < n_steps`` at which the set of out agents changes."""
     steps = {s for f in faults for s in (f.start, f.end) if s is not None}
     return {s for s in steps if 0 < s < n_steps}
-
-
-def mask(graph: Graph, out: Iterable[int]) -> Graph:
-    """``graph`` without every edge to or from an agent in ``out`` (the same graph if none is).
-
-    The graph in force at step ``k`` is ``mask(base(k), out_at(faults, k))``; the time without a
-    spanning tree rooted at the leader among the agents present is
-    :func:`swarm.rewiring.without_spanning_tree` of the planner's segments."""
-    return graph.without(out)
 
 
 def _span(f: Fault) -> str:

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 from swarm import radio as radio_mod
 from swarm.faults import Fault, FaultEvent, check_added, events_at
+from swarm.faults import breakpoints as fault_breakpoints
 from swarm.graphs import Graph
 from swarm.impairments import NetworkChange
 from swarm.scenario import Scenario, to_consensus
@@ -110,7 +111,7 @@ class Planner:
         return sorted(s for s in steps if 0 < s < self.n_steps)
 
     def _fault_steps(self) -> set[int]:
-        return {s for f in self._faults for s in (f.start, f.end) if s is not None and 0 < s < self.n_steps}
+        return fault_breakpoints(self._faults, self.n_steps)
 
     def _plan_holds(self, since: int = 0) -> None:
         """The hold of every breakpoint; those of holds before ``since`` (the past) are kept."""

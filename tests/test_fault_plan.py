@@ -81,9 +81,9 @@ def test_faults_and_joins_parse_onto_the_step_grid() -> None:
 
 def test_mask_takes_every_edge_of_the_out_agents() -> None:
     g = from_dict(four(), "four.toml").graphs[0]
-    m = faults.mask(g, {4})
+    m = g.without({4})  # the graph in force while follower 4 is out
     assert m.neighbours(4) == () and all(j != 4 for i in range(5) for j, _ in m.neighbours(i))
-    assert m.neighbours(2) == ((1, 1.0),) and faults.mask(g, ()) is g
+    assert m.neighbours(2) == ((1, 1.0),) and g.without(()) is g
     assert m.unreached_present({4}) == []  # F1 keeps a spanning tree without follower 4
 
 
