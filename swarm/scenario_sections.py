@@ -17,7 +17,7 @@ from swarm.impairments import Burst, ImpairmentError, LinkParams, NetworkChange,
 from swarm.radio import MODELS as RADIO_MODELS
 from swarm.radio import RadioSpec
 from swarm.schedule import Schedule, ScheduleError
-from swarm.signals import ZERO
+from swarm.signals import ZERO, Signal
 from swarm.table_reader import TableReader
 
 
@@ -68,23 +68,20 @@ def parse_agent(ctx: TableReader, spec: Any, where: str, agent_id: int, plants: 
     initial = ctx.vector(spec["initial"], f"{w}initial", length=n_out)
     n_z = consensus_size(plant)
     offset = ctx.vector(spec.get("offset", [0.0] * n_z), f"{w}offset", length=n_z)
-    dist_raw = spec.get("disturbance", [])
-    if not isinstance(dist_raw, list):
-        raise ctx.fail(f"{w}disturbance", "must be a list of signals, one per disturbance input", dist_raw)
-    if dist_raw and len(dist_raw) != len(plant.disturbance_inputs):
-        raise ctx.fail(f"{w}disturbance", f"must have {len(plant.disturbance_inputs)} signals "
-                       f"({', '.join(plant.disturbance_inputs)}), has {len(dist_raw)}")
-    disturbance = tuple(ctx.signal(s, f"{w}disturbance[{n}]") for n, s in enumerate(dist_raw)) or tuple(
-        ZERO for _ in plant.disturbance_inputs)
-    inputs_raw = spec.get("inputs", [])
-    if not isinstance(inputs_raw, list):
-        raise ctx.fail(f"{w}inputs", "must be a list of signals, one per control input", inputs_raw)
-    if inputs_raw and len(inputs_raw) != len(plant.control_inputs):
-        raise ctx.fail(f"{w}inputs", f"must have {len(plant.control_inputs)} signals "
-                       f"({', '.join(plant.control_inputs)}), has {len(inputs_raw)}")
-    inputs = tuple(ctx.signal(s, f"{w}inputs[{n}]") for n, s in enumerate(inputs_raw)) or tuple(
-        ZERO for _ in plant.control_inputs)
+    disturbance = _signals(ctx, spec, "disturbance", f"{w}disturbance", plant.disturbance_inputs, "disturbance")
+    inputs = _signals(ctx, spec, "inputs", f"{w}inputs", plant.control_inputs, "control")
     return AgentSpec(agent_id, plant, initial, offset, disturbance, inputs)
+
+
+def _signals(ctx: TableReader, spec: Mapping[str, Any], key: str, where: str, names: tuple[str, ...],
+             what: str) -> tuple[Signal, ...]:
+    """One signal per plant input ``names`` from the list ``spec[key]`` (zero for every input if absent)."""
+    raw = spec.get(key, [])
+    if not isinstance(raw, list):
+        raise ctx.fail(where, f"must be a list of signals, one per {what} input", raw)
+    if raw and len(raw) != len(names):
+        raise ctx.fail(where, f"must have {len(names)} signals ({', '.join(names)}), has {len(raw)}")
+    return tuple(ctx.signal(v, f"{where}[{n}]") for n, v in enumerate(raw)) or tuple(ZERO for _ in names)
 
 
 def parse_graphs(ctx: TableReader, data: Mapping[str, Any], n_followers: int) -> tuple[Graph, ...]:
