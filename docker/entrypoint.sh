@@ -130,22 +130,22 @@ graceful() {
   trap 'term=1' TERM INT
   run "$@" &
   child=$!
-  while :; do
-    rc=0
-    wait "$child" || rc=$?
-    kill -0 "$child" 2>/dev/null || break   # it ended (bash reaps it at once)
-    [ "$term" = 1 ] || continue
-    log "stop signal: giving the command ${grace} s to end by itself"
-    local deadline=$((SECONDS + grace))
-    while kill -0 "$child" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.1; done
-    if kill -0 "$child" 2>/dev/null; then
-      log "passing SIGTERM on"
-      kill -TERM "$child" 2>/dev/null || true
+  # Never `wait` for the command itself while a stop signal may come: a trapped signal that lands as
+  # the command ends makes bash lose its exit status (it returns 255). So poll, and wait once it is gone.
+  while kill -0 "$child" 2>/dev/null; do
+    if [ "$term" = 1 ]; then
+      log "stop signal: giving the command ${grace} s to end by itself"
+      local deadline=$((SECONDS + grace))
+      while kill -0 "$child" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.1; done
+      if kill -0 "$child" 2>/dev/null; then
+        log "passing SIGTERM on"
+        kill -TERM "$child" 2>/dev/null || true
+      fi
+      term=0 grace=0  # a second stop signal is passed on at once
     fi
-    rc=0
-    wait "$child" || rc=$?
-    break
+    sleep 0.2  # in the foreground: a trap runs after it, never in the middle of a wait
   done
+  wait "$child" || rc=$?  # its own status: bash keeps it for a child it reaped meanwhile
   exit "$rc"
 }
 

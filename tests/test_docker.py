@@ -164,6 +164,26 @@ def test_netem_nfqueue_parses_netem_units():
         nfq.parse_percent("101%")
 
 
+def _entrypoint(grace: str, code: str) -> int:
+    """Exit status of docker/entrypoint.sh running ``python -c code`` on this host (no impairment, no
+    barrier, no user switch) with SWARM_TERM_GRACE=grace."""
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("NETEM_", "SWARM_WAIT", "SWARM_ROUTER", "SWARM_CREDENTIALS", "SWARM_NICE"))}
+    env.update(SWARM_RUN_AS="root", SWARM_TERM_GRACE=grace)
+    return subprocess.run(["bash", str(REPO / "docker" / "entrypoint.sh"), sys.executable, "-c", code],
+                          env=env, capture_output=True, timeout=60).returncode
+
+
+def test_entrypoint_keeps_the_commands_status_when_a_stop_signal_lands_as_it_ends():
+    """Compose's abort (SIGTERM) lands while the recorder ends by itself: its 0 must stay 0, not 143
+    (bash loses a child's status reaped during a signal-interrupted wait; CI saw it once)."""
+    signal_the_entrypoint = "import os, signal, time; os.kill(os.getppid(), signal.SIGTERM); "
+    assert [_entrypoint("5", signal_the_entrypoint + "os._exit(0)") for _ in range(15)] == [0] * 15
+    assert _entrypoint("5", signal_the_entrypoint + "time.sleep(0.5); os._exit(3)") == 3  # ends within the grace
+    ignores_the_grace = signal_the_entrypoint + "time.sleep(30)"
+    assert _entrypoint("1", ignores_the_grace) == 128 + 15  # passed on after 1 s: Python's default action
+
+
 # ---- with Docker ------------------------------------------------------------------------------------
 
 def _run(cmd: list[str], timeout: float, **kw) -> subprocess.CompletedProcess[str]:
@@ -269,7 +289,9 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
     assert done.returncode == 0, f"compose up exited {done.returncode}:\n{done.stdout[-4000:]}\n{done.stderr[-2000:]}"
     codes = run.exit_codes()
     services = ["router", "orchestrator", "recorder", "leader", "follower-1", "follower-2", "follower-3"]
-    assert codes == dict.fromkeys(services, 0), codes
+    failed = [s for s in services if codes.get(s) != 0]
+    assert not failed, f"exit codes {codes}; the logs of {failed}:\n" + "\n".join(
+        f"--- {s}:\n{run.logs(s)[-3000:]}" for s in failed)
     mcap = run.data / "run.mcap"
     assert recording.is_finished(mcap)
     latencies = _latencies_ms(mcap)  # per message (the leader sends lookahead batches)
