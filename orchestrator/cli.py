@@ -16,7 +16,7 @@ COMMANDS = {
     "check": ("orchestrator.study.check_cli", "report the paper's design conditions for a scenario"),
     "impair": ("orchestrator.run.impair", "change a running swarm's emulated impairments"),
     "fault": ("orchestrator.run.fault_cli", "take a robot of a running swarm out (crash, freeze, isolate) or back"),
-    "record": ("orchestrator.record.recorder", "record swarm/<run>/** to MCAP (a process of its own)"),
+    "record": ("orchestrator.record.record_cli", "record swarm/<run>/** to MCAP (a process of its own)"),
     "router": ("orchestrator.run.router", "a Zenoh router for a run"),
     "bench": ("orchestrator.run.bench", "measure steps/s, real-time factor, memory, recorder throughput"),
     "view": ("orchestrator.view.view", "turn a recording into a Rerun .rrd and open/serve it"),

@@ -19,7 +19,8 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from agents.session import config
 from orchestrator.record import recording
-from orchestrator.record.recorder import Recorder, main
+from orchestrator.record.record_cli import main
+from orchestrator.record.recorder import Recorder
 from orchestrator.record.recording import part_path
 from orchestrator.run.router import free_port
 from swarm import keys
@@ -88,7 +89,7 @@ def _recorder_process(procs: list[subprocess.Popen[str]], endpoint: str, run: st
         [
             sys.executable,
             "-m",
-            "orchestrator.record.recorder",
+            "orchestrator.record.record_cli",
             "--run",
             run,
             "--connect",
