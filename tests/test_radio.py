@@ -13,6 +13,7 @@ import tomli_w
 
 from orchestrator.record import recording
 from orchestrator.run import reference
+from orchestrator.view import planned_data, radio_data, view_data
 from swarm import radio, rewiring
 from swarm.impairments import LinkParams
 from swarm.proto import swarm_pb2 as pb
@@ -220,7 +221,16 @@ def test_radio_with_faults_leaves_the_out_robots_off_the_air(tmp_path: Path) -> 
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-radio-faults")
     assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
-    planner = reference.run(load(out / "scenario.toml")).planner
+    sc = load(out / "scenario.toml")
+    result = reference.run(sc)
+    planner = result.planner
+    # What reference --out draws (its planner's decisions) is what the swarm recorded.
+    planned = planned_data.from_decisions(sc, result.trajectory, result.decisions)
+    recorded = view_data.from_recording(out / "run.mcap", sc)
+    for gaps in (radio_data.out_intervals, radio_data.spanning_tree_gaps):
+        assert gaps(planned.events, sc.n_steps) == gaps(recorded.events, sc.n_steps)
+        assert gaps(planned.events, sc.n_steps)  # agents out, a follower cut off
+    assert [o.start for o in radio_data.out_intervals(planned.events, sc.n_steps)[5]] == [600]
     for start, stop, r in planner.segments():
         for agent, (t0, t1) in ((5, (600, None)), (3, (800, 1200))):
             if start >= t0 and (t1 is None or stop <= t1):

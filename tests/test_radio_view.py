@@ -16,7 +16,7 @@ from rerun.chunk import RrdReader
 
 from orchestrator.record import recording
 from orchestrator.study import report
-from orchestrator.view import radio_data, radio_figures, rerun_log, view, view_data
+from orchestrator.view import planned_data, radio_data, radio_figures, rerun_log, view, view_data
 from orchestrator.view.view_data import EventRow, LinkSetting, NetworkChange, RunData, TopologyChange
 from swarm import keys
 from swarm.proto import swarm_pb2 as pb
@@ -128,6 +128,29 @@ def test_the_plan_view_shows_the_links_in_force_at_each_instant(radio_data_of_ru
 def test_report_of_a_radio_recording_writes_the_radio_figures(radio_run: Path, tmp_path: Path) -> None:
     assert report.main([str(radio_run / "run.mcap"), "--out", str(tmp_path), "--no-compare"]) == 0
     assert (tmp_path / "fig11_radio_plan.png").exists() and (tmp_path / "fig12_radio_links.png").exists()
+
+
+def test_reference_draws_the_radio_figures_from_the_data_the_swarm_recorded(radio_run: Path, tmp_path: Path,
+                                                                           radio_data_of_run: RunData) -> None:
+    """``reference --out`` writes fig11/fig12 from its planner's decisions, which are what the lockstep
+    swarm announced and recorded: the same graphs, link impairments and Assumption-6 gaps."""
+    from orchestrator.run import reference, reference_cli
+
+    scenario = radio_run.parent / "small-radio.toml"
+    assert reference_cli.main(["--scenario", str(scenario), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "figures" / "fig11_radio_plan.png").read_bytes().startswith(PNG_MAGIC)
+    assert (tmp_path / "figures" / "fig12_radio_links.png").read_bytes().startswith(PNG_MAGIC)
+    sc = load(scenario)
+    result = reference.run(sc)
+    planned, recorded = planned_data.from_decisions(sc, result.trajectory, result.decisions), radio_data_of_run
+    assert planned.topology == recorded.topology and len(planned.topology) > 2
+    assert planned.network == recorded.network and len(planned.network) > 1
+    n = sc.n_steps
+    assert radio_data.spanning_tree_gaps(planned.events, n) == radio_data.spanning_tree_gaps(recorded.events, n)
+    assert radio_data.spanning_tree_gaps(planned.events, n)  # the V opens beyond the range
+    plan, rec_plan = radio_figures.plan(planned), radio_figures.plan(recorded)
+    assert [(s.k, s.links, s.spanning_tree) for s in plan.snapshots] == [
+        (s.k, s.links, s.spanning_tree) for s in rec_plan.snapshots]
 
 
 def rrd_columns(path: Path) -> tuple[collections.Counter[str], dict[str, dict[str, list]]]:

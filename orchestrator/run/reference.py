@@ -30,6 +30,7 @@ class ReferenceResult:
     trajectory: Trajectory
     wall_time: float  # seconds spent stepping
     planner: rewiring.Planner  # the graphs the run used (radio, faults) and when
+    decisions: list[tuple[rewiring.Held, NetworkSpec]]  # every hold's decisions, the impairments in force after
 
 
 def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
@@ -42,6 +43,7 @@ def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
     network = scenario.network  # with the changes made during the run, as the orchestrator keeps it
     first = planner.start()
     network = _announce(inboxes, first, network, planner)
+    decisions = [(first, network)]
     current = first.rewires[0]
     for i, box in inboxes.items():
         box.wire([j for j, _ in current.graph.neighbours(i)], start=0)
@@ -57,6 +59,7 @@ def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
                 held = planner.at_hold(k, {i: robot.z for i, robot in fleet.robots.items()})
                 fleet.apply(k, held.faults)
                 network = _announce(inboxes, held, network, planner)
+                decisions.append((held, network))
                 for rewire in held.rewires:
                     for i, box in inboxes.items():
                         box.wire([j for j, _ in rewire.graph.neighbours(i)], start=k)
@@ -75,7 +78,7 @@ def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
                 store(traj, robot.id, robot.step(k, nbrs))
     finally:
         fleet.close()
-    return ReferenceResult(traj, time.perf_counter() - started, planner)
+    return ReferenceResult(traj, time.perf_counter() - started, planner, decisions)
 
 
 def _switch(inboxes: dict[int, Inbox], pending: list[rewiring.Rewire], k: int,

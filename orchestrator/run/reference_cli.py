@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from agents.robot import AgentFault
 from orchestrator.run import reference, scenario_flags
 from orchestrator.run.outputs import write_run_outputs
+from orchestrator.view import planned_data, radio_figures
 from plant_fmu.errors import PlantError
 from swarm import metrics
 from swarm.scenario import ScenarioError
@@ -39,6 +41,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         extra = {"scenario": scenario.name, "runner": "reference", "seed": scenario.seed, "h": scenario.h,
                  "controller": scenario.controller.kind, "wall_time_s": wall}
         written = write_run_outputs(args.out, result.trajectory, summary, extra, with_figures=not args.no_figures)
+        if not args.no_figures and (scenario.radio is not None or scenario.faults):
+            data = planned_data.from_decisions(scenario, result.trajectory, result.decisions)
+            radio_figures.write_radio_figures(data, Path(args.out) / "figures")
         print(f"files: {written['trajectories']}, {written['metrics']}"
               + ("" if args.no_figures else f", figures in {args.out}/figures"))
     return 0

@@ -1,0 +1,60 @@
+"""What the views draw of a run that recorded nothing: its planner's decisions.
+
+The in-process reference runner (``python -m orchestrator reference --out DIR``) decides at every
+hold what ``up``'s conductor decides (:class:`swarm.rewiring.Planner`): the graph from a step on,
+the impairment of every link, the faults that begin or end. :func:`from_decisions` turns them into
+the :class:`~orchestrator.view.view_data.RunData` a recording of the same run gives, in the same
+form the conductor announces them (``Topology`` and ``NetworkUpdate`` messages, ``out`` / ``back``
+and ``assumption-6`` events naming their agents), so the radio figures of a reference run and of
+its lockstep swarm are drawn from the same data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from orchestrator.view.view_data import EventRow, NetworkChange, RunData, TopologyChange, network_change
+from swarm import keys, wire
+from swarm.faults import LOST
+from swarm.graphs import Graph
+from swarm.impairments import NetworkSpec
+from swarm.proto import swarm_pb2 as pb
+from swarm.rewiring import Held
+from swarm.scenario import Scenario
+from swarm.trajectory import Trajectory
+
+ORCH = keys.ORCHESTRATOR_ID
+
+
+def _network(step: int, net: NetworkSpec, n_agents: int) -> NetworkChange:
+    """Every directed link's impairment in force from ``step``, as a ``NetworkUpdate`` carries it."""
+    links = [wire.link_impairment(src, dst, net.params_at(src, dst, step))
+             for dst in range(n_agents) for src in range(n_agents) if src != dst]
+    return network_change(pb.NetworkUpdate(sender=ORCH, step=step, links=links, self_delay=net.self_delay))
+
+
+def _edges(graph: Graph) -> tuple[tuple[int, int, float], ...]:
+    """``(i, j, a_ij)``, i receiving from j, in the order a recorded ``Topology`` gives them."""
+    return tuple(sorted((int(i), int(j), float(w)) for i, j, w in graph.edges()))
+
+
+def from_decisions(scenario: Scenario, trajectory: Trajectory,
+                   decisions: Sequence[tuple[Held, NetworkSpec]], run_id: str = "reference") -> RunData:
+    """The run data of ``decisions`` (every hold's :class:`Held`, with the impairments in force after it)."""
+    data = RunData(scenario, trajectory, run_id=run_id)
+    n = len(scenario.agents)
+    unreached: list[int] = []
+    for held, net in decisions:
+        if held.network_update:
+            data.network.append(_network(held.step, net, n))
+        data.events += [EventRow(ev.step, ORCH, ev.kind, "", (ev.fault.agent,))
+                        for ev in held.faults if ev.fault.kind != LOST]
+        for rewire in held.rewires:
+            graph = rewire.graph
+            data.topology.append(TopologyChange(rewire.step, rewire.sigma, graph.name, _edges(graph)))
+            if rewire.unreached() != unreached:  # the followers cut off (none: the tree is back)
+                unreached = rewire.unreached()
+                data.events.append(EventRow(rewire.step, ORCH, "assumption-6", "", tuple(unreached)))
+    data.topology.sort(key=lambda t: t.step)
+    data.events.sort(key=lambda e: e.step)
+    return data
