@@ -19,107 +19,107 @@
 
 services:
   router:
-    image: "${SWARM_IMAGE:-swarm}"
+    image: ${SWARM_IMAGE:-swarm}
     init: true
-    networks: ["swarm"]
-    command: ["python", "-m", "orchestrator", "router", "--listen", "tcp/0.0.0.0:7447", "--run", "${SWARM_RUN:-compose}", "--exit-after-stop", "15"]
+    networks: [swarm]
+    command: [python, -m, orchestrator, router, --listen, 'tcp/0.0.0.0:7447', --run, '${SWARM_RUN:-compose}', --exit-after-stop, '15']
     environment:
-      MALLOC_ARENA_MAX: "2"
+      MALLOC_ARENA_MAX: '2'
   orchestrator:
-    image: "${SWARM_IMAGE:-swarm}"
+    image: ${SWARM_IMAGE:-swarm}
     init: true
-    networks: ["swarm"]
-    command: ["python", "-m", "orchestrator", "up", "--join", "--no-record", "--record", "/data/run.mcap", "--run", "${SWARM_RUN:-compose}", "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447", "--clock", "lockstep", "--out", "/data", "--insecure"]
-    volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-../runs/compose}:/data"]
+    networks: [swarm]
+    command: [python, -m, orchestrator, up, --join, --no-record, --record, /data/run.mcap, --run, '${SWARM_RUN:-compose}', --scenario, /scenario/scenario.toml, --connect, 'tcp/router:7447', --clock, lockstep, --out, /data, --insecure]
+    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro', '${SWARM_OUT:-../runs/compose}:/data']
     environment:
-      SWARM_ROUTER: "${SWARM_ROUTER:-}"
-      SWARM_TERM_GRACE: "25"
-    depends_on: ["router"]
-    stop_grace_period: "30s"
+      SWARM_ROUTER: ${SWARM_ROUTER:-}
+      SWARM_TERM_GRACE: '25'
+    depends_on: [router]
+    stop_grace_period: 30s
   recorder:
-    image: "${SWARM_IMAGE:-swarm}"
+    image: ${SWARM_IMAGE:-swarm}
     init: true
-    networks: ["swarm"]
-    command: ["python", "-m", "orchestrator", "record", "--run", "${SWARM_RUN:-compose}", "--connect", "tcp/router:7447", "--out", "/data/run.mcap", "--scenario", "/scenario/scenario.toml", "--check-sources", "--meta", "security=insecure"]
-    volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-../runs/compose}:/data"]
+    networks: [swarm]
+    command: [python, -m, orchestrator, record, --run, '${SWARM_RUN:-compose}', --connect, 'tcp/router:7447', --out, /data/run.mcap, --scenario, /scenario/scenario.toml, --check-sources, --meta, security=insecure]
+    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro', '${SWARM_OUT:-../runs/compose}:/data']
     environment:
-      SWARM_ROUTER: "${SWARM_ROUTER:-}"
-      MALLOC_ARENA_MAX: "2"
-      SWARM_TERM_GRACE: "10"
-    depends_on: ["router"]
-    stop_grace_period: "30s"
+      SWARM_ROUTER: ${SWARM_ROUTER:-}
+      MALLOC_ARENA_MAX: '2'
+      SWARM_TERM_GRACE: '10'
+    depends_on: [router]
+    stop_grace_period: 30s
   leader:
-    image: "${SWARM_IMAGE:-swarm}"
+    image: ${SWARM_IMAGE:-swarm}
     init: true
-    networks: ["swarm"]
-    command: ["python", "-m", "agents", "leader", "--id", "0", "--run", "${SWARM_RUN:-compose}", "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447", "--clock", "lockstep"]
-    volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro"]
+    networks: [swarm]
+    command: [python, -m, agents, leader, --id, '0', --run, '${SWARM_RUN:-compose}', --scenario, /scenario/scenario.toml, --connect, 'tcp/router:7447', --clock, lockstep]
+    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
-      SWARM_ROUTER: "${SWARM_ROUTER:-}"
-      SWARM_WAIT_FOR: "swarm/${SWARM_RUN:-compose}/event/compose-probe"
-      SWARM_WAIT_CONNECT: "tcp/router:7447"
-      SWARM_TERM_GRACE: "5"
-      NETEM_DELAY: "${NETEM_DELAY:-}"
-      NETEM_JITTER: "${NETEM_JITTER:-}"
-      NETEM_LOSS: "${NETEM_LOSS:-}"
-      NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN", "SYS_NICE"]
-    depends_on: ["router", "recorder"]
-    stop_grace_period: "10s"
+      SWARM_ROUTER: ${SWARM_ROUTER:-}
+      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
+      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_TERM_GRACE: '5'
+      NETEM_DELAY: ${NETEM_DELAY:-}
+      NETEM_JITTER: ${NETEM_JITTER:-}
+      NETEM_LOSS: ${NETEM_LOSS:-}
+      NETEM_MODE: ${NETEM_MODE:-auto}
+    cap_add: [NET_ADMIN, SYS_NICE]
+    depends_on: [router, recorder]
+    stop_grace_period: 10s
   follower-1:
-    image: "${SWARM_IMAGE:-swarm}"
+    image: ${SWARM_IMAGE:-swarm}
     init: true
-    networks: ["swarm"]
-    command: ["python", "-m", "agents", "follower", "--id", "1", "--run", "${SWARM_RUN:-compose}", "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447", "--clock", "lockstep"]
-    volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro"]
+    networks: [swarm]
+    command: [python, -m, agents, follower, --id, '1', --run, '${SWARM_RUN:-compose}', --scenario, /scenario/scenario.toml, --connect, 'tcp/router:7447', --clock, lockstep]
+    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
-      SWARM_ROUTER: "${SWARM_ROUTER:-}"
-      SWARM_WAIT_FOR: "swarm/${SWARM_RUN:-compose}/event/compose-probe"
-      SWARM_WAIT_CONNECT: "tcp/router:7447"
-      SWARM_TERM_GRACE: "5"
-      NETEM_DELAY: "${NETEM_DELAY:-}"
-      NETEM_JITTER: "${NETEM_JITTER:-}"
-      NETEM_LOSS: "${NETEM_LOSS:-}"
-      NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN", "SYS_NICE"]
-    depends_on: ["router", "recorder"]
-    stop_grace_period: "10s"
+      SWARM_ROUTER: ${SWARM_ROUTER:-}
+      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
+      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_TERM_GRACE: '5'
+      NETEM_DELAY: ${NETEM_DELAY:-}
+      NETEM_JITTER: ${NETEM_JITTER:-}
+      NETEM_LOSS: ${NETEM_LOSS:-}
+      NETEM_MODE: ${NETEM_MODE:-auto}
+    cap_add: [NET_ADMIN, SYS_NICE]
+    depends_on: [router, recorder]
+    stop_grace_period: 10s
   follower-2:
-    image: "${SWARM_IMAGE:-swarm}"
+    image: ${SWARM_IMAGE:-swarm}
     init: true
-    networks: ["swarm"]
-    command: ["python", "-m", "agents", "follower", "--id", "2", "--run", "${SWARM_RUN:-compose}", "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447", "--clock", "lockstep"]
-    volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro"]
+    networks: [swarm]
+    command: [python, -m, agents, follower, --id, '2', --run, '${SWARM_RUN:-compose}', --scenario, /scenario/scenario.toml, --connect, 'tcp/router:7447', --clock, lockstep]
+    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
-      SWARM_ROUTER: "${SWARM_ROUTER:-}"
-      SWARM_WAIT_FOR: "swarm/${SWARM_RUN:-compose}/event/compose-probe"
-      SWARM_WAIT_CONNECT: "tcp/router:7447"
-      SWARM_TERM_GRACE: "5"
-      NETEM_DELAY: "${NETEM_DELAY:-}"
-      NETEM_JITTER: "${NETEM_JITTER:-}"
-      NETEM_LOSS: "${NETEM_LOSS:-}"
-      NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN", "SYS_NICE"]
-    depends_on: ["router", "recorder"]
-    stop_grace_period: "10s"
+      SWARM_ROUTER: ${SWARM_ROUTER:-}
+      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
+      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_TERM_GRACE: '5'
+      NETEM_DELAY: ${NETEM_DELAY:-}
+      NETEM_JITTER: ${NETEM_JITTER:-}
+      NETEM_LOSS: ${NETEM_LOSS:-}
+      NETEM_MODE: ${NETEM_MODE:-auto}
+    cap_add: [NET_ADMIN, SYS_NICE]
+    depends_on: [router, recorder]
+    stop_grace_period: 10s
   follower-3:
-    image: "${SWARM_IMAGE:-swarm}"
+    image: ${SWARM_IMAGE:-swarm}
     init: true
-    networks: ["swarm"]
-    command: ["python", "-m", "agents", "follower", "--id", "3", "--run", "${SWARM_RUN:-compose}", "--scenario", "/scenario/scenario.toml", "--connect", "tcp/router:7447", "--clock", "lockstep"]
-    volumes: ["../scenarios/paper.toml:/scenario/scenario.toml:ro"]
+    networks: [swarm]
+    command: [python, -m, agents, follower, --id, '3', --run, '${SWARM_RUN:-compose}', --scenario, /scenario/scenario.toml, --connect, 'tcp/router:7447', --clock, lockstep]
+    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
-      SWARM_ROUTER: "${SWARM_ROUTER:-}"
-      SWARM_WAIT_FOR: "swarm/${SWARM_RUN:-compose}/event/compose-probe"
-      SWARM_WAIT_CONNECT: "tcp/router:7447"
-      SWARM_TERM_GRACE: "5"
-      NETEM_DELAY: "${NETEM_DELAY:-}"
-      NETEM_JITTER: "${NETEM_JITTER:-}"
-      NETEM_LOSS: "${NETEM_LOSS:-}"
-      NETEM_MODE: "${NETEM_MODE:-auto}"
-    cap_add: ["NET_ADMIN", "SYS_NICE"]
-    depends_on: ["router", "recorder"]
-    stop_grace_period: "10s"
+      SWARM_ROUTER: ${SWARM_ROUTER:-}
+      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
+      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_TERM_GRACE: '5'
+      NETEM_DELAY: ${NETEM_DELAY:-}
+      NETEM_JITTER: ${NETEM_JITTER:-}
+      NETEM_LOSS: ${NETEM_LOSS:-}
+      NETEM_MODE: ${NETEM_MODE:-auto}
+    cap_add: [NET_ADMIN, SYS_NICE]
+    depends_on: [router, recorder]
+    stop_grace_period: 10s
 networks:
   swarm:
-    driver: "bridge"
+    driver: bridge

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from orchestrator.containers import compose
 from orchestrator.containers.compose import ComposeError, generate, paper_compose
@@ -45,6 +46,10 @@ def _load(name: str):
 
 # ---- without Docker ---------------------------------------------------------------------------------
 
+def _services(text: str) -> dict[str, dict]:
+    return yaml.safe_load(text)["services"]
+
+
 def test_checked_in_compose_file_is_the_generators_output():
     assert (REPO / "docker" / "compose.yaml").read_text() == paper_compose(), (
         "docker/compose.yaml is stale: regenerate it with "
@@ -54,22 +59,28 @@ def test_checked_in_compose_file_is_the_generators_output():
 
 def test_generate_has_one_service_per_role_and_agent():
     text = generate("./s.toml", 5, "ring", "r1", "img", "./out", {"delay": "20ms", "agents": [2, 4]})
-    assert list(compose.services(text)) == [
-        "router", "orchestrator", "recorder", "leader", *(f"follower-{i}" for i in range(1, 6))]
-    assert text.count('cap_add: ["NET_ADMIN", "SYS_NICE"]') == 6
-    assert text.count('NETEM_DELAY: "${NETEM_DELAY:-20ms}"') == 2  # agents 2 and 4 only
-    assert text.count('NETEM_DELAY: "${NETEM_DELAY:-}"') == 4
-    assert '"--join", "--no-record", "--record", "/data/run.mcap"' in text
-    assert '"./s.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-./out}:/data"' in text
+    agents = ["leader", *(f"follower-{i}" for i in range(1, 6))]
+    assert compose.services(text) == ["router", "orchestrator", "recorder", *agents]
+    svc = _services(text)
+    assert all(svc[a]["cap_add"] == ["NET_ADMIN", "SYS_NICE"] for a in agents)
+    assert [svc[a]["environment"]["NETEM_DELAY"] for a in agents] == [
+        "${NETEM_DELAY:-}", "${NETEM_DELAY:-}", "${NETEM_DELAY:-20ms}", "${NETEM_DELAY:-}", "${NETEM_DELAY:-20ms}",
+        "${NETEM_DELAY:-}"]  # agents 2 and 4 only
+    command = svc["orchestrator"]["command"]
+    assert command[command.index("--join"):][:4] == ["--join", "--no-record", "--record", "/data/run.mcap"]
+    assert svc["orchestrator"]["volumes"] == ["./s.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-./out}:/data"]
     plain = generate("./s.toml", 1, run_id="r1", image="img", out_dir="/abs/out", netem=None, variables=False,
                      publish_router="127.0.0.1:7447")
-    assert "${" not in plain and '"img"' in plain and '"/abs/out:/data"' in plain and "NETEM" not in plain
-    assert 'ports: ["127.0.0.1:7447:7447"]' in plain
+    svc = _services(plain)
+    assert "${" not in plain and "NETEM" not in plain and svc["leader"]["image"] == "img"
+    assert svc["recorder"]["volumes"][-1] == "/abs/out:/data" and svc["router"]["ports"] == ["127.0.0.1:7447:7447"]
 
 
 def test_yaml_scalars_are_quoted_safely():
-    text = compose.to_yaml({"a": {"b": 'x: "y" # z', "c": [1, "two"], "d": True, "e": {}}})
-    assert text == 'a:\n  b: "x: \\"y\\" # z"\n  c: [1, "two"]\n  d: true\n  e: {}\n'
+    doc = {"a": {"b": 'x: "y" # z', "c": [1, "two", "15", "${X:-1%}"], "d": True, "e": {}, "f": [{"g": "no"}]}}
+    text = compose.to_yaml(doc)
+    assert yaml.safe_load(text) == doc
+    assert "  c: [1, two, '15', '${X:-1%}']\n" in text and "&" not in text  # flow lists, no anchors
 
 
 @pytest.mark.parametrize(("netem", "message"), [
@@ -98,11 +109,12 @@ def test_cli_writes_the_compose_file_its_scenario_and_the_data_folder(tmp_path, 
     code = compose.main(["--agents", "5", "--topology", "ring", "--duration", "2", "--run", "ring5",
                          "--netem-delay", "10ms", "--netem-loss", "1", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
-    text = out.read_text()
-    assert len([s for s in compose.services(text) if s.startswith("follower-")]) == 5
-    assert '"./compose.scenario.toml:/scenario/scenario.toml:ro"' in text
-    assert '"${SWARM_OUT:-./runs/ring5}:/data"' in text
-    assert text.count('NETEM_LOSS: "${NETEM_LOSS:-1%}"') == 6
+    svc = _services(out.read_text())
+    assert len([s for s in svc if s.startswith("follower-")]) == 5
+    assert svc["recorder"]["volumes"][:2] == ["./compose.scenario.toml:/scenario/scenario.toml:ro",
+                                          "${SWARM_OUT:-./runs/ring5}:/data"]
+    assert [s for s, v in svc.items() if v.get("environment", {}).get("NETEM_LOSS") == "${NETEM_LOSS:-1%}"] == [
+        "leader", *(f"follower-{i}" for i in range(1, 6))]
     assert (tmp_path / "ring" / "runs" / "ring5").is_dir()
     from swarm.scenario import load
 
@@ -114,16 +126,17 @@ def test_cli_makes_one_credentials_folder_per_container_and_mounts_it_read_only(
     out = tmp_path / "sec" / "compose.yaml"
     assert compose.main(["--agents", "2", "--topology", "ring", "--run", "sec", "--out", str(out)]) == 0
     text = out.read_text()
+    svc = _services(text)
     secrets = out.parent / "compose.secrets"
     roles = ["router", "orchestrator", "recorder", "agent-0", "agent-1", "agent-2"]
-    for role in roles:
-        assert f'"./compose.secrets/{role}:/credentials:ro"' in text
+    for service, role in zip(svc, roles, strict=True):
+        assert f"./compose.secrets/{role}:/credentials:ro" in svc[service]["volumes"]
         files = sorted(p.name for p in (secrets / role).iterdir())
         assert f"{role}.key" in files and not [f for f in files if f.endswith(".key") and f != f"{role}.key"]
         assert all((secrets / role / f).stat().st_mode & 0o777 == 0o600 for f in files)
     assert sorted(p.name for p in (secrets / "router").iterdir()) == sorted(
         ["access_control.json", "ca.pem", "passwords", "router.json", "router.key", "router.pem", "salt"])
-    assert "tcp/" not in text and '"tls/router:7447"' in text and "--insecure" not in text
+    assert "tcp/" not in text and "tls/router:7447" in svc["leader"]["command"] and "--insecure" not in text
     assert "${SWARM_RUN" not in text  # the access rules name the run
     plain = tmp_path / "plain" / "compose.yaml"
     assert compose.main(["--agents", "2", "--topology", "ring", "--run", "sec", "--out", str(plain), "--insecure"]) == 0
@@ -137,9 +150,11 @@ def test_cli_reads_the_scenarios_docker_netem_table_and_flags_win(tmp_path):
                         + '\n[docker.netem]\ndelay = "30ms"\njitter = "3ms"\nagents = [1]\n')
     out = tmp_path / "c.yaml"
     assert compose.main(["--scenario", str(scenario), "--netem-jitter", "1ms", "--out", str(out)]) == 0
-    text = out.read_text()
-    assert text.count('NETEM_DELAY: "${NETEM_DELAY:-30ms}"') == 1
-    assert text.count('NETEM_JITTER: "${NETEM_JITTER:-1ms}"') == 1
+    impaired = {s: (v["environment"]["NETEM_DELAY"], v["environment"]["NETEM_JITTER"])
+                for s, v in _services(out.read_text()).items() if "NETEM_DELAY" in v.get("environment", {})}
+    assert impaired == {"leader": ("${NETEM_DELAY:-}", "${NETEM_JITTER:-}"),
+                        "follower-1": ("${NETEM_DELAY:-30ms}", "${NETEM_JITTER:-1ms}"),
+                        **{f"follower-{i}": ("${NETEM_DELAY:-}", "${NETEM_JITTER:-}") for i in (2, 3)}}
 
 
 def test_cli_bad_input_is_one_clear_line(tmp_path, capsys):

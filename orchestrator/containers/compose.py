@@ -36,14 +36,15 @@ see :func:`paper_compose`); :func:`main` is the command line.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import shutil
 import subprocess
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from orchestrator.run import child_commands as children
 from orchestrator.run import scenario_flags
@@ -62,49 +63,28 @@ class ComposeError(ValueError):
     """Bad input to the compose generator (the message names the culprit)."""
 
 
-# ---- a small YAML emitter for the fixed structure of a compose file ------------------------------------
+# ---- YAML ---------------------------------------------------------------------------------------------
 
-def _scalar(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return repr(value)
-    # A JSON string is a valid YAML double-quoted scalar.
-    return json.dumps(str(value))
+class _ComposeDumper(yaml.SafeDumper):
+    """PyYAML's safe dumper; a list of scalars (a command, a port list) on one line, and every
+    value written out where it is used (no anchors)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
-def _emit(value: Any, indent: int, out: list[str]) -> None:
-    pad = "  " * indent
-    if isinstance(value, Mapping):
-        for key, item in value.items():
-            nested = isinstance(item, list) and any(isinstance(v, Mapping | list) for v in item)
-            if (isinstance(item, Mapping) and item) or nested:
-                out.append(f"{pad}{key}:")
-                _emit(item, indent + 1, out)
-            elif isinstance(item, list):
-                out.append(f"{pad}{key}: [{', '.join(_scalar(v) for v in item)}]")
-            elif isinstance(item, Mapping):
-                out.append(f"{pad}{key}: {{}}")
-            else:
-                out.append(f"{pad}{key}: {_scalar(item)}")
-    elif isinstance(value, list):
-        for item in value:
-            if isinstance(item, Mapping):
-                sub: list[str] = []
-                _emit(item, indent + 1, sub)
-                out.append(f"{pad}- {sub[0].lstrip()}")
-                out.extend(sub[1:])
-            else:
-                out.append(f"{pad}- {_scalar(item)}")
-    else:
-        out.append(f"{pad}{_scalar(value)}")
+def _represent_list(dumper: yaml.SafeDumper, value: list[Any]) -> yaml.Node:
+    flat = not any(isinstance(v, Mapping | list) for v in value)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", value, flow_style=flat)
+
+
+_ComposeDumper.add_representer(list, _represent_list)
 
 
 def to_yaml(doc: Mapping[str, Any]) -> str:
-    """YAML text of nested dicts, lists and scalars (block mappings, flow lists of scalars)."""
-    out: list[str] = []
-    _emit(doc, 0, out)
-    return "\n".join(out) + "\n"
+    """YAML text of nested dicts, lists and scalars: block mappings in their order, flow lists of
+    scalars, no line folded."""
+    return yaml.dump(doc, Dumper=_ComposeDumper, sort_keys=False, default_flow_style=False, width=1 << 20)
 
 
 # ---- netem -------------------------------------------------------------------------------------------
@@ -432,13 +412,6 @@ def compose_command() -> list[str] | None:
     return None
 
 
-def services(text: str) -> Iterable[str]:
-    """The service names of a compose file written by :func:`generate` (for tests and tools)."""
-    in_services = False
-    for line in text.splitlines():
-        if line == "services:":
-            in_services = True
-        elif in_services and re.fullmatch(r"  [A-Za-z0-9_-]+:", line):
-            yield line.strip().rstrip(":")
-        elif in_services and line and not line.startswith(" "):
-            in_services = False
+def services(text: str) -> list[str]:
+    """The service names of a compose file, in their order."""
+    return list(yaml.safe_load(text)["services"])
