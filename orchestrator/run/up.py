@@ -34,20 +34,17 @@ import zenoh
 from agents import session as session_mod
 from agents.priority import DEFAULT_RT_PRIORITY
 from orchestrator.record import recording
-from orchestrator.record.replay import from_recording
 from orchestrator.run import child_commands as children
-from orchestrator.run import fault_report, guards, output_paths, rejections, scenario_flags, security, signals
+from orchestrator.run import fault_report, guards, output_paths, scenario_flags, security, signals, up_report
 from orchestrator.run.child_commands import zenoh_flags
 from orchestrator.run.conductor import Conductor, RunFault
 from orchestrator.run.launch import Processes
-from orchestrator.run.outcome import DEFAULT_MAX_LATE, Outcome, existing, realtime_check
-from orchestrator.run.outputs import write_run_outputs
+from orchestrator.run.outcome import DEFAULT_MAX_LATE, Outcome
 from orchestrator.run.progress import RunProgress
 from orchestrator.run.router import RECORDING_FAILED, distinct_free_ports, free_port
-from orchestrator.view import profile_report, radio_figures
 from plant_fmu.check import check_plant
 from plant_fmu.errors import PlantError
-from swarm import acl, faults, keys, metrics, rewiring
+from swarm import acl, keys
 from swarm.scenario import Scenario, ScenarioError
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
@@ -322,70 +319,6 @@ class SwarmRun:
         self.procs.terminate_all(grace=2.0)
 
 
-def report(run: SwarmRun, wall: float | None, outcome: Outcome, quiet: bool = False) -> Outcome:
-    """Metrics from the recording, the output files, and a summary printed to the terminal; the
-    run's outcome, judged invalid here when a realtime run missed too many deadlines."""
-    sc = run.scenario
-    assert run.record is not None
-    replay = from_recording(run.record, sc)
-    summary = metrics.summarize(replay.trajectory)
-    rejected = rejections.from_recording(run.record)
-    n = sc.n_steps
-    if run.clock == "realtime" and outcome.status == "ok":
-        outcome = realtime_check(replay.deadline_misses, replay.telemetry_steps, run.args.max_late) or outcome
-    in_recording = sum(recording.recorder_stats(run.record)[1].values()) or replay.malformed
-    # Published: each agent publishes its state before computing a step, so at least the steps its
-    # telemetry reports (the last batch is lost when it is killed) and at least what was recorded.
-    published = {i: max(steps, replay.states[i]) for i, steps in replay.telemetry_steps.items()}
-    extra = {
-        "run": run.run_id, "scenario": sc.name, "clock": run.clock, "seed": sc.seed, "h": sc.h,
-        "controller": sc.controller.kind, "network": {"default": sc.network.default.describe(),
-                                                      "self_delay": sc.network.self_delay},
-        **outcome.as_json(),
-        "wall_time_s": wall, "real_time_factor": (sc.duration / wall) if wall else None,
-        "steps_per_s": (n / wall) if wall else None,
-        # CPU of every process of the run while it ran (own children from /proc, launch excluded).
-        "cpu_s": run.cpu or None,
-        "cpu_per_step_us": (1e6 * sum(run.cpu.values()) / n) if run.cpu and wall else None,
-        "profile": {str(a): profile_report.summary(p) for a, p in sorted(replay.profiles.items())},
-        "recorded_states": replay.states, "published_states": published,
-        "received_states": replay.received,
-        "deadline_misses": replay.deadline_misses, "max_late": run.args.max_late if run.clock == "realtime" else None,
-        "malformed_recorded": in_recording + sum(replay.rejected.values()),
-        "malformed": {"in_recording": in_recording, "rejected_by_agents": replay.rejected},
-        "recording": str(run.record), "security": run.security.metadata(),
-        "rejected": rejections.as_json(rejected),
-        "lead_steps": run.conductor.lead if run.conductor else None,
-        "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
-        "topology": rewiring.topology_report(run.conductor.planner, sc.h) if run.conductor else None,
-        "faults": fault_report.realised(run.conductor, replay.trajectory) if run.conductor else None,
-    }
-    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
-                                banner=outcome.banner())
-    if not run.args.no_figures:  # radio range, link quality, agents out
-        for path in radio_figures.write_for_recording(run.record, sc, replay.trajectory, run.out / "figures"):
-            written[path.stem] = path
-    if not quiet:
-        print(outcome.banner() + metrics.format_table(summary))
-        if extra["faults"] and extra["faults"]["events"]:
-            print(faults.format_out(extra["faults"]["out"]))
-        if replay.profiles:
-            print(profile_report.format_table(replay.profiles))
-        print(rejections.format_table(rejected))
-        print(f"security: {run.security.describe()}")
-        line = f"recorded {sum(replay.states.values())} of {sum(published.values())} published state samples"
-        if wall:
-            line += f"; {n} steps in {wall:.2f} s wall = {n / wall:,.0f} steps/s, {sc.duration / wall:.2f}x real time"
-        if wall and run.cpu:
-            line += f"; CPU {sum(run.cpu.values()):.2f} s = {1e6 * sum(run.cpu.values()) / n:,.0f} µs per step"
-        if run.clock == "realtime":
-            line += f"; deadline misses per agent {replay.deadline_misses}"
-        print(line)
-        files = existing([run.record, written["trajectories"], written["metrics"]])
-        print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
-    return outcome
-
-
 def _guard(run: SwarmRun) -> None:
     """Refuse (GuardError) a launch this machine cannot hold, unless --force."""
     args, n = run.args, len(run.scenario.agents)
@@ -455,7 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _wait_finished(run.record, 30.0)
     if run.record is not None and (run.record.exists() or recording.part_path(run.record).exists()):
         try:
-            outcome = report(run, wall if code == 0 else None, outcome)
+            outcome = up_report.report(run, wall if code == 0 else None, outcome)
         except OSError as exc:  # e.g. the output folder's disk is full
             print(f"error: cannot write {exc.filename or run.out}: {exc.strerror or exc}", file=sys.stderr)
             code = code or 3
