@@ -135,6 +135,10 @@ class NetworkSpec:
             params += [*(p for p in [c.default] if p is not None), *c.links.values()]
         return params
 
+    def is_ideal(self) -> bool:
+        """No delay, jitter or loss on any link at any step, and no own-measurement delay."""
+        return not self.self_delay and all(p.is_ideal for p in self._all_params())
+
     def max_delay_steps(self, h: float) -> int:
         """The largest possible delay of any sample on any link, in steps."""
         return max(sum(p.delay_steps(h)) for p in self._all_params())

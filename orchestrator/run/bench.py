@@ -8,7 +8,10 @@ Every case runs, in the same invocation:
    memory (RSS, and PSS for the agents) of each of its processes is sampled from ``/proc``.
 
 The default cases: the paper scenario in lockstep with the recorder inside the router (the
-default), with the recorder as a process of its own (the layout it replaced), and as a full mesh
+default), the same scenario as a HELICS federation (``paper helics-tcpss``: a general-purpose
+co-simulation framework doing the same exchange with the same robots, :mod:`orchestrator.run.
+helics_swarm`; its trajectory is checked against the reference's; skipped without the ``helics``
+package), with the recorder as a process of its own (the layout it replaced), and as a full mesh
 of peers; the paper with 20 ms of delay on every link (lookahead batching; compared with the
 paper without delay); a ring of 30 followers; the paper in the realtime clock at h = 1 ms
 (late steps per agent); and ``scenarios/radio.toml`` (8 robots whose graph follows their positions,
@@ -22,6 +25,7 @@ invocation (running it under ``nice -n -10`` as root keeps other load from disto
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import subprocess
 import sys
@@ -32,8 +36,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import scenarios
-from orchestrator.run import procfs, reference, scenario_flags, soak
+from orchestrator.run import helics_swarm, procfs, reference, scenario_flags, soak
 from swarm.scenario import Scenario
 
 SHARE_GROUPS = (("compute", ("controller", "plant")), ("enc+pub", ("encode", "publish")), ("decode", ("decode",)),
@@ -47,6 +53,8 @@ class Case:
     flags: list[str]  # scenario and up flags
     duration: float
     compare_with: str = ""  # label of the case whose steps/s this one is divided by
+    runner: str = "up"  # or "helics": the same scenario as a HELICS federation (orchestrator.run.helics_swarm)
+    helics_core: str = "tcpss"
 
 
 @dataclass
@@ -87,6 +95,8 @@ def _reference(sc: Scenario) -> tuple[float, float]:
 def measure(case: Case, workdir: Path) -> Result:
     sc = _scenario(case.flags, case.duration)
     ref_rate, ref_cpu = _reference(sc)
+    if case.runner == "helics":
+        return _measure_helics(case, sc, ref_rate, ref_cpu, workdir)
     run_id = f"bench-{case.label}-{int(time.time() * 1000) % 10**8}".replace(" ", "-")
     out = workdir / run_id
     cmd = [sys.executable, "-m", "orchestrator", "up", *case.flags, "--duration", str(case.duration), "--run", run_id,
@@ -113,6 +123,17 @@ def measure(case: Case, workdir: Path) -> Result:
                   float(doc["cpu_per_step_us"] or 0.0), peak, pss, f"{rec}/{pub}", *_profile_figures(doc, sc))
 
 
+def _measure_helics(case: Case, sc: Scenario, ref_rate: float, ref_cpu: float, workdir: Path) -> Result:
+    """The HELICS federation of the case's scenario, its trajectory checked against the reference's."""
+    res = helics_swarm.run(sc, workdir / f"helics-{int(time.time() * 1000) % 10**8}", core=case.helics_core)
+    ref = reference.run(sc).trajectory
+    same = all(np.array_equal(z, ref.z[a][: sc.n_steps]) for a, z in res.z.items())
+    if not same:
+        raise RuntimeError(f"{case.label}: the HELICS federation's trajectory differs from the reference's")
+    return Result(case, len(sc.agents), sc.n_steps, ref_rate, ref_cpu, res.steps_per_s, res.cpu_us,
+                  {"agent": 0.0, "recorder": 0.0, "router": 0.0}, 0.0, "not recorded (= reference)", {}, 0.0, None, 0.0)
+
+
 def _profile_figures(doc: dict[str, Any], sc: Scenario) -> tuple[dict[str, float], float, float | None, float]:
     """Mean follower shares (grouped), mean loop wall / run wall, max late %, mean agent CPU µs/step."""
     profiles = doc.get("profile") or {}
@@ -128,7 +149,7 @@ def _profile_figures(doc: dict[str, Any], sc: Scenario) -> tuple[dict[str, float
 
 
 def _table(head: Sequence[str], rows: list[list[str]]) -> str:
-    widths = [max(len(h), *(len(row[c]) for row in rows)) for c, h in enumerate(head)]
+    widths = [max([len(h), *(len(row[c]) for row in rows)]) for c, h in enumerate(head)]
     line = "| " + " | ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)) + " |"
     sep = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
     body = ["| " + " | ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)) + " |" for row in rows]
@@ -145,10 +166,11 @@ def format_results(results: list[Result]) -> str:
         speed.append([r.case.label, str(r.agents), str(r.steps), f"{r.ref_steps_per_s:,.0f}",
                       f"{r.swarm_steps_per_s:,.0f}", f"{r.ratio:.2f}", vs, f"{r.ref_cpu_us:,.0f}",
                       f"{r.swarm_cpu_us:,.0f}", late, r.recorded])
+    ours = [r for r in results if r.case.runner == "up"]  # HELICS federates have no profile, their RSS no sample
     memory = [[r.case.label, f"{r.rss_mb['agent']:.0f}", f"{r.pss_agent_mb:.0f}", f"{r.rss_mb['router']:.0f}",
-               f"{r.rss_mb['recorder']:.0f}" if r.rss_mb["recorder"] else "in router"] for r in results]
+               f"{r.rss_mb['recorder']:.0f}" if r.rss_mb["recorder"] else "in router"] for r in ours]
     profile = [[r.case.label, *(f"{r.shares[g]:.1f}" for g, _ in SHARE_GROUPS), f"{100 * r.loop_over_run:.1f}",
-                f"{r.profile_cpu_us:,.0f}"] for r in results]
+                f"{r.profile_cpu_us:,.0f}"] for r in ours]
     return "\n\n".join([
         _table(("case", "agents", "steps", "ref steps/s", "swarm steps/s", "swarm/ref", "vs", "ref CPU µs/step",
                 "swarm CPU µs/step", "late (worst agent)", "states recorded"), speed),
@@ -158,10 +180,13 @@ def format_results(results: list[Result]) -> str:
     ])
 
 
-def default_cases(duration: float, realtime_duration: float, ring: int) -> list[Case]:
+def default_cases(duration: float, realtime_duration: float, ring: int,
+                  helics_cores: Sequence[str] = ("tcpss",)) -> list[Case]:
     paper = ["--topology", "paper"]
     return [
         Case("paper", paper, duration),
+        *(Case(f"paper helics-{core}", paper, duration, "paper", runner="helics", helics_core=core)
+          for core in helics_cores),
         Case("paper recorder-process", [*paper, "--recorder", "process"], duration, "paper"),
         Case("paper mesh", [*paper, "--network", "mesh"], duration, "paper"),
         Case("paper delay-20ms", [*paper, "--delay", "20ms"], duration, "paper"),
@@ -177,6 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=3.0, help="simulated seconds of the lockstep cases (h = 1 ms)")
     p.add_argument("--realtime-duration", type=float, default=10.0, help="simulated seconds of the realtime case")
     p.add_argument("--ring", type=int, default=30, help="followers of the ring case (default 30)")
+    p.add_argument("--helics-core", action="append", default=[], metavar="CORE",
+                   help="HELICS core(s) of the paper-helics case (repeatable; default tcpss; also tcp, zmq)")
     p.add_argument("--only", action="append", default=[],
                    help="run only the cases whose label contains this text (repeatable)")
     p.add_argument("--soak", type=float, default=0.0, metavar="SECONDS",
@@ -188,9 +215,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.soak > 0:
         return soak.soak(args.soak, args.soak_agents, args.soak_growth, args.soak_up)
-    cases = default_cases(args.duration, args.realtime_duration, args.ring)
+    cases = default_cases(args.duration, args.realtime_duration, args.ring, args.helics_core or ["tcpss"])
     if args.only:
         cases = [c for c in cases if any(text in c.label for text in args.only)]
+    if importlib.util.find_spec("helics") is None:
+        skipped = [c.label for c in cases if c.runner == "helics"]
+        if skipped:
+            print(f"skipping {', '.join(skipped)}: no helics package (pip install -e '.[bench]')", file=sys.stderr)
+        cases = [c for c in cases if c.runner != "helics"]
     results = []
     with tempfile.TemporaryDirectory(prefix="swarm-bench-") as tmp:
         for case in cases:
