@@ -34,6 +34,7 @@ IMAGE = os.environ.get("SWARM_DOCKER_IMAGE", "swarm")
 H, DURATION = 0.01, 3.0
 N_STEPS = round(DURATION / H)
 NETEM_DELAY_MS = 20.0
+SCENARIO_IN = "/scenario/scenario.toml"  # where every container finds the scenario
 
 
 def _load(name: str):
@@ -60,8 +61,12 @@ def test_checked_in_compose_file_is_the_generators_output():
 def test_generate_has_one_service_per_role_and_agent():
     text = generate("./s.toml", 5, "ring", "r1", "img", "./out", {"delay": "20ms", "agents": [2, 4]})
     agents = ["leader", *(f"follower-{i}" for i in range(1, 6))]
-    assert compose.services(text) == ["router", "orchestrator", "recorder", *agents]
+    assert compose.services(text) == ["router", "orchestrator", *agents]  # the router records
     svc = _services(text)
+    router = svc["router"]["command"]
+    assert router[router.index("--record"):][:4] == ["--record", "/data/run.mcap", "--scenario", SCENARIO_IN]
+    assert svc["router"]["volumes"] == ["./s.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-./out}:/data"]
+    assert all(svc[a]["depends_on"] == ["router"] for a in agents)
     assert all(svc[a]["cap_add"] == ["NET_ADMIN", "SYS_NICE"] for a in agents)
     assert [svc[a]["environment"]["NETEM_DELAY"] for a in agents] == [
         "${NETEM_DELAY:-}", "${NETEM_DELAY:-}", "${NETEM_DELAY:-20ms}", "${NETEM_DELAY:-}", "${NETEM_DELAY:-20ms}",
@@ -70,10 +75,12 @@ def test_generate_has_one_service_per_role_and_agent():
     assert command[command.index("--join"):][:4] == ["--join", "--no-record", "--record", "/data/run.mcap"]
     assert svc["orchestrator"]["volumes"] == ["./s.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-./out}:/data"]
     plain = generate("./s.toml", 1, run_id="r1", image="img", out_dir="/abs/out", netem=None, variables=False,
-                     publish_router="127.0.0.1:7447")
+                     publish_router="127.0.0.1:7447", recorder="process")
     svc = _services(plain)
+    assert compose.services(plain) == ["router", "orchestrator", "recorder", "leader", "follower-1"]
     assert "${" not in plain and "NETEM" not in plain and svc["leader"]["image"] == "img"
     assert svc["recorder"]["volumes"][-1] == "/abs/out:/data" and svc["router"]["ports"] == ["127.0.0.1:7447:7447"]
+    assert "--record" not in svc["router"]["command"] and svc["leader"]["depends_on"] == ["router", "recorder"]
 
 
 def test_yaml_scalars_are_quoted_safely():
@@ -111,7 +118,7 @@ def test_cli_writes_the_compose_file_its_scenario_and_the_data_folder(tmp_path, 
     assert code == 0, capsys.readouterr().err
     svc = _services(out.read_text())
     assert len([s for s in svc if s.startswith("follower-")]) == 5
-    assert svc["recorder"]["volumes"][:2] == ["./compose.scenario.toml:/scenario/scenario.toml:ro",
+    assert svc["router"]["volumes"][:2] == ["./compose.scenario.toml:/scenario/scenario.toml:ro",
                                           "${SWARM_OUT:-./runs/ring5}:/data"]
     assert [s for s, v in svc.items() if v.get("environment", {}).get("NETEM_LOSS") == "${NETEM_LOSS:-1%}"] == [
         "leader", *(f"follower-{i}" for i in range(1, 6))]
@@ -129,8 +136,9 @@ def test_cli_makes_one_credentials_folder_per_container_and_mounts_it_read_only(
     svc = _services(text)
     secrets = out.parent / "compose.secrets"
     roles = ["router", "orchestrator", "recorder", "agent-0", "agent-1", "agent-2"]
-    for service, role in zip(svc, roles, strict=True):
+    for service, role in zip(svc, ["router", "orchestrator", "agent-0", "agent-1", "agent-2"], strict=True):
         assert f"./compose.secrets/{role}:/credentials:ro" in svc[service]["volumes"]
+    for role in roles:  # the recorder's folder is made too (used with --recorder process)
         files = sorted(p.name for p in (secrets / role).iterdir())
         assert f"{role}.key" in files and not [f for f in files if f.endswith(".key") and f != f"{role}.key"]
         assert all((secrets / role / f).stat().st_mode & 0o777 == 0o600 for f in files)
@@ -303,7 +311,7 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
 
     assert done.returncode == 0, f"compose up exited {done.returncode}:\n{done.stdout[-4000:]}\n{done.stderr[-2000:]}"
     codes = run.exit_codes()
-    services = ["router", "orchestrator", "recorder", "leader", "follower-1", "follower-2", "follower-3"]
+    services = ["router", "orchestrator", "leader", "follower-1", "follower-2", "follower-3"]
     failed = [s for s in services if codes.get(s) != 0]
     assert not failed, f"exit codes {codes}; the logs of {failed}:\n" + "\n".join(
         f"--- {s}:\n{run.logs(s)[-3000:]}" for s in failed)
@@ -408,7 +416,7 @@ def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, d
     assert _run(["docker", "network", "create", hostb], 60).returncode == 0
     router = None
     try:
-        started = _run([*run.tool, "up", "-d", "router", "recorder", "orchestrator", "leader", "follower-1",
+        started = _run([*run.tool, "up", "-d", "router", "orchestrator", "leader", "follower-1",
                         "follower-2"], 180)
         assert started.returncode == 0, started.stderr
         router = _run([*run.tool, "ps", "-q", "router"], 60).stdout.strip()

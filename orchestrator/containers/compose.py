@@ -1,18 +1,19 @@
 """``python -m orchestrator compose``: a docker compose file for any scenario, one container per robot.
 
 The generated file runs the swarm as separate containers on one compose network, each with its
-own address: the Zenoh ``router``, the ``recorder``, the ``leader``, ``follower-1`` ..
-``follower-N`` and the ``orchestrator`` (``up --join``: it finds the agents by their liveliness
-tokens, conducts the run, stops them and writes the outputs). The clock is lockstep unless
-realtime is asked for (``--clock realtime``): lockstep reproduces the paper on any machine, while
-the realtime clock at h = 1 ms misses most deadlines on a 2-core machine running 7 containers (such a
-run is reported invalid, exit code 4). Every role ends by itself when the run's orchestrator is
-gone (:mod:`agents.run_watch`). The scenario
-the agents run is written next to the compose file and mounted read-only; the recording and the
-metrics land in a host folder mounted at ``/data``. Every agent container may impair its own
-egress with ``tc netem`` (``docker/entrypoint.sh``; ``cap_add: [NET_ADMIN]``): from the
-``--netem-*`` flags, from the scenario's ``[docker.netem]`` table, or at ``up`` time from the
-environment (``NETEM_DELAY=20ms docker compose -f FILE up``).
+own address: the Zenoh ``router`` (which records the run into the MCAP file from inside its own
+process, as ``up`` does by default; ``--recorder process`` gives the ``recorder`` a container of its
+own), the ``leader``, ``follower-1`` .. ``follower-N`` and the ``orchestrator`` (``up --join``: it
+finds the agents by their liveliness tokens, conducts the run, stops them and writes the outputs).
+The clock is lockstep unless realtime is asked for (``--clock realtime``): lockstep reproduces the
+paper on any machine, while the realtime clock at h = 1 ms misses deadlines on a 2-core machine
+running 6 containers (such a run is reported invalid, exit code 4). Every role ends by itself when
+the run's orchestrator is gone (:mod:`agents.run_watch`). The scenario the agents run is written
+next to the compose file and mounted read-only; the recording and the metrics land in a host
+folder mounted at ``/data``. Every agent container may impair its own egress with ``tc netem``
+(``docker/entrypoint.sh``; ``cap_add: [NET_ADMIN]``): from the ``--netem-*`` flags, from the
+scenario's ``[docker.netem]`` table, or at ``up`` time from the environment
+(``NETEM_DELAY=20ms docker compose -f FILE up``).
 
 Security, as with ``up``: the generator makes the run's credentials in ``<name>.secrets/`` next to
 the file, one folder per role (``orchestrator.run.credentials.generate_per_role``: a container gets its
@@ -146,6 +147,7 @@ def generate(
     variables: bool = True,
     stop_grace_s: int = 30,
     secrets_dir: str | None = None,
+    recorder: str = "router",
 ) -> str:
     """The YAML text of a compose file for a swarm of one leader and ``n_followers`` followers.
 
@@ -158,11 +160,14 @@ def generate(
     ``"127.0.0.1:7447"``) publishes the router's port on the host, for agents on other hosts.
     ``secrets_dir`` (a host path like ``scenario_path``) holds one credentials folder per role,
     mounted read-only at ``/credentials`` in that role's container; None: an insecure swarm.
+    ``recorder``: ``"router"`` (the router's process records) or ``"process"`` (a container of its own).
     """
     if n_followers < 1:
         raise ComposeError(f"n_followers must be at least 1, got {n_followers}")
     if clock not in ("realtime", "lockstep"):
         raise ComposeError(f"clock must be realtime or lockstep, got {clock!r}")
+    if recorder not in ("router", "process"):
+        raise ComposeError(f"recorder must be router or process, got {recorder!r}")
     if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", run_id):
         raise ComposeError(f"run id {run_id!r} must be 1-64 characters of A-Z a-z 0-9 _ -")
     netem = check_netem(netem)
@@ -187,11 +192,21 @@ def generate(
         return service
 
     services: dict[str, Any] = {}
+    security = "mtls+usrpwd+acl" if secrets_dir else "insecure"
+    # A recording process finalizes the MCAP by itself 0.5 s after the run's stop; a SIGTERM from an
+    # abort that lands while it exits must not turn a finished recording into exit code 143.
+    recording: dict[str, Any] = {"volumes": [scenario_mount, data_mount], "stop_grace_period": f"{stop_grace_s}s"}
+    recording_env = {"MALLOC_ARENA_MAX": children.MALLOC_ARENAS, "SWARM_TERM_GRACE": "10"}
+    in_router = children.router_recording("/data/run.mcap", scenario, security) if recorder == "router" else []
     router: dict[str, Any] = {
         **common,
-        "command": ["python", *children.router(f"{scheme}/0.0.0.0:{router_port}", run, "--exit-after-stop", "15")],
+        "command": ["python", *children.router(f"{scheme}/0.0.0.0:{router_port}", run, "--exit-after-stop", "15",
+                                               *in_router)],
         "environment": {"MALLOC_ARENA_MAX": children.MALLOC_ARENAS},
+        **(recording if in_router else {}),
     }
+    if in_router:
+        router["environment"] = recording_env
     if publish_router and not re.fullmatch(r"(\d{1,3}(\.\d{1,3}){3}:)?\d{1,5}", publish_router):
         raise ComposeError(f"publish_router {publish_router!r} must be PORT or IP:PORT, e.g. 7447 or 0.0.0.0:7447")
     if publish_router:
@@ -199,10 +214,11 @@ def generate(
         router["ports"] = [f"{publish_router}:{router_port}"]
     services["router"] = secured(router, "router")
 
-    # Start-up: the router first; the orchestrator and the recorder connect as soon as it listens
-    # (their sessions wait for it); each agent waits in its entrypoint until the recorder's
-    # subscription to swarm/<run>/** reaches the router (docker/wait_for_subscriber.py, on a key
-    # that only the recorder matches), so the recording holds every agent from its first message.
+    # Start-up: the router first; the orchestrator (and a recorder of its own) connect as soon as it
+    # listens (their sessions wait for it); each agent waits in its entrypoint until the recording's
+    # subscription to swarm/<run>/** reaches the router (docker/wait_for_subscriber.py, on a key that
+    # only the recording matches; at once when the router records), so the recording holds every
+    # agent from its first message.
     # No healthchecks: they would `docker exec` into the containers every second of the run.
     services["orchestrator"] = secured({
         **common,
@@ -217,17 +233,15 @@ def generate(
         "depends_on": ["router"],
         "stop_grace_period": f"{stop_grace_s}s",
     }, "orchestrator")
-    services["recorder"] = secured({
-        **common,
-        "command": ["python", *children.recorder(run, zenoh_flags([endpoint]), "/data/run.mcap", scenario,
-                                                 "mtls+usrpwd+acl" if secrets_dir else "insecure")],
-        "volumes": [scenario_mount, data_mount],
-        # It finalizes the MCAP by itself 0.5 s after the run's stop; a SIGTERM from an abort that
-        # lands while it exits must not turn a finished recording into exit code 143.
-        "environment": {**router_env, "MALLOC_ARENA_MAX": children.MALLOC_ARENAS, "SWARM_TERM_GRACE": "10"},
-        "depends_on": ["router"],
-        "stop_grace_period": f"{stop_grace_s}s",
-    }, "recorder")
+    if not in_router:
+        services["recorder"] = secured({
+            **common,
+            "command": ["python", *children.recorder(run, zenoh_flags([endpoint]), "/data/run.mcap", scenario,
+                                                     security)],
+            **recording,
+            "environment": {**router_env, **recording_env},
+            "depends_on": ["router"],
+        }, "recorder")
     wait_env = {"SWARM_WAIT_FOR": f"swarm/{run}/event/compose-probe", "SWARM_WAIT_CONNECT": endpoint}
 
     for agent in range(n_followers + 1):
@@ -251,21 +265,22 @@ def generate(
             # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.priority;
             # Docker's cgroups allow no SCHED_FIFO here, so the loop runs at nice -10).
             "cap_add": ["NET_ADMIN", "SYS_NICE"],
-            "depends_on": ["router", "recorder"],
+            "depends_on": ["router"] if in_router else ["router", "recorder"],
             "stop_grace_period": "10s",
         }, f"agent-{agent}")
 
     header = [
-        f"# A swarm run in containers: Zenoh router, recorder, leader, {n_followers} follower(s), orchestrator.",
+        f"# A swarm run in containers: Zenoh router{' (recording the run)' if in_router else ', recorder'}, leader, "
+        f"{n_followers} follower(s), orchestrator.",
         f"# Topology {topology}, run id {run_id}, clock {clock}. Generated by `python -m orchestrator compose`.",
         "#",
         "#   docker compose -f THIS_FILE up --exit-code-from orchestrator   (docker-compose v1: the same)",
         "#   docker compose -f THIS_FILE down -v --remove-orphans",
         "#",
         "# The run ends by itself: the agents exit at the run's stop, --exit-code-from (which implies",
-        "# --abort-on-container-exit) then stops the router and the recorder (which finalizes the MCAP on",
-        "# SIGTERM) and returns the orchestrator's exit code. Outputs: run.mcap, metrics.json,",
-        "# trajectories.csv in the /data folder.",
+        "# --abort-on-container-exit) then stops the others (a recording not finalized yet is on SIGTERM)",
+        "# and returns the orchestrator's exit code. Outputs: run.mcap, metrics.json, trajectories.csv in",
+        "# the /data folder.",
     ]
     if variables:
         header += [
@@ -310,6 +325,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--image", default="swarm", help="image of every service (default swarm)")
     c.add_argument("--data", default=None,
                    help="host folder mounted at /data for the outputs (default runs/<run> next to the file)")
+    c.add_argument("--recorder", choices=["router", "process"], default="router",
+                   help="who records the run: the router's own process (default, as in up) or a container of its own")
     c.add_argument("--clock", choices=["realtime", "lockstep"], default="lockstep",
                    help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
                         "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)")
@@ -370,7 +387,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _relative(scenario_file, folder), len(scenario.agents) - 1, args.topology or "paper", run_id,
             args.image, _relative(data, folder), netem or None, clock=args.clock,
             publish_router=args.publish_router, variables=not args.no_variables,
-            secrets_dir=None if args.insecure else _relative(secrets, folder),
+            secrets_dir=None if args.insecure else _relative(secrets, folder), recorder=args.recorder,
         )
     except (ScenarioError, ComposeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -23,6 +23,11 @@ def router(listen: str, run: str, *extra: str) -> list[str]:
     return ["-m", "orchestrator", "router", "--listen", listen, "--run", run, *extra]
 
 
+def router_recording(out: str, scenario: str, meta: str) -> list[str]:
+    """The router's flags that make it record the run into ``out`` from inside its own process."""
+    return ["--record", out, "--scenario", scenario, "--meta", f"security={meta}"]
+
+
 def recorder(run: str, net: Sequence[str], out: str, scenario: str, meta: str, *extra: str) -> list[str]:
     """The recorder of ``run`` into ``out``, checking that samples come from the run's roles."""
     return ["-m", "orchestrator", "record", "--run", run, *net, "--out", out, "--scenario", scenario,

@@ -179,8 +179,8 @@ class SwarmRun:
                 # The recorder lives in the router's process: it sees every routed sample by local
                 # delivery (no socket hop, one process fewer; measured with `bench`).
                 in_router = self.own_recorder and self.args.recorder == "router"
-                record = ["--record", str(self.record), "--scenario", str(resolved),
-                          "--meta", f"security={self.security.metadata()}"] if in_router else []
+                record = children.router_recording(str(self.record), str(resolved),
+                                                   self.security.metadata()) if in_router else []
                 if record:
                     assert self.record is not None
                     self.record.parent.mkdir(parents=True, exist_ok=True)
