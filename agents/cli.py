@@ -35,7 +35,8 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
                    help="realtime clock: run the control loop at SCHED_FIFO priority N where permitted, else at "
                         f"nice -N (default {DEFAULT_RT_PRIORITY}; 0 = normal priority)")
     p.add_argument("--start-step", type=int, default=0, metavar="K",
-                   help="start late, at step K (a robot that joins, or restarts after a crash; lockstep)")
+                   help="start late, at step K (a robot that joins, or restarts after a crash); in realtime it holds "
+                        "still until the orchestrator names the step it comes in at")
     p.add_argument("--initial", default=None, metavar="X1,X2,...",
                    help="with --start-step: the plant outputs to start from (default the scenario's initial state)")
     return p.parse_args(argv)

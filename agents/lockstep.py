@@ -57,15 +57,11 @@ def run_lockstep(node: AgentNode) -> None:
 def hold_still(node: AgentNode, k: int) -> int:
     """Frozen from step ``k``: compute and send nothing until told the step to come back at, then
     go on from the held state with a new plant instance started then; that step."""
-    node.flush_telemetry()
-    node.event("frozen", k, f"agent {node.id}: frozen at step {k}, holding still", [node.id])
+    node.hold(k)
     while node.out is None or node.out[1] is None:
         node.poll_ctl(block=True)
     back = node.out[1]
-    node.out = None
-    node.robot.resume(node.open_plant(back, node.robot.x))
-    node.event("resumed", back, f"agent {node.id}: goes on at step {back} from the state held since step {k}",
-               [node.id])
+    node.go_on(back)
     return back
 
 

@@ -22,9 +22,10 @@ The loops are :mod:`agents.lockstep` and :mod:`agents.realtime`; the process aro
 (watchdog, SIGTERM, exit code) is :mod:`agents.serve`. This module is the I/O they share.
 
 Faults (:mod:`swarm.faults`): a robot that starts late (``start_step``, ``initial``) skips the
-wait for every peer; ``FaultCommand`` on ``ctl/fault`` freezes it (the loop holds still, see
-:func:`agents.lockstep.hold_still`) or tells it that a neighbour is lost (:meth:`AgentNode._lost`
-wakes a receive blocked on it); out of the graph comes as a normal ``Topology``.
+wait for every peer; ``FaultCommand`` on ``ctl/fault`` freezes it from its step (the loop holds
+still, :meth:`AgentNode.hold`, until told the step it goes on at, :meth:`AgentNode.go_on`), tells a
+late realtime start the step it comes in at (``recover``), or tells it that a neighbour is lost
+(:meth:`AgentNode._lost` wakes a receive blocked on it); out of the graph comes as a normal ``Topology``.
 
 Robustness: every control message and state sample passes :mod:`agents.admission` (decoded,
 from the right sender and session, in sequence) before anything acts on it; a rejected one is
@@ -254,6 +255,26 @@ class AgentNode:
 
     def frozen_at(self, k: int) -> bool:
         return self.out is not None and k >= self.out[0]
+
+    def hold(self, k: int) -> None:
+        """Frozen from step ``k``: what was computed so far goes out, and the event says so."""
+        self.flush_telemetry()
+        told = self.out[0] if self.out is not None else k
+        late = f" (told step {told})" if told != k else ""
+        self.event("frozen", k, f"agent {self.id}: frozen at step {k}{late}, holding still", [self.id])
+
+    def go_on(self, k: int) -> None:
+        """Held still (frozen, or a late start waiting for its step) and back at ``k``: go on from
+        the held state with a plant instance started at ``k`` (a late start's own if ``k`` is its start)."""
+        assert self.out is not None
+        since, told = self.out
+        self.out = None
+        if k != self.start_step:
+            self.robot.resume(self.open_plant(k, self.robot.x))
+        late = f" (told step {told})" if told is not None and told != k else ""
+        held = f" from the state held since step {since}" if self.profile.steps else ""
+        self.event("resumed", k, f"agent {self.id}: {'goes on' if held else 'starts'} at step {k}{late}{held}",
+                   [self.id])
 
     def _on_fault(self, msg: pb.FaultCommand) -> None:
         """A fault of this agent: freeze from ``step`` (back at ``until_step`` if known), or come

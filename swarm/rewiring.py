@@ -16,8 +16,9 @@ Faults (:mod:`swarm.faults`): the swarm is also held at every step where a fault
 (the orchestrator kills, freezes or brings back the agent there, :attr:`Held.faults`). A change
 that brings an agent (back) in at ``s`` is announced at ``hold = s``: the agent sends nothing
 before ``s``, so no link of it can start earlier. Faults added during the run
-(:meth:`Planner.add_fault`, :meth:`Planner.end_fault`) re-plan the holds still to come, and a
-graph announced earlier for a later step is announced again without the agents that are out then.
+(:meth:`Planner.add_fault`, :meth:`Planner.end_fault`, and :meth:`Planner.keep_out` for a return
+that cannot happen yet) re-plan the holds still to come, and a graph announced earlier for a later
+step is announced again without the agents that are out then.
 
 The hold steps are fixed in advance; what is decided at a hold may depend on the run: the
 radio graph of the next breakpoint and the link quality of the samples sent from the hold on
@@ -167,6 +168,16 @@ class Planner:
         for n, f in enumerate(self._faults):
             if f.agent == agent and f.out_at(k) and f.start < k:
                 self._faults[n] = Fault(f.agent, f.kind, f.start, k)
+                self._plan_holds(since=k)
+                return self._faults[n]
+        return None
+
+    def keep_out(self, agent: int, k: int) -> Fault | None:
+        """The fault of ``agent`` that ends at ``k`` lasts on (to the end, until :meth:`end_fault`),
+        decided before :meth:`at_hold` of ``k``; that fault as it is now, or None if none ends there."""
+        for n, f in enumerate(self._faults):
+            if f.agent == agent and f.end == k:
+                self._faults[n] = Fault(f.agent, f.kind, f.start, None)
                 self._plan_holds(since=k)
                 return self._faults[n]
         return None

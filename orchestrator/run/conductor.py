@@ -5,15 +5,16 @@ hold of the plan (:class:`swarm.rewiring.Planner`), waits until every agent has 
 status carries the agent's z there), lets the planner decide from those z (radio links), announces
 what it decided (impairments, the next graph) and grants again. Nothing central runs per step.
 
-Realtime: one grant with the wall-clock start time; every hold is decided and announced 50 ms of
-wall time ahead of its step (radio links from the z of the latest telemetry), and the agents switch
-at the switch's step.
+Realtime: one grant with the wall-clock start time (again for every process started late); every
+hold is decided and announced 50 ms of wall time ahead of its step (radio links from the z of the
+latest telemetry), with the faults' commands, each naming its step; the agents switch, freeze and
+go on at those steps, and a crash's SIGKILL happens when the wall clock reaches its step.
 
 Faults: an agent whose liveliness token disappears before it is done, an ERROR status, a child
 process that exits, or no progress for ``hang_timeout`` seconds all raise :class:`RunFault`
 naming the agent(s); the caller stops the run. Robots that fail and join by plan (``[[faults]]``,
 ``python -m orchestrator fault``), and a lost one with ``run.on_agent_loss = "continue"``, are no
-run faults: :mod:`orchestrator.run.fault_desk` takes them out and back (lockstep), and the
+run faults: :mod:`orchestrator.run.fault_desk` takes them out and back (in both clocks), and the
 conductor waits only for the agents that compute.
 """
 
@@ -67,6 +68,28 @@ class AgentState:
     z: tuple[float, ...] = ()  # its consensus coordinates at `reached` (lockstep) or lately (realtime)
 
 
+class WallClock:
+    """The realtime clock's steps in wall time: step ``k`` begins at ``start + k * period``."""
+
+    LIVE = 0.1  # s of wall time between a live request and the step it is applied from
+
+    def __init__(self, scenario: Scenario, lead_wall: float) -> None:
+        self.start = time.time() + 0.5
+        self.period = scenario.h / scenario.rtf
+        self.ahead = math.ceil(lead_wall / self.period)  # steps of wall time before each hold
+        self.live = math.ceil(self.LIVE / self.period)
+
+    def step_at(self, t: float) -> int:
+        return max(0, int((t - self.start) / self.period))
+
+    def time_of(self, k: int) -> float:
+        return self.start + k * self.period
+
+    def decide_at(self, hold: int) -> float:
+        """When the hold at ``hold`` is decided and announced."""
+        return self.time_of(max(0, hold - self.ahead))
+
+
 class Conductor:
     """Drives one run's agents over Zenoh."""
 
@@ -81,6 +104,7 @@ class Conductor:
         self.check = check or (lambda: None)
         self.hang_timeout = hang_timeout
         self.progress_step = 0
+        self.start_wall = 0.0  # realtime: the wall time of step 0
         self.malformed_status = 0
         # Impairments in force, with the changes requested live (ctl/impair) appended as they are applied.
         self.network: NetworkSpec = scenario.network
@@ -373,50 +397,61 @@ class Conductor:
         self._wire(held.rewires[0], 0)
 
     def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
-        """One grant; every hold of the plan is decided ahead of its step by ``lead_wall`` seconds
-        of wall time at least (radio graphs from the positions the telemetry reported last); a
-        scheduled fault is acted on when the wall clock reaches its step (a crash: the process is
-        killed then; its neighbours leave it at that step, as announced)."""
+        """One grant (published again for every new process once it is READY); every hold of the
+        plan is decided ahead of its step by ``lead_wall`` seconds of wall time at least (radio
+        graphs from the positions the telemetry reported last) and the agents are told then what
+        they do at its step (switch, freeze, go on); a kill, a restart and the out/back records
+        happen when the wall clock reaches the step (:mod:`orchestrator.run.fault_desk`). Live
+        impairment and fault requests are applied from a step ~100 ms of wall time ahead."""
         planner = self.planner
-        sc = self.scenario
-        period = sc.h / sc.rtf
-        ahead = math.ceil(lead_wall / period)  # steps of wall time before each hold
+        n = planner.n_steps
         self._start()
-        start = time.time() + 0.5
-        self.grant(planner.n_steps, start_wall=start)
+        clock = WallClock(self.scenario, lead_wall)
+        self.start_wall = clock.start
+        self.regrant()
         due: list[tuple[int, list[FaultEvent]]] = []  # faults decided at a hold, acted on at its step
-
-        def until(when: float) -> None:  # sleep until ``when``, acting on every fault due by then
-            while due and start + due[0][0] * period <= when:
+        decided = 0  # the last hold decided
+        while True:
+            now = time.time()
+            self._tick(clock.step_at(now), decided, clock, on_progress)
+            while due and clock.time_of(due[0][0]) <= now:
                 step, events = due.pop(0)
-                self._sleep_until(start + step * period, on_progress, start, period)
-                self.faults.apply(events, step)
-            self._sleep_until(when, on_progress, start, period)
-
-        for hold in planner.hold_steps():
-            until(start + max(0, hold - ahead) * period)
-            held = planner.at_hold(hold, self.present_z())
-            self.announce_held(held, max(0, hold - ahead), wait=False)
-            if held.faults:
-                due.append((hold, held.faults))
-        until(start + planner.n_steps * period)
+                self.faults.act(events, step)
+            hold = planner.next_stop(decided)
+            if hold < n and clock.decide_at(hold) <= now:
+                due += self._decide(hold, clock)
+                decided = hold
+                continue
+            if hold >= n and not due and now >= clock.time_of(n):
+                break
+            wake = min(clock.decide_at(hold) if hold < n else clock.time_of(n),
+                       clock.time_of(due[0][0]) if due else math.inf, now + 0.05)
+            time.sleep(max(0.0, wake - time.time()))
         self.wait_for("every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
                       lambda: all(st.done for i, st in self.agents.items() if i not in self.faults.absent),
                       timeout=max(self.hang_timeout, 5.0))
 
-    def _sleep_until(self, when: float, on_progress: Callable[[int], None] | None, start: float,
-                     period: float) -> None:
-        while True:
-            self._raise_on_fault()
-            now = time.time()
-            step = max(0, int((now - start) / period))
-            if on_progress:
-                on_progress(step)
-            self.apply_requests(step + math.ceil(0.1 / period))  # 100 ms ahead of the agents
-            self.faults.refuse_requests(step, "faults need the lockstep clock")
-            if now >= when:
-                return
-            time.sleep(min(0.05, when - now))
+    def _decide(self, hold: int, clock: WallClock) -> list[tuple[int, list[FaultEvent]]]:
+        """Realtime: decide and announce the hold at ``hold`` now; its faults, to act on at its step."""
+        self.faults.keep_unready_out(hold)
+        held = self.planner.at_hold(hold, self.present_z())
+        self.faults.announce(held.faults, hold)
+        self.announce_held(held, max(0, hold - clock.ahead), wait=False)
+        return [(hold, held.faults)] if held.faults else []
+
+    def _tick(self, step: int, decided: int, clock: WallClock, on_progress: Callable[[int], None] | None) -> None:
+        """Realtime, every 50 ms at most: faults of the run, progress, and what was asked for live."""
+        self._raise_on_fault()
+        if on_progress:
+            on_progress(step)
+        self.apply_requests(step + clock.live)
+        live = max(step + clock.live, decided + 1)  # after every hold decided
+        self.faults.requests(live)
+        self.faults.returns(live)
+
+    def regrant(self) -> None:
+        """Realtime: the grant of the whole run with its wall-clock start (again, for a new process)."""
+        self.grant(self.planner.n_steps, start_wall=self.start_wall)
 
     def close(self) -> None:
         self.faults.close()

@@ -1,8 +1,7 @@
-"""The conductor's side of robots that fail and join (:mod:`swarm.faults`); in the realtime clock
-only ``isolate`` and ``crash`` without an end, acted on when the wall clock reaches their step.
+"""The conductor's side of robots that fail and join (:mod:`swarm.faults`), in both clocks.
 
-While held at a step where a fault begins or ends (:attr:`swarm.rewiring.Held.faults`), before the
-graph without (or with) the agent is announced:
+Lockstep (:meth:`FaultDesk.apply`), while held at a step where a fault begins or ends
+(:attr:`swarm.rewiring.Held.faults`), before the graph without (or with) the agent is announced:
 
 - ``crash``: SIGKILL of the agent's process (its state at that step came with its REACHED status);
   with an end, a new process is started at once for that end (``--start-step``, ``--initial``), so
@@ -11,12 +10,25 @@ graph without (or with) the agent is announced:
 - ``isolate``: nothing but the graph (it keeps computing alone);
 - the end of a crash or a join: wait until the agent's (new) process is READY.
 
+Realtime (nobody waits; the conductor decides every hold ``lead_wall`` ahead of its step): the
+commands go out when the hold is decided (:meth:`FaultDesk.announce`), each naming its step, and
+the agent applies it at that step: ``freeze`` (with its end, if known), ``recover`` at the end of a
+freeze, and ``recover`` to the new process of a crash or a join, which holds still until then. The
+SIGKILL, the restart and the records happen when the wall clock reaches the step
+(:meth:`FaultDesk.act`). A crashed robot restarts from the last plant outputs it reported (a
+REACHED after each telemetry batch, so up to 100 steps before the crash: the event names the
+step). A new process learns the run's wall epoch from the grant, published again once it is READY.
+If it is not READY when its return is decided, it stays out (:meth:`Planner.keep_out`) and comes
+back from the first step that can still be announced once it is (:meth:`FaultDesk.returns`); the
+``back`` event and ``metrics.json`` give that step, a ``late`` event the planned one.
+
 Each is recorded as an ``out`` or ``back`` Event of the orchestrator naming the agent. An agent whose process dies
 without a plan is taken out when the scenario says ``run.on_agent_loss = "continue"``:
 ``FaultCommand(lost)`` at once (a neighbour blocked on its samples wakes and leaves it out from the
-first step it sent nothing for), and out of the graph from the next hold. Live requests
-(``python -m orchestrator fault``, ``ctl/fault-request``) are applied at the next window boundary as
-a fault that begins there.
+first step it sent nothing for), and out of the graph from the next hold (lockstep; the realtime
+clock does not re-plan for a loss). Live requests (``python -m orchestrator fault``,
+``ctl/fault-request``) are applied as a fault that begins at the next window boundary (lockstep),
+or at a step about 100 ms of wall time ahead (realtime).
 """
 
 from __future__ import annotations
@@ -66,6 +78,8 @@ class ConductorView(Protocol):
 
     def put(self, what: str, msg: object) -> None: ...
 
+    def regrant(self) -> None: ...
+
     def event(self, kind: str, step: int, text: str, agents: Sequence[int] = ()) -> None: ...
 
     def reset_agent(self, agent: int) -> None: ...
@@ -82,6 +96,9 @@ class FaultDesk:
         self.absent: set[int] = set()  # agents without a process now (crashed, lost)
         self.lost: dict[int, int | None] = {}  # agent lost without a plan -> the hold it was taken out at
         self._held_x: dict[int, tuple[float, ...]] = {}  # a crashed agent's state (its restart's initial)
+        self._held_at: dict[int, int] = {}  # ... and the step it is from
+        self._starting: set[int] = set()  # agents with a new process not READY yet (realtime: no grant yet)
+        self._late: dict[int, int] = {}  # realtime: agent kept out past its return -> the planned step
         self._requests: queue.SimpleQueue[pb.FaultCommand] = queue.SimpleQueue()
         self.events: list[dict[str, Any]] = []  # what was applied, for metrics.json
         self._sub = conductor.session.declare_subscriber(keys.ctl(conductor.run, "fault-request"), self._on_request)
@@ -133,21 +150,16 @@ class FaultDesk:
                 except FaultError:  # out already (e.g. frozen): it stays out, now for good
                     self.c.planner.end_fault(agent, k)
                     self.c.planner.add_fault(Fault(agent, LOST, k), k)
+        self.requests(k)
+
+    def requests(self, k: int) -> None:
+        """The live requests so far become faults from ``k`` (which no hold decided yet precedes)."""
         while True:
             try:
                 req = self._requests.get_nowait()
             except queue.Empty:
                 return
             self._request(req, k)
-
-    def refuse_requests(self, k: int, reason: str) -> None:
-        """Refuse every live request so far (a clock that cannot apply them), recorded with ``reason``."""
-        while True:
-            try:
-                req = self._requests.get_nowait()
-            except queue.Empty:
-                return
-            self.c.event("rejected", k, f"fault request for agent {req.agent} refused: {reason}")
 
     def _request(self, req: pb.FaultCommand, k: int) -> None:
         agent, kind, h = int(req.agent), req.kind, self.c.scenario.h
@@ -175,44 +187,99 @@ class FaultDesk:
             self.c.event("rejected", k, f"fault request refused: {exc}")
 
     def apply(self, events: Sequence[FaultEvent], k: int) -> None:
-        """Act on the faults that begin or end at ``k`` (every computing agent has REACHED ``k``)."""
-        for ev in events:
-            f, i = ev.fault, ev.fault.agent
-            if not ev.begin and i in self.lost:
-                continue  # a fault cut short by the loss of the agent: it does not come back
-            if ev.begin:
-                self._begin(f, k)
-            elif f.kind == "freeze":
-                self._tell("recover", i, k)
-            elif f.kind in ("crash", faults.JOIN):
-                self._wait_back(i)
-            if f.kind != LOST:
-                text = f"agent {i} out ({f.kind}) from step {k}" if ev.begin else f"agent {i} in again from step {k}"
-                self._record(ev.kind, k, i, f.kind, f"{text}: {f.describe(self.c.scenario.h)}")
+        """Lockstep: act on the faults that begin or end at ``k`` (every computing agent has REACHED ``k``)."""
+        for ev in self._standing(events):
+            if _restarts(ev):
+                self._wait_back(ev.fault.agent)
+            self._command(ev, k)
+            self._act(ev, k)
 
-    def _begin(self, f: Fault, k: int) -> None:
-        i = f.agent
+    def announce(self, events: Sequence[FaultEvent], k: int) -> None:
+        """Realtime, deciding the hold at ``k`` ahead of it: tell the agents what they do at ``k``
+        (a new process of a crash or a join holds still until told its step)."""
+        for ev in self._standing(events):
+            self._command(ev, k)
+            if _restarts(ev):
+                self._tell("recover", ev.fault.agent, k)
+
+    def act(self, events: Sequence[FaultEvent], k: int) -> None:
+        """Realtime, the wall clock at ``k``: kill, restart and record what :meth:`announce` decided."""
+        for ev in self._standing(events):
+            self._act(ev, k)
+
+    def _standing(self, events: Sequence[FaultEvent]) -> list[FaultEvent]:
+        """The events but the ends of faults cut short by the loss of the agent (it does not come back)."""
+        return [ev for ev in events if ev.begin or ev.fault.agent not in self.lost]
+
+    def _command(self, ev: FaultEvent, k: int) -> None:
+        f = ev.fault
         if f.kind == "freeze":
-            self._tell("freeze", i, k, f.end or 0)
-        elif f.kind == "crash":
-            assert self.processes is not None, "up refuses crashes of agents it did not start"
-            self._held_x[i] = self.c.agents[i].x
-            self.absent.add(i)
-            self.processes.kill_agent(i)
-            if f.end is not None:
-                self._restart(i, f.end)
+            self._tell("freeze" if ev.begin else "recover", f.agent, k, (f.end or 0) if ev.begin else 0)
+
+    def _act(self, ev: FaultEvent, k: int) -> None:
+        f, i = ev.fault, ev.fault.agent
+        note = ""
+        if ev.begin and f.kind == "crash":
+            note = self._crash(f)
+        elif _restarts(ev):
+            self.absent.discard(i)
+            planned = self._late.pop(i, None)
+            note = f" (planned for step {planned}: its process was not ready then)" if planned is not None else ""
+        if f.kind != LOST:
+            text = f"agent {i} out ({f.kind}) from step {k}" if ev.begin else f"agent {i} in again from step {k}"
+            self._record(ev.kind, k, i, f.kind, f"{text}: {f.describe(self.c.scenario.h)}{note}")
+
+    def _crash(self, f: Fault) -> str:
+        """SIGKILL of ``f.agent``, restarted at once if ``f`` ends; what the event says of its state."""
+        assert self.processes is not None, "up refuses crashes of agents it did not start"
+        i, st = f.agent, self.c.agents[f.agent]
+        if st.x:  # the plant outputs it reported last (lockstep: at this very step)
+            self._held_x[i], self._held_at[i] = st.x, st.reached
+        self.absent.add(i)
+        self.processes.kill_agent(i)
+        if f.end is None:
+            return ""
+        self._restart(i, f.end)
+        since = self._held_at.get(i)
+        return f" (restarts from its state at step {since})" if since is not None else " (restarts from the start)"
 
     def _restart(self, agent: int, step: int) -> None:
         """A new process for crashed ``agent``, starting at ``step`` from its held state."""
         assert self.processes is not None
         self.c.reset_agent(agent)
-        self.processes.launch_agent(agent, step, self._held_x[agent])
+        self._starting.add(agent)
+        self.processes.launch_agent(agent, step, self._held_x.get(agent))
+
+    def _ready(self, agent: int) -> bool:
+        return self.c.agents[agent].ready and self.c.agents[agent].alive
 
     def _wait_back(self, agent: int) -> None:
-        """Wait until the (new) process of ``agent`` is READY; it is present again."""
-        self.c.wait_for(f"agent {agent} to be ready to join",
-                        lambda: self.c.agents[agent].ready and self.c.agents[agent].alive, timeout=60.0)
-        self.absent.discard(agent)
+        """Wait until the (new) process of ``agent`` is READY."""
+        self.c.wait_for(f"agent {agent} to be ready to join", lambda: self._ready(agent), timeout=60.0)
+
+    # --- realtime: new processes that come in when they can ------------------------------------------
+
+    def keep_unready_out(self, k: int) -> None:
+        """Deciding the hold at ``k``: a crashed or joining agent whose process is not READY stays out
+        past ``k`` (it comes back once it is, :meth:`returns`)."""
+        for ev in faults.events_at(self.c.planner.faults, k):
+            i = ev.fault.agent
+            if _restarts(ev) and i not in self.lost and not self._ready(i):
+                self.c.planner.keep_out(i, k)
+                self._late[i] = k
+                self.c.event("late", k, f"agent {i}: its process is not ready to come back at step {k}; it stays out "
+                             "until it is", [i])
+
+    def returns(self, k: int) -> None:
+        """Every new process READY now gets the run's grant; a kept-out one comes back at ``k``."""
+        for i in sorted(self._starting):
+            if self._ready(i):
+                self._starting.discard(i)
+                self.c.regrant()
+        for i in self._late:
+            out = faults.fault_of(self.c.planner.faults, i, k)
+            if out is not None and out.end is None and self._ready(i):
+                self.c.planner.end_fault(i, k)
 
     # --- telling and recording ------------------------------------------------------------------------
 
@@ -227,3 +294,8 @@ class FaultDesk:
 
     def close(self) -> None:
         self._sub.undeclare()
+
+
+def _restarts(ev: FaultEvent) -> bool:
+    """Whether ``ev`` brings a new process in (the end of a crash or a join)."""
+    return not ev.begin and ev.fault.kind in ("crash", faults.JOIN)

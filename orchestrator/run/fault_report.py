@@ -30,16 +30,8 @@ def realised(conductor: Conductor, traj: Trajectory) -> dict[str, Any]:
             "events": desk.events}
 
 
-def check_runnable(scenario: Scenario, clock: str, join: bool) -> None:
-    """Refuse (ValueError) faults this run cannot apply: the realtime clock, or agents not ours (``join``)."""
-    if not scenario.faults:
-        return
-    if clock == "realtime":
-        for f in scenario.faults:
-            if f.kind == faults.JOIN or f.kind == "freeze" or (f.kind == "crash" and f.end is not None):
-                what = "a join" if f.kind == faults.JOIN else f"{f.kind}" + (" with until" if f.kind == "crash" else "")
-                raise ValueError(f"{scenario.source}: faults: agent {f.agent}: {what} needs the lockstep clock; the "
-                                 "realtime clock takes isolate (with or without until) and crash without until")
+def check_runnable(scenario: Scenario, join: bool) -> None:
+    """Refuse (ValueError) faults this run cannot apply: a crash or a join of agents not ours (``join``)."""
     if join and any(f.kind in ("crash", faults.JOIN) for f in scenario.faults):
         raise ValueError(f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
                          "join needs agents started by up")

@@ -411,7 +411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals.stop_on_signals()
     try:
         scenario = scenario_flags.resolve(args)
-        fault_report.check_runnable(scenario, args.clock or scenario.clock, bool(args.join))
+        fault_report.check_runnable(scenario, bool(args.join))
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
