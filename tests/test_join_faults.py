@@ -1,6 +1,7 @@
 """Robots that fail and join in a real swarm (router, recorder, one process per robot): scheduled
 crash, freeze, isolate and join bit-identical with the reference runner, an unplanned SIGKILL with
-``on_agent_loss = "continue"``, and ``python -m orchestrator fault`` on a running swarm."""
+``on_agent_loss = "continue"``, ``python -m orchestrator fault`` on a running swarm, and every kind
+(scheduled and live) in the realtime clock."""
 
 from __future__ import annotations
 
@@ -147,41 +148,54 @@ def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
     path = scenario(tmp_path, "live", 20.0)
     out, run = tmp_path / "live", "tf-live"
     with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
-        conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
-        router = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
-                                capture_output=True).stdout
-        endpoint = next(w for w in router.split() if w.startswith("tls/"))
-        conftest.wait_for_recorded_states(out / "run.mcap", agents=5, steps=100)
-        ask = [sys.executable, "-m", "orchestrator", "fault", "--run", run, "--connect", endpoint,
-               "--credentials", str(out / "secrets")]
-
-        def request(*flags: str) -> None:
-            asked = subprocess.run([*ask, *flags], cwd=REPO, text=True, capture_output=True, timeout=60)
-            assert asked.returncode == 0, asked.stdout + asked.stderr
-
-        request("--agent", "2", "--kind", "freeze", "--until", "15.0")
-        request("--agent", "9", "--kind", "crash")
-        request("--agent", "4", "--kind", "crash")
-        conftest.wait_for_recorded_event(out / "run.mcap", "out", "agent 4 out (crash)")
-        request("--agent", "4", "--recover")  # a new process, from the state it had
+        live_faults(run, out, freeze_until=15.0)
         text, _ = proc.communicate(timeout=240)
         no_orphans(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
-    (frozen,) = doc["faults"]["out"]["2"]
-    assert frozen["kind"] == "freeze" and 0 < frozen["from_step"] < 15000 and frozen["until_step"] == 15000
-    (crashed,) = doc["faults"]["out"]["4"]
-    events = [(e.kind, e.step, e.text) for e in recording.events(out / "run.mcap") if e.sender == 65535]
-    assert crashed["kind"] == "crash" and crashed["until_step"] is not None, (crashed, events)
-    assert crashed["from_step"] < crashed["until_step"] < 20000
-    assert (out / "logs" / "agent4.1.log").exists()  # restarted
-    refused = [e.text for e in recording.events(out / "run.mcap") if e.kind == "rejected" and e.sender == 65535]
-    assert any("agent 9: no such agent" in t for t in refused), refused
+    check_live_faults(out, doc, freeze_until=15000, n_steps=20000)
     # Applied at a window boundary as a fault from there: the reference with that fault is the same run.
     sc = load(out / "scenario.toml")
     applied = tuple(Fault(int(a), o["kind"], o["from_step"], o["until_step"])
                     for a, spans in doc["faults"]["out"].items() for o in spans)
     assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference.run(replace(sc, faults=applied)).trajectory)
+
+
+def live_faults(run: str, out: Path, freeze_until: float) -> None:
+    """While ``run`` runs: ``orchestrator fault`` asks to freeze agent 2 until ``freeze_until`` s, to
+    crash agent 9 (none such) and agent 4, then to recover agent 4."""
+    conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
+    router = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
+                            capture_output=True).stdout
+    endpoint = next(w for w in router.split() if w.startswith("tls/"))
+    conftest.wait_for_recorded_states(out / "run.mcap", agents=5, steps=100)
+    ask = [sys.executable, "-m", "orchestrator", "fault", "--run", run, "--connect", endpoint,
+           "--credentials", str(out / "secrets")]
+
+    def request(*flags: str) -> None:
+        asked = subprocess.run([*ask, *flags], cwd=REPO, text=True, capture_output=True, timeout=60)
+        assert asked.returncode == 0, asked.stdout + asked.stderr
+
+    request("--agent", "2", "--kind", "freeze", "--until", f"{freeze_until:g}")
+    request("--agent", "9", "--kind", "crash")
+    request("--agent", "4", "--kind", "crash")
+    conftest.wait_for_recorded_event(out / "run.mcap", "out", "agent 4 out (crash)")
+    request("--agent", "4", "--recover")  # a new process, from the state it had
+
+
+def check_live_faults(out: Path, doc: dict[str, Any], freeze_until: int, n_steps: int) -> dict[str, Any]:
+    """What :func:`live_faults` asked for was applied (a freeze, a crash and its recovery; agent 9
+    refused); the crash's out interval."""
+    (frozen,) = doc["faults"]["out"]["2"]
+    assert frozen["kind"] == "freeze" and 0 < frozen["from_step"] < frozen["until_step"] == freeze_until
+    (crashed,) = doc["faults"]["out"]["4"]
+    events = [(e.kind, e.step, e.text) for e in orchestrator_events(out / "run.mcap")]
+    assert crashed["kind"] == "crash" and crashed["until_step"] is not None, (crashed, events)
+    assert crashed["from_step"] < crashed["until_step"] < n_steps
+    assert (out / "logs" / "agent4.1.log").exists()  # restarted
+    refused = [text for kind, _, text in events if kind == "rejected"]
+    assert any("agent 9: no such agent" in t for t in refused), refused
+    return crashed
 
 
 def test_bad_fault_requests_and_runs_that_cannot_apply_faults(tmp_path: Path) -> None:
@@ -190,12 +204,11 @@ def test_bad_fault_requests_and_runs_that_cannot_apply_faults(tmp_path: Path) ->
                            (["--agent", "1", "--recover", "--until", "3"], "--recover and --until: give one")):
         res = subprocess.run([*ask, *flags], cwd=REPO, text=True, capture_output=True, timeout=60)
         assert res.returncode == 2 and problem in res.stderr, res.stderr
-    path = scenario(tmp_path, "rt", 1.0, faults=[{"at": 0.5, "agent": 1, "kind": "freeze"}])
-    res = up("--scenario", str(path), "--clock", "realtime", "--out", str(tmp_path / "rt"), "--no-figures")
-    assert res.returncode == 2 and "agent 1: freeze needs the lockstep clock" in res.stderr, res.stderr
-    path = scenario(tmp_path, "rt-back", 1.0, faults=[{"at": 0.5, "agent": 1, "kind": "crash", "until": 0.8}])
-    res = up("--scenario", str(path), "--clock", "realtime", "--out", str(tmp_path / "rt-back"), "--no-figures")
-    assert res.returncode == 2 and "crash with until needs the lockstep clock" in res.stderr, res.stderr
+    for name, changes in (("crash", {"faults": [{"at": 0.5, "agent": 1, "kind": "crash"}]}),
+                          ("join", {"follower2": {"join": 0.5}})):
+        path = scenario(tmp_path, f"join-{name}", 1.0, **changes)
+        res = up("--scenario", str(path), "--join", "--out", str(tmp_path / name), "--no-figures")
+        assert res.returncode == 2 and "up --join cannot start or kill agent processes" in res.stderr, res.stderr
 
 
 def test_isolate_and_crash_in_the_realtime_clock(tmp_path: Path) -> None:
@@ -217,3 +230,89 @@ def test_isolate_and_crash_in_the_realtime_clock(tmp_path: Path) -> None:
     topologies = [m.msg for m in recording.control(out / "run.mcap") if isinstance(m.msg, pb.Topology)]
     during = [t for t in topologies if 1000 <= t.step < 2000]
     assert during and all(2 not in (e.dst, e.src) for t in during for e in t.edges)
+
+
+def orchestrator_events(record: Path) -> list[pb.Event]:
+    return [e for e in recording.events(record) if e.sender == 65535]
+
+
+def agent_events(record: Path, agent: int, kind: str) -> list[pb.Event]:
+    return [e for e in recording.events(record) if e.sender == agent and e.kind == kind]
+
+
+def assert_held_still(out: Path, agent: int, planned: tuple[int, int | None]) -> tuple[int, int]:
+    """Agent ``agent`` held still from its ``frozen`` event to its ``resumed`` one, and sent nothing
+    in between; both at the planned steps unless the agent's event names the step it was told."""
+    (frozen,), (resumed,) = agent_events(out / "run.mcap", agent, "frozen"), agent_events(out / "run.mcap", agent,
+                                                                                        "resumed")
+    for event, step in ((frozen, planned[0]), (resumed, planned[1])):
+        assert event.step == step or f"(told step {step})" in event.text, (event, planned)
+    steps = {s.step for s in recording.per_agent_states(out / "run.mcap")[agent]}
+    assert not steps & set(range(frozen.step, resumed.step)), "states sent while frozen"
+    assert {frozen.step - 1, resumed.step} <= steps
+    return frozen.step, resumed.step
+
+
+def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: Path) -> None:
+    """Realtime: the commands go out ahead naming their step; a restarted robot is back at its step
+    if its new process was ready in time (else later, and the events say so); the others converge."""
+    path = scenario(tmp_path, "rt-back", 6.0, follower3={"join": 1.0}, faults=[
+        {"at": 1.5, "agent": 2, "kind": "freeze", "until": 2.5},
+        {"at": 2.0, "agent": 4, "kind": "crash", "until": 3.0},
+    ])
+    out = tmp_path / "rt-back"
+    res = run_up(path, "tf-rtback", out, "--clock", "realtime", "--rtf", "0.5", "--max-late", "1")
+    doc = json.loads((out / "metrics.json").read_text())
+    spans = doc["faults"]["out"]
+    assert spans["2"] == [{"kind": "freeze", "from_step": 1500, "until_step": 2500, "from_s": 1.5, "until_s": 2.5}]
+    assert spans["3"] == [{"kind": "join", "from_step": 0, "until_step": 1000, "from_s": 0.0, "until_s": 1.0}]
+    (crashed,) = spans["4"]
+    back = crashed["until_step"]
+    assert crashed["kind"] == "crash" and crashed["from_step"] == 2000 and 3000 <= back < 6000, crashed
+    assert [(e["event"], e["agent"], e["step"]) for e in doc["faults"]["events"]] == [
+        ("back", 3, 1000), ("out", 2, 1500), ("out", 4, 2000), ("back", 2, 2500), ("back", 4, back)]
+    events = orchestrator_events(out / "run.mcap")
+    late = [e for e in events if e.kind == "late"]
+    (came_back,) = [e for e in events if e.kind == "back" and e.agents == [4]]
+    assert came_back.step == back and (back > 3000) == bool(late) == ("planned for step 3000" in came_back.text)
+    assert f"agent 4 crash 2-{back / 1000:g} s" in res.stdout
+    assert_held_still(out, 2, (1500, 2500))
+    (started,) = agent_events(out / "run.mcap", 3, "resumed")
+    assert started.step == 1000 or "(told step 1000)" in started.text, started
+    traj = Trajectory.from_csv(out / "trajectories.csv")
+    first = int(np.flatnonzero(np.isfinite(traj.x[3]).all(axis=1))[0])
+    assert first == started.step and np.array_equal(traj.x[3][first], FOUR["followers"][2]["initial"])
+    # The restart goes on from the plant outputs the crashed robot reported last (named in the event).
+    (crash,) = [e for e in events if e.kind == "out" and e.agents == [4]]
+    since = int(crash.text.rsplit("at step ", 1)[1].rstrip(")"))
+    (reported,) = [st.x for st in recording.statuses(out / "run.mcap")[4]
+                   if st.kind == pb.AgentStatus.REACHED and st.step == since]
+    assert 1900 <= since <= 2000 and np.array_equal(traj.x[4][back], reported)
+    lived = np.flatnonzero(np.isfinite(traj.x[4][:back]).all(axis=1))
+    assert 1990 <= lived[-1] < 2050 and np.isnan(traj.x[4][lived[-1] + 1:back]).all()  # killed at wall step 2000
+    assert all(final_error(traj, i) < BAND for i in (1, 2, 3)), [final_error(traj, i) for i in (1, 2, 3, 4)]
+
+
+def test_orchestrator_fault_on_a_running_realtime_swarm(tmp_path: Path) -> None:
+    """Realtime: each request is applied from a step ~100 ms of wall time ahead, as a scheduled fault
+    beginning there; the recovered robot's new process comes in from the first step after it is READY."""
+    path = scenario(tmp_path, "rt-live", 14.0)
+    out, run = tmp_path / "rt-live", "tf-rtlive"
+    with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures", "--clock",
+                       "realtime", "--rtf", "0.5", "--max-late", "1") as proc:
+        live_faults(run, out, freeze_until=10.0)
+        text, _ = proc.communicate(timeout=240)
+        no_orphans(run)
+    assert proc.returncode == 0, text
+    doc = json.loads((out / "metrics.json").read_text())
+    crashed = check_live_faults(out, doc, freeze_until=10000, n_steps=14000)
+    frozen = doc["faults"]["out"]["2"][0]
+    assert_held_still(out, 2, (frozen["from_step"], 10000))
+    events = orchestrator_events(out / "run.mcap")
+    assert [(e.kind, e.step) for e in events if e.kind in ("out", "back") and e.agents == [4]] == [
+        ("out", crashed["from_step"]), ("back", crashed["until_step"])]
+    # Recovered ~100 ms after the request: too soon for a new process, which comes in once READY.
+    (late,) = [e for e in events if e.kind == "late"]
+    assert crashed["from_step"] < late.step < crashed["until_step"] and late.agents == [4]
+    (started,) = agent_events(out / "run.mcap", 4, "resumed")
+    assert started.step == crashed["until_step"] or f"(told step {crashed['until_step']})" in started.text

@@ -166,6 +166,8 @@ class FaultDesk:
         try:
             if not 0 <= agent < self.c.n_agents:
                 raise FaultError(f"agent {agent}: no such agent (0..{self.c.n_agents - 1})")
+            if k >= self.c.planner.n_steps:
+                raise FaultError(f"agent {agent}: the run ends before step {k}, the first it could be applied at")
             if kind == "recover":
                 ended = self.c.planner.end_fault(agent, k)
                 if ended is None or ended.kind == LOST:
@@ -278,7 +280,7 @@ class FaultDesk:
                 self.c.regrant()
         for i in self._late:
             out = faults.fault_of(self.c.planner.faults, i, k)
-            if out is not None and out.end is None and self._ready(i):
+            if out is not None and out.end is None and self._ready(i) and k < self.c.planner.n_steps:
                 self.c.planner.end_fault(i, k)
 
     # --- telling and recording ------------------------------------------------------------------------
