@@ -2,14 +2,15 @@
 [--until SECONDS | --recover]``: take a robot of a running swarm out (or bring it back).
 
 The request goes to the run's orchestrator (``swarm/<run>/ctl/fault-request``), which applies it at
-the next window boundary (lockstep: every 0.5 s of simulated time at most), exactly as a scheduled
-``[[faults]]`` entry from that step: the agent leaves the graph (its neighbours unsubscribe), and
-``isolate`` keeps it running alone, ``freeze`` holds it still, ``crash`` kills its process. With
-``--until SECONDS`` (simulated time) it comes back then (a crashed robot as a new process from the
-state it had); ``--recover`` brings back an agent that is out now, at the next window boundary. The
-orchestrator records what it applied (``out`` / ``back`` events, ``metrics.json``) and refuses,
-with a ``rejected`` event naming the reason, what it cannot apply (an unknown agent, an agent that
-is out already, an ``--until`` that has passed).
+the next window boundary (lockstep: every 0.5 s of simulated time at most; realtime: from a step
+~100 ms of wall time ahead), exactly as a scheduled ``[[faults]]`` entry from that step: the agent
+leaves the graph (its neighbours unsubscribe), and ``isolate`` keeps it running alone, ``freeze``
+holds it still, ``crash`` kills its process. With ``--until SECONDS`` (simulated time) it comes back
+then (a crashed robot as a new process from the state it had; in realtime from the first step after
+that new process is ready, if it is not by then); ``--recover`` brings back an agent that is out
+now, at the next window boundary. The orchestrator records what it applied (``out`` / ``back``
+events, ``metrics.json``) and refuses, with a ``rejected`` event naming the reason, what it cannot
+apply (an unknown agent, an agent that is out already, an ``--until`` that has passed).
 """
 
 from __future__ import annotations
@@ -57,5 +58,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     code = live_request.send(args, "fault-request", msg.SerializeToString())
     if code == 0:
         until = f" until t = {args.until:g} s" if args.until is not None else ""
-        print(f"requested for run {args.run}: agent {args.agent} {msg.kind}{until} (at the next window boundary)")
+        print(f"requested for run {args.run}: agent {args.agent} {msg.kind}{until} (at the next window boundary; "
+              "realtime: ~100 ms ahead)")
     return code
