@@ -258,9 +258,9 @@ class AgentNode:
 
     def hold(self, k: int) -> None:
         """Frozen from step ``k``: what was computed so far goes out, and the event says so."""
+        assert self.out is not None
         self.flush_telemetry()
-        told = self.out[0] if self.out is not None else k
-        late = f" (told step {told})" if told != k else ""
+        late = f" (told step {self.out[0]})" if self.out[0] != k else ""
         self.event("frozen", k, f"agent {self.id}: frozen at step {k}{late}, holding still", [self.id])
 
     def go_on(self, k: int) -> None:
