@@ -261,6 +261,7 @@ class AgentNode:
         assert self.out is not None
         self.flush_telemetry()
         late = f" (told step {self.out[0]})" if self.out[0] != k else ""
+        self.out = (k, self.out[1])  # held since k (later than told if the word came late)
         self.event("frozen", k, f"agent {self.id}: frozen at step {k}{late}, holding still", [self.id])
 
     def go_on(self, k: int) -> None:

@@ -7,8 +7,9 @@ what it decided (impairments, the next graph) and grants again. Nothing central 
 
 Realtime: one grant with the wall-clock start time (again for every process started late); every
 hold is decided and announced 50 ms of wall time ahead of its step (radio links from the z of the
-latest telemetry), with the faults' commands, each naming its step; the agents switch, freeze and
-go on at those steps, and a crash's SIGKILL happens when the wall clock reaches its step.
+latest telemetry), the faults' commands 250 ms ahead of theirs, each naming its step; the agents
+switch, freeze and go on at those steps, and a crash's SIGKILL happens when the wall clock reaches
+its step.
 
 Faults: an agent whose liveliness token disappears before it is done, an ERROR status, a child
 process that exits, or no progress for ``hang_timeout`` seconds all raise :class:`RunFault`
@@ -71,12 +72,14 @@ class AgentState:
 class WallClock:
     """The realtime clock's steps in wall time: step ``k`` begins at ``start + k * period``."""
 
-    LIVE = 0.1  # s of wall time between a live request and the step it is applied from
+    LIVE = 0.1  # s of wall time between a live impairment request and the step it is applied from
+    FAULT_LEAD = 0.25  # s of wall time between a fault's commands and their step (a loaded machine's latency)
 
     def __init__(self, scenario: Scenario, lead_wall: float) -> None:
         self.start = time.time() + 0.5
         self.period = scenario.h / scenario.rtf
         self.ahead = math.ceil(lead_wall / self.period)  # steps of wall time before each hold
+        self.fault_ahead = math.ceil(self.FAULT_LEAD / self.period)
         self.live = math.ceil(self.LIVE / self.period)
 
     def step_at(self, t: float) -> int:
@@ -88,6 +91,20 @@ class WallClock:
     def decide_at(self, hold: int) -> float:
         """When the hold at ``hold`` is decided and announced."""
         return self.time_of(max(0, hold - self.ahead))
+
+    def command_at(self, k: int) -> float:
+        """When the commands of the faults that begin or end at ``k`` go out."""
+        return self.time_of(max(0, k - self.fault_ahead))
+
+
+@dataclass
+class Pacing:
+    """How far a realtime run has got: the commands sent, the holds decided, the faults to act on."""
+
+    clock: WallClock
+    commanded: int = 0  # the last step whose fault commands went out
+    decided: int = 0  # the last hold decided
+    due: list[tuple[int, list[FaultEvent]]] = field(default_factory=list)  # (step, faults to act on then)
 
 
 class Conductor:
@@ -399,55 +416,62 @@ class Conductor:
     def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
         """One grant (published again for every new process once it is READY); every hold of the
         plan is decided ahead of its step by ``lead_wall`` seconds of wall time at least (radio
-        graphs from the positions the telemetry reported last) and the agents are told then what
-        they do at its step (switch, freeze, go on); a kill, a restart and the out/back records
-        happen when the wall clock reaches the step (:mod:`orchestrator.run.fault_desk`). Live
-        impairment and fault requests are applied from a step ~100 ms of wall time ahead."""
-        planner = self.planner
-        n = planner.n_steps
+        graphs from the positions the telemetry reported last), and the faults' commands go out
+        ``WallClock.FAULT_LEAD`` ahead of their step, naming it (freeze, go on); a kill, a restart
+        and the out/back records happen when the wall clock reaches the step
+        (:mod:`orchestrator.run.fault_desk`). Live impairment requests are applied from a step
+        ~100 ms of wall time ahead, fault requests from one ``FAULT_LEAD`` ahead."""
         self._start()
-        clock = WallClock(self.scenario, lead_wall)
-        self.start_wall = clock.start
+        pace = Pacing(WallClock(self.scenario, lead_wall))
+        self.start_wall = pace.clock.start
         self.regrant()
-        due: list[tuple[int, list[FaultEvent]]] = []  # faults decided at a hold, acted on at its step
-        decided = 0  # the last hold decided
-        while True:
-            now = time.time()
-            self._tick(clock.step_at(now), decided, clock, on_progress)
-            while due and clock.time_of(due[0][0]) <= now:
-                step, events = due.pop(0)
-                self.faults.act(events, step)
-            hold = planner.next_stop(decided)
-            if hold < n and clock.decide_at(hold) <= now:
-                due += self._decide(hold, clock)
-                decided = hold
-                continue
-            if hold >= n and not due and now >= clock.time_of(n):
-                break
-            wake = min(clock.decide_at(hold) if hold < n else clock.time_of(n),
-                       clock.time_of(due[0][0]) if due else math.inf, now + 0.05)
-            time.sleep(max(0.0, wake - time.time()))
+        while self._pace(pace, on_progress):
+            pass
         self.wait_for("every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
                       lambda: all(st.done for i, st in self.agents.items() if i not in self.faults.absent),
                       timeout=max(self.hang_timeout, 5.0))
 
+    def _pace(self, pace: Pacing, on_progress: Callable[[int], None] | None) -> bool:
+        """One pass of the realtime loop: do what is due (one command or decision at a time), else
+        sleep until something is; False once the run's last step is over."""
+        clock, n, now = pace.clock, self.planner.n_steps, time.time()
+        self._tick(clock.step_at(now), pace, on_progress)
+        while pace.due and clock.time_of(pace.due[0][0]) <= now:
+            step, events = pace.due.pop(0)
+            self.faults.act(events, step)
+        change = self.faults.next_change(pace.commanded)
+        if change is not None and clock.command_at(change) <= now:
+            self.faults.announce(change)
+            pace.commanded = change
+            return True
+        hold = self.planner.next_stop(pace.decided)
+        if hold < n and clock.decide_at(hold) <= now:
+            pace.due += self._decide(hold, clock)
+            pace.decided = hold
+            return True
+        if hold >= n and not pace.due and now >= clock.time_of(n):
+            return False
+        wake = min(clock.command_at(change) if change is not None else math.inf,
+                   clock.decide_at(hold) if hold < n else clock.time_of(n),
+                   clock.time_of(pace.due[0][0]) if pace.due else math.inf, now + 0.05)
+        time.sleep(max(0.0, wake - time.time()))
+        return True
+
     def _decide(self, hold: int, clock: WallClock) -> list[tuple[int, list[FaultEvent]]]:
         """Realtime: decide and announce the hold at ``hold`` now; its faults, to act on at its step."""
-        self.faults.keep_unready_out(hold)
         held = self.planner.at_hold(hold, self.present_z())
-        self.faults.announce(held.faults, hold)
         self.announce_held(held, max(0, hold - clock.ahead), wait=False)
         return [(hold, held.faults)] if held.faults else []
 
-    def _tick(self, step: int, decided: int, clock: WallClock, on_progress: Callable[[int], None] | None) -> None:
+    def _tick(self, step: int, pace: Pacing, on_progress: Callable[[int], None] | None) -> None:
         """Realtime, every 50 ms at most: faults of the run, progress, and what was asked for live."""
         self._raise_on_fault()
         if on_progress:
             on_progress(step)
-        self.apply_requests(step + clock.live)
-        live = max(step + clock.live, decided + 1)  # after every hold decided
-        self.faults.requests(live)
-        self.faults.returns(live)
+        self.apply_requests(step + pace.clock.live)
+        ahead = max(step + pace.clock.fault_ahead, pace.commanded + 1)  # its commands in time, after those sent
+        self.faults.requests(ahead)
+        self.faults.returns(ahead)
 
     def regrant(self) -> None:
         """Realtime: the grant of the whole run with its wall-clock start (again, for a new process)."""

@@ -3,7 +3,7 @@
 
 The request goes to the run's orchestrator (``swarm/<run>/ctl/fault-request``), which applies it at
 the next window boundary (lockstep: every 0.5 s of simulated time at most; realtime: from a step
-~100 ms of wall time ahead), exactly as a scheduled ``[[faults]]`` entry from that step: the agent
+~250 ms of wall time ahead), exactly as a scheduled ``[[faults]]`` entry from that step: the agent
 leaves the graph (its neighbours unsubscribe), and ``isolate`` keeps it running alone, ``freeze``
 holds it still, ``crash`` kills its process. With ``--until SECONDS`` (simulated time) it comes back
 then (a crashed robot as a new process from the state it had; in realtime from the first step after
@@ -59,5 +59,5 @@ def main(argv: Sequence[str] | None = None) -> int:
     if code == 0:
         until = f" until t = {args.until:g} s" if args.until is not None else ""
         print(f"requested for run {args.run}: agent {args.agent} {msg.kind}{until} (at the next window boundary; "
-              "realtime: ~100 ms ahead)")
+              "realtime: ~250 ms ahead)")
     return code

@@ -10,15 +10,15 @@ Lockstep (:meth:`FaultDesk.apply`), while held at a step where a fault begins or
 - ``isolate``: nothing but the graph (it keeps computing alone);
 - the end of a crash or a join: wait until the agent's (new) process is READY.
 
-Realtime (nobody waits; the conductor decides every hold ``lead_wall`` ahead of its step): the
-commands go out when the hold is decided (:meth:`FaultDesk.announce`), each naming its step, and
+Realtime (nobody waits): the commands go out 250 ms of wall time ahead of their step
+(:meth:`FaultDesk.announce`, before the conductor decides the hold there), each naming its step, and
 the agent applies it at that step: ``freeze`` (with its end, if known), ``recover`` at the end of a
 freeze, and ``recover`` to the new process of a crash or a join, which holds still until then. The
 SIGKILL, the restart and the records happen when the wall clock reaches the step
 (:meth:`FaultDesk.act`). A crashed robot restarts from the last plant outputs it reported (a
 REACHED after each telemetry batch, so up to 100 steps before the crash: the event names the
 step). A new process learns the run's wall epoch from the grant, published again once it is READY.
-If it is not READY when its return is decided, it stays out (:meth:`Planner.keep_out`) and comes
+If it is not READY when its commands go out, it stays out (:meth:`Planner.keep_out`) and comes
 back from the first step that can still be announced once it is (:meth:`FaultDesk.returns`); the
 ``back`` event and ``metrics.json`` give that step, a ``late`` event the planned one.
 
@@ -28,7 +28,7 @@ without a plan is taken out when the scenario says ``run.on_agent_loss = "contin
 first step it sent nothing for), and out of the graph from the next hold (lockstep; the realtime
 clock does not re-plan for a loss). Live requests (``python -m orchestrator fault``,
 ``ctl/fault-request``) are applied as a fault that begins at the next window boundary (lockstep),
-or at a step about 100 ms of wall time ahead (realtime).
+or at a step about 250 ms of wall time ahead (realtime: their commands must be in time).
 """
 
 from __future__ import annotations
@@ -196,10 +196,17 @@ class FaultDesk:
             self._command(ev, k)
             self._act(ev, k)
 
-    def announce(self, events: Sequence[FaultEvent], k: int) -> None:
-        """Realtime, deciding the hold at ``k`` ahead of it: tell the agents what they do at ``k``
-        (a new process of a crash or a join holds still until told its step)."""
-        for ev in self._standing(events):
+    def next_change(self, after: int) -> int | None:
+        """The first step after ``after`` at which a fault begins or ends, if any."""
+        return min((s for s in faults.breakpoints(self.c.planner.faults, self.c.planner.n_steps) if s > after),
+                   default=None)
+
+    def announce(self, k: int) -> None:
+        """Realtime, ahead of ``k`` (before its hold is decided): tell the agents what they do at
+        ``k`` (a new process of a crash or a join holds still until told its step); a new process
+        that is not READY by now stays out past ``k``."""
+        self._keep_unready_out(k)
+        for ev in self._standing(faults.events_at(self.c.planner.faults, k)):
             self._command(ev, k)
             if _restarts(ev):
                 self._tell("recover", ev.fault.agent, k)
@@ -261,9 +268,9 @@ class FaultDesk:
 
     # --- realtime: new processes that come in when they can ------------------------------------------
 
-    def keep_unready_out(self, k: int) -> None:
-        """Deciding the hold at ``k``: a crashed or joining agent whose process is not READY stays out
-        past ``k`` (it comes back once it is, :meth:`returns`)."""
+    def _keep_unready_out(self, k: int) -> None:
+        """A crashed or joining agent whose process is not READY stays out past ``k`` (it comes
+        back once it is, :meth:`returns`)."""
         for ev in faults.events_at(self.c.planner.faults, k):
             i = ev.fault.agent
             if _restarts(ev) and i not in self.lost and not self._ready(i):
