@@ -1,22 +1,28 @@
 """Robots that fail and join, in one process: the scenario's [[faults]] and join fields (every bad
 case named by field and value), the planner's holds and graphs around faults, the reference runner's
-held state, and the agent's late-start flags."""
+held state, the agent's late-start flags, and the realtime fault desk's late return."""
 
 from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import zenoh
 
 from agents.cli import _late_start, parse
+from agents.session import config as session_config
 from orchestrator.run import reference
+from orchestrator.run.fault_desk import FaultDesk
 from swarm import faults, rewiring
 from swarm.faults import Fault, FaultError
-from swarm.scenario import ScenarioError, from_dict
+from swarm.proto import swarm_pb2 as pb
+from swarm.scenario import Scenario, ScenarioError, from_dict
 from tests.conftest import changed_table
 
 FOUR = tomllib.loads((Path(__file__).resolve().parent.parent / "scenarios" / "four.toml").read_text())
@@ -151,3 +157,84 @@ def test_agent_late_start_flags() -> None:
                            (["--initial", f"1,2,3,{math.nan}"], "must be 4 finite numbers")):
         with pytest.raises(ValueError, match=problem.replace("(", r"\(").replace(".", r"\.")):
             _late_start(parse(["follower", "--id", "4", "--run", "r", "--scenario", "x", *flags]), sc)
+
+
+@dataclass
+class _Agent:
+    ready: bool = True
+    alive: bool = True
+    x: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
+    reached: int = 900
+
+
+class _Conductor:
+    """What a :class:`FaultDesk` uses of a realtime conductor: a planner, the agents' reports, and a
+    record of what it was made to publish."""
+
+    def __init__(self, session: zenoh.Session, scenario: Scenario) -> None:
+        self.session, self.scenario, self.run = session, scenario, "desk-test"
+        self.n_agents, self.progress_step = len(scenario.agents), 0
+        self.planner = rewiring.Planner(scenario)
+        self.planner.start()
+        self.agents = {i: _Agent() for i in range(self.n_agents)}
+        self.told: list[tuple[str, int, int]] = []  # (kind, agent, step) of each FaultCommand
+        self.events: list[tuple[str, int, str]] = []
+        self.grants = 0
+
+    def put(self, what: str, msg: pb.FaultCommand) -> None:
+        self.told.append((msg.kind, msg.agent, msg.step))
+
+    def regrant(self) -> None:
+        self.grants += 1
+
+    def event(self, kind: str, step: int, text: str, agents: Sequence[int] = ()) -> None:
+        self.events.append((kind, step, text))
+
+    def reset_agent(self, agent: int) -> None:
+        self.agents[agent] = _Agent(ready=False, alive=False, x=(), reached=0)
+
+    def wait_for(self, what: str, done: Callable[[], bool], timeout: float | None = None) -> None:
+        raise AssertionError("the realtime clock waits for nobody")
+
+
+class _Processes:
+    def __init__(self) -> None:
+        self.launched: list[tuple[int, int, Sequence[float] | None]] = []
+        self.killed: list[int] = []
+
+    def launch_agent(self, agent_id: int, start_step: int = 0, initial: Sequence[float] | None = None) -> None:
+        self.launched.append((agent_id, start_step, initial))
+
+    def kill_agent(self, agent_id: int) -> None:
+        self.killed.append(agent_id)
+
+
+def test_realtime_a_restart_not_ready_in_time_stays_out_until_it_is() -> None:
+    """A crash shorter than the commands' lead: its return is told before the kill, when no new
+    process can be READY; it restarts all the same (from the state reported last) and comes back
+    from the first step it is told after its process is READY, and the records say so."""
+    sc = from_dict(four(faults=[{"at": 1.0, "agent": 4, "kind": "crash", "until": 1.1}]), "four.toml")
+    with zenoh.open(session_config("peer")) as session:
+        c = _Conductor(session, sc)
+        desk, procs = FaultDesk(c), _Processes()  # type: ignore[arg-type]
+        desk.processes = procs
+        desk.announce(1000)
+        desk.announce(1100)  # 250 ms ahead: before the kill at 1000
+        assert c.planner.faults == (Fault(4, "crash", 1000, None),) and c.told == []
+        desk.act(c.planner.at_hold(1000, {}).faults, 1000)
+        assert procs.killed == [4] and procs.launched == [(4, 1100, (1.0, 2.0, 3.0, 4.0))]
+        desk.returns(1300)  # its new process is not READY yet
+        assert c.planner.faults[0].end is None and c.grants == 0
+        c.agents[4] = _Agent()
+        desk.returns(1300)
+        assert c.grants == 1 and c.planner.faults == (Fault(4, "crash", 1000, 1300),)
+        assert desk.next_change(1100) == 1300
+        desk.announce(1300)
+        assert c.told == [("recover", 4, 1300)]
+        desk.act(c.planner.at_hold(1300, {}).faults, 1300)
+        desk.close()
+    assert [(e["event"], e["step"]) for e in desk.events] == [("out", 1000), ("back", 1300)]
+    texts = [text for _, _, text in c.events]
+    assert "agent 4: its process is not ready to come back at step 1100" in texts[0]
+    assert "restarts from its state at step 900" in texts[1] and "planned for step 1100" in texts[2], texts
+    assert 4 not in desk.absent

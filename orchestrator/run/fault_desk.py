@@ -246,9 +246,10 @@ class FaultDesk:
             self._held_x[i], self._held_at[i] = st.x, st.reached
         self.absent.add(i)
         self.processes.kill_agent(i)
-        if f.end is None:
+        back = f.end if f.end is not None else self._late.get(i)  # kept out already: it restarts all the same
+        if back is None:
             return ""
-        self._restart(i, f.end)
+        self._restart(i, back)
         since = self._held_at.get(i)
         return f" (restarts from its state at step {since})" if since is not None else " (restarts from the start)"
 
@@ -273,9 +274,9 @@ class FaultDesk:
         back once it is, :meth:`returns`)."""
         for ev in faults.events_at(self.c.planner.faults, k):
             i = ev.fault.agent
-            if _restarts(ev) and i not in self.lost and not self._ready(i):
+            if _restarts(ev) and i not in self.lost and not self._can_come_back(ev.fault):
                 self.c.planner.keep_out(i, k)
-                self._late[i] = k
+                self._late.setdefault(i, k)
                 self.c.event("late", k, f"agent {i}: its process is not ready to come back at step {k}; it stays out "
                              "until it is", [i])
 
@@ -287,8 +288,14 @@ class FaultDesk:
                 self.c.regrant()
         for i in self._late:
             out = faults.fault_of(self.c.planner.faults, i, k)
-            if out is not None and out.end is None and self._ready(i) and k < self.c.planner.n_steps:
+            if out is not None and out.end is None and self._can_come_back(out) and k < self.c.planner.n_steps:
                 self.c.planner.end_fault(i, k)
+
+    def _can_come_back(self, f: Fault) -> bool:
+        """Whether the process that ends ``f`` (a join's, or the restart after the crash: not before
+        the kill) is READY and has the grant."""
+        i = f.agent
+        return (f.kind == faults.JOIN or i in self.absent) and i not in self._starting and self._ready(i)
 
     # --- telling and recording ------------------------------------------------------------------------
 
