@@ -358,7 +358,8 @@ def log_profiles(rec: rr.RecordingStream, h: float, reports: Sequence[ProfileRep
 
 
 _LEVELS = {"fault": "ERROR", "error": "ERROR", "switch": "INFO", "network": "INFO", "subscribe": "DEBUG",
-           "unsubscribe": "DEBUG", "out": "WARN", "back": "INFO", "assumption-6": "WARN"}
+           "unsubscribe": "DEBUG", "out": "WARN", "back": "INFO", "late": "WARN",
+           "assumption-6": "WARN"}
 
 
 def log_events(rec: rr.RecordingStream, h: float, rows: Sequence[EventRow]) -> int:
