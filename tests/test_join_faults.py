@@ -282,13 +282,14 @@ def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: 
     (came_back,) = [e for e in events if e.kind == "back" and e.agents == [4]]
     assert came_back.step == back and (back > 3000) == bool(late) == ("planned for step 3000" in came_back.text)
     assert f"agent 4 crash 2-{back / 1000:g} s" in res.stdout
-    assert_held_still(out, 2, (1500, 2500))
+    held, resumed = assert_held_still(out, 2, (1500, 2500))
     (started,) = agent_events(out / "run.mcap", 3, "resumed")
     assert started.step == 1000 or "(told step 1000)" in started.text, started
     traj = Trajectory.from_csv(out / "trajectories.csv")
     # Frozen, it went on from the state of its freeze step (one step from the last it sent), while the
     # others moved on.
-    assert np.abs(traj.x[2][2500] - traj.x[2][1499]).max() < 0.1 < np.abs(traj.x[1][2500] - traj.x[1][1499]).max()
+    moved = [np.abs(traj.x[i][resumed] - traj.x[i][held - 1]).max() for i in (2, 1)]
+    assert moved[0] < 0.1 < moved[1], moved
     first = int(np.flatnonzero(np.isfinite(traj.x[3]).all(axis=1))[0])
     assert first == started.step and np.array_equal(traj.x[3][first], FOUR["followers"][2]["initial"])
     # The restart goes on from the plant outputs the crashed robot reported last (named in the event).
