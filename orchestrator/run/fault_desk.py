@@ -18,7 +18,7 @@ SIGKILL, the restart and the records happen when the wall clock reaches the step
 (:meth:`FaultDesk.act`). A crashed robot restarts from the last plant outputs it reported (a
 REACHED after each telemetry batch, so up to 100 steps before the crash: the event names the
 step). A new process learns the run's wall epoch from the grant, published again once it is READY.
-If it is not READY when its commands go out, it stays out (:meth:`Planner.keep_out`) and comes
+If it is not READY when its commands go out, it stays out (:meth:`swarm.rewiring.Planner.keep_out`) and comes
 back from the first step that can still be announced once it is (:meth:`FaultDesk.returns`); the
 ``back`` event and ``metrics.json`` give that step, a ``late`` event the planned one.
 
