@@ -30,8 +30,8 @@ same :class:`Planner` with the same ``z``, so both produce the same numbers.
 from __future__ import annotations
 
 import bisect
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 from swarm import radio as radio_mod
 from swarm.faults import Fault, FaultEvent, check_added, events_at
@@ -165,19 +165,18 @@ class Planner:
     def end_fault(self, agent: int, k: int) -> Fault | None:
         """Bring ``agent`` back at step ``k`` (held there, before :meth:`at_hold`): the fault that has
         it out then ends at ``k``; that fault as it is now, or None if the agent is not out."""
-        for n, f in enumerate(self._faults):
-            if f.agent == agent and f.out_at(k) and f.start < k:
-                self._faults[n] = Fault(f.agent, f.kind, f.start, k)
-                self._plan_holds(since=k)
-                return self._faults[n]
-        return None
+        return self._set_end(agent, k, k, lambda f: f.out_at(k) and f.start < k)
 
     def keep_out(self, agent: int, k: int) -> Fault | None:
         """The fault of ``agent`` that ends at ``k`` lasts on (to the end, until :meth:`end_fault`),
         decided before :meth:`at_hold` of ``k``; that fault as it is now, or None if none ends there."""
+        return self._set_end(agent, None, k, lambda f: f.end == k)
+
+    def _set_end(self, agent: int, end: int | None, k: int, which: Callable[[Fault], bool]) -> Fault | None:
+        """The first fault of ``agent`` that ``which`` picks ends at ``end`` now, re-planned from ``k``."""
         for n, f in enumerate(self._faults):
-            if f.agent == agent and f.end == k:
-                self._faults[n] = Fault(f.agent, f.kind, f.start, None)
+            if f.agent == agent and which(f):
+                self._faults[n] = replace(f, end=end)
                 self._plan_holds(since=k)
                 return self._faults[n]
         return None
