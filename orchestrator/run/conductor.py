@@ -5,15 +5,17 @@ hold of the plan (:class:`swarm.rewiring.Planner`), waits until every agent has 
 status carries the agent's z there), lets the planner decide from those z (radio links), announces
 what it decided (impairments, the next graph) and grants again. Nothing central runs per step.
 
-Realtime: one grant with the wall-clock start time; every hold is decided and announced 50 ms of
-wall time ahead of its step (radio links from the z of the latest telemetry), and the agents switch
-at the switch's step.
+Realtime: one grant with the wall-clock start time (again for every process started late); every
+hold is decided and announced 50 ms of wall time ahead of its step (radio links from the z of the
+latest telemetry), the faults' commands 250 ms ahead of theirs, each naming its step; the agents
+switch, freeze and go on at those steps, and a crash's SIGKILL happens when the wall clock reaches
+its step.
 
 Faults: an agent whose liveliness token disappears before it is done, an ERROR status, a child
 process that exits, or no progress for ``hang_timeout`` seconds all raise :class:`RunFault`
 naming the agent(s); the caller stops the run. Robots that fail and join by plan (``[[faults]]``,
 ``python -m orchestrator fault``), and a lost one with ``run.on_agent_loss = "continue"``, are no
-run faults: :mod:`orchestrator.run.fault_desk` takes them out and back (lockstep), and the
+run faults: :mod:`orchestrator.run.fault_desk` takes them out and back (in both clocks), and the
 conductor waits only for the agents that compute.
 """
 
@@ -67,6 +69,44 @@ class AgentState:
     z: tuple[float, ...] = ()  # its consensus coordinates at `reached` (lockstep) or lately (realtime)
 
 
+class WallClock:
+    """The realtime clock's steps in wall time: step ``k`` begins at ``start + k * period``."""
+
+    LIVE = 0.1  # s of wall time between a live impairment request and the step it is applied from
+    FAULT_LEAD = 0.25  # s of wall time between a fault's commands and their step (a loaded machine's latency)
+
+    def __init__(self, scenario: Scenario, lead_wall: float) -> None:
+        self.start = time.time() + 0.5
+        self.period = scenario.h / scenario.rtf
+        self.ahead = math.ceil(lead_wall / self.period)  # steps of wall time before each hold
+        self.fault_ahead = math.ceil(self.FAULT_LEAD / self.period)
+        self.live = math.ceil(self.LIVE / self.period)
+
+    def step_at(self, t: float) -> int:
+        return max(0, int((t - self.start) / self.period))
+
+    def time_of(self, k: int) -> float:
+        return self.start + k * self.period
+
+    def decide_at(self, hold: int) -> float:
+        """When the hold at ``hold`` is decided and announced."""
+        return self.time_of(max(0, hold - self.ahead))
+
+    def command_at(self, k: int) -> float:
+        """When the commands of the faults that begin or end at ``k`` go out."""
+        return self.time_of(max(0, k - self.fault_ahead))
+
+
+@dataclass
+class Pacing:
+    """How far a realtime run has got: the commands sent, the holds decided, the faults to act on."""
+
+    clock: WallClock
+    commanded: int = 0  # the last step whose fault commands went out
+    decided: int = 0  # the last hold decided
+    due: list[tuple[int, list[FaultEvent]]] = field(default_factory=list)  # (step, faults to act on then)
+
+
 class Conductor:
     """Drives one run's agents over Zenoh."""
 
@@ -81,6 +121,7 @@ class Conductor:
         self.check = check or (lambda: None)
         self.hang_timeout = hang_timeout
         self.progress_step = 0
+        self.start_wall = 0.0  # realtime: the wall time of step 0
         self.malformed_status = 0
         # Impairments in force, with the changes requested live (ctl/impair) appended as they are applied.
         self.network: NetworkSpec = scenario.network
@@ -373,50 +414,68 @@ class Conductor:
         self._wire(held.rewires[0], 0)
 
     def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
-        """One grant; every hold of the plan is decided ahead of its step by ``lead_wall`` seconds
-        of wall time at least (radio graphs from the positions the telemetry reported last); a
-        scheduled fault is acted on when the wall clock reaches its step (a crash: the process is
-        killed then; its neighbours leave it at that step, as announced)."""
-        planner = self.planner
-        sc = self.scenario
-        period = sc.h / sc.rtf
-        ahead = math.ceil(lead_wall / period)  # steps of wall time before each hold
+        """One grant (published again for every new process once it is READY); every hold of the
+        plan is decided ahead of its step by ``lead_wall`` seconds of wall time at least (radio
+        graphs from the positions the telemetry reported last), and the faults' commands go out
+        ``WallClock.FAULT_LEAD`` ahead of their step, naming it (freeze, go on); a kill, a restart
+        and the out/back records happen when the wall clock reaches the step
+        (:mod:`orchestrator.run.fault_desk`). Live impairment requests are applied from a step
+        ~100 ms of wall time ahead, fault requests from one ``FAULT_LEAD`` ahead."""
         self._start()
-        start = time.time() + 0.5
-        self.grant(planner.n_steps, start_wall=start)
-        due: list[tuple[int, list[FaultEvent]]] = []  # faults decided at a hold, acted on at its step
-
-        def until(when: float) -> None:  # sleep until ``when``, acting on every fault due by then
-            while due and start + due[0][0] * period <= when:
-                step, events = due.pop(0)
-                self._sleep_until(start + step * period, on_progress, start, period)
-                self.faults.apply(events, step)
-            self._sleep_until(when, on_progress, start, period)
-
-        for hold in planner.hold_steps():
-            until(start + max(0, hold - ahead) * period)
-            held = planner.at_hold(hold, self.present_z())
-            self.announce_held(held, max(0, hold - ahead), wait=False)
-            if held.faults:
-                due.append((hold, held.faults))
-        until(start + planner.n_steps * period)
+        pace = Pacing(WallClock(self.scenario, lead_wall))
+        self.start_wall = pace.clock.start
+        self.regrant()
+        while self._pace(pace, on_progress):
+            pass
         self.wait_for("every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
                       lambda: all(st.done for i, st in self.agents.items() if i not in self.faults.absent),
                       timeout=max(self.hang_timeout, 5.0))
 
-    def _sleep_until(self, when: float, on_progress: Callable[[int], None] | None, start: float,
-                     period: float) -> None:
-        while True:
-            self._raise_on_fault()
-            now = time.time()
-            step = max(0, int((now - start) / period))
-            if on_progress:
-                on_progress(step)
-            self.apply_requests(step + math.ceil(0.1 / period))  # 100 ms ahead of the agents
-            self.faults.refuse_requests(step, "faults need the lockstep clock")
-            if now >= when:
-                return
-            time.sleep(min(0.05, when - now))
+    def _pace(self, pace: Pacing, on_progress: Callable[[int], None] | None) -> bool:
+        """One pass of the realtime loop: do what is due (one command or decision at a time), else
+        sleep until something is; False once the run's last step is over."""
+        clock, n, now = pace.clock, self.planner.n_steps, time.time()
+        self._tick(clock.step_at(now), pace, on_progress)
+        while pace.due and clock.time_of(pace.due[0][0]) <= now:
+            step, events = pace.due.pop(0)
+            self.faults.act(events, step)
+        change = self.faults.next_change(pace.commanded)
+        if change is not None and clock.command_at(change) <= now:
+            self.faults.announce(change)
+            pace.commanded = change
+            return True
+        hold = self.planner.next_stop(pace.decided)
+        if hold < n and clock.decide_at(hold) <= now:
+            pace.due += self._decide(hold, clock)
+            pace.decided = hold
+            return True
+        if hold >= n and not pace.due and now >= clock.time_of(n):
+            return False
+        wake = min(clock.command_at(change) if change is not None else math.inf,
+                   clock.decide_at(hold) if hold < n else clock.time_of(n),
+                   clock.time_of(pace.due[0][0]) if pace.due else math.inf, now + 0.05)
+        time.sleep(max(0.0, wake - time.time()))
+        return True
+
+    def _decide(self, hold: int, clock: WallClock) -> list[tuple[int, list[FaultEvent]]]:
+        """Realtime: decide and announce the hold at ``hold`` now; its faults, to act on at its step."""
+        held = self.planner.at_hold(hold, self.present_z())
+        self.announce_held(held, max(0, hold - clock.ahead), wait=False)
+        return [(hold, held.faults)] if held.faults else []
+
+    def _tick(self, step: int, pace: Pacing, on_progress: Callable[[int], None] | None) -> None:
+        """Realtime, every 50 ms at most: faults of the run, progress, and what was asked for live."""
+        self._raise_on_fault()
+        if on_progress:
+            on_progress(step)
+        self.apply_requests(step + pace.clock.live)
+        ahead = max(step + pace.clock.fault_ahead, pace.commanded + 1)  # its commands in time, after those sent
+        self.faults.requests(ahead)
+        self.faults.returns(ahead)
+
+    def regrant(self) -> None:
+        """Realtime: the grant of the whole run with its wall-clock start (again, for a new process)."""
+        self.grant(self.planner.n_steps, start_wall=self.start_wall)
 
     def close(self) -> None:
         self.faults.close()
