@@ -1,15 +1,8 @@
-"""The orchestrator's side of the control plane: topology, grants, impairments, stop.
+"""The orchestrator's side of the control plane: what it hears, waits for and tells.
 
-Lockstep: the conductor wires the first graph (epoch 1), then grants the swarm up to the next
-hold of the plan (:class:`swarm.rewiring.Planner`), waits until every agent has REACHED it (the
-status carries the agent's z there), lets the planner decide from those z (radio links), announces
-what it decided (impairments, the next graph) and grants again. Nothing central runs per step.
-
-Realtime: one grant with the wall-clock start time (again for every process started late); every
-hold is decided and announced 50 ms of wall time ahead of its step (radio links from the z of the
-latest telemetry), the faults' commands 250 ms ahead of theirs, each naming its step; the agents
-switch, freeze and go on at those steps, and a crash's SIGKILL happens when the wall clock reaches
-its step.
+The conductor listens to the agents (statuses, telemetry, liveliness), waits for what the run
+needs, and tells them the topology, grants, impairments and the stop; how time is granted, step
+by step, is the clocks' (:mod:`orchestrator.run.clocks`: lockstep and realtime).
 
 Faults: an agent whose liveliness token disappears before it is done, an ERROR status, a child
 process that exits, or no progress for ``hang_timeout`` seconds all raise :class:`RunFault`
@@ -21,7 +14,6 @@ conductor waits only for the agents that compute.
 
 from __future__ import annotations
 
-import math
 import queue
 import threading
 import time
@@ -32,7 +24,6 @@ import zenoh
 
 from orchestrator.run.fault_desk import FaultDesk
 from swarm import keys, rewiring, wire
-from swarm.faults import FaultEvent
 from swarm.impairments import NetworkChange, NetworkSpec
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
@@ -67,44 +58,6 @@ class AgentState:
     x: tuple[float, ...] = ()  # its plant outputs at its last REACHED step
     subscriptions: list[int] = field(default_factory=list)
     z: tuple[float, ...] = ()  # its consensus coordinates at `reached` (lockstep) or lately (realtime)
-
-
-class WallClock:
-    """The realtime clock's steps in wall time: step ``k`` begins at ``start + k * period``."""
-
-    LIVE = 0.1  # s of wall time between a live impairment request and the step it is applied from
-    FAULT_LEAD = 0.25  # s of wall time between a fault's commands and their step (a loaded machine's latency)
-
-    def __init__(self, scenario: Scenario, lead_wall: float) -> None:
-        self.start = time.time() + 0.5
-        self.period = scenario.h / scenario.rtf
-        self.ahead = math.ceil(lead_wall / self.period)  # steps of wall time before each hold
-        self.fault_ahead = math.ceil(self.FAULT_LEAD / self.period)
-        self.live = math.ceil(self.LIVE / self.period)
-
-    def step_at(self, t: float) -> int:
-        return max(0, int((t - self.start) / self.period))
-
-    def time_of(self, k: int) -> float:
-        return self.start + k * self.period
-
-    def decide_at(self, hold: int) -> float:
-        """When the hold at ``hold`` is decided and announced."""
-        return self.time_of(max(0, hold - self.ahead))
-
-    def command_at(self, k: int) -> float:
-        """When the commands of the faults that begin or end at ``k`` go out."""
-        return self.time_of(max(0, k - self.fault_ahead))
-
-
-@dataclass
-class Pacing:
-    """How far a realtime run has got: the commands sent, the holds decided, the faults to act on."""
-
-    clock: WallClock
-    commanded: int = 0  # the last step whose fault commands went out
-    decided: int = 0  # the last hold decided
-    due: list[tuple[int, list[FaultEvent]]] = field(default_factory=list)  # (step, faults to act on then)
 
 
 class Conductor:
@@ -251,7 +204,7 @@ class Conductor:
         """What changes while anybody makes progress (a stall is no change for hang_timeout)."""
         return tuple(x for st in self.agents.values() for x in (st.reached, st.computed, st.wired_epoch, st.done))
 
-    def _raise_on_fault(self) -> None:
+    def raise_on_fault(self) -> None:
         self.check()
         with self._changed:
             fault = self._faults()
@@ -267,7 +220,7 @@ class Conductor:
         last_progress = self._progress()
         stalled_since = time.monotonic()
         while True:
-            self._raise_on_fault()
+            self.raise_on_fault()
             with self._changed:
                 if done():
                     return
@@ -370,108 +323,18 @@ class Conductor:
         self._put("stop", pb.Stop(sender=ORCH, step=self.progress_step, time=self.progress_step * self.scenario.h,
                                   reason=reason, error=error))
 
-    # --- the two clocks -------------------------------------------------------------------------
+    # --- wiring and the realtime grant (the clocks: orchestrator.run.clocks) ----------------------
 
     def _wire(self, rewire: rewiring.Rewire, hold: int) -> None:
         self.announce_topology(rewire, hold)
         self.wait_for(f"every agent to wire epoch {rewire.epoch}",
                       lambda: all(self.agents[i].wired_epoch >= rewire.epoch for i in self.faults.present()))
 
-    def run_lockstep(self, on_progress: Callable[[int], None] | None = None, window: int = 500) -> None:
-        """Grant up to each hold of the plan, in windows of at most ``window`` steps (live
-        impairment and fault requests are applied at the next window boundary)."""
-        planner = self.planner
-        n = planner.n_steps
-        self.event("plan", 0, f"lead {self.lead} steps; holds at {planner.hold_steps()}")
-        self._start()
-        hold = 0
-        while hold < n:
-            hold = min(planner.next_stop(hold), (hold // window + 1) * window, n)
-            self.grant(hold, lookahead=self.lookahead)
-            computing = self.faults.computing(hold - 1)
-            self.wait_for(f"every agent to reach step {hold}",
-                          lambda hold=hold, computing=computing: all(
-                              self.agents[i].reached >= hold for i in computing - self.faults.absent))
-            self.progress_step = max(self.progress_step, hold)
-            if on_progress:
-                on_progress(hold)
-            if hold == n:
-                break
-            self.faults.before_hold(hold)
-            if hold in planner.hold_steps():
-                held = planner.at_hold(hold, self.present_z())
-                self.faults.apply(held.faults, hold)
-                self.announce_held(held, hold, wait=True)
-            else:
-                self.apply_requests(hold)
-        last = self.faults.computing(n - 1)
-        self.wait_for("every agent to finish", lambda: all(self.agents[i].done for i in last - self.faults.absent))
-
-    def _start(self) -> None:
+    def start(self) -> None:
         """Announce the impairments and the first graph (epoch 1) and wait until it is wired."""
         held = self.planner.start()
         self._impairments(held)
         self._wire(held.rewires[0], 0)
-
-    def run_realtime(self, on_progress: Callable[[int], None] | None = None, lead_wall: float = 0.05) -> None:
-        """One grant (published again for every new process once it is READY); every hold of the
-        plan is decided ahead of its step by ``lead_wall`` seconds of wall time at least (radio
-        graphs from the positions the telemetry reported last), and the faults' commands go out
-        ``WallClock.FAULT_LEAD`` ahead of their step, naming it (freeze, go on); a kill, a restart
-        and the out/back records happen when the wall clock reaches the step
-        (:mod:`orchestrator.run.fault_desk`). Live impairment requests are applied from a step
-        ~100 ms of wall time ahead, fault requests from one ``FAULT_LEAD`` ahead."""
-        self._start()
-        pace = Pacing(WallClock(self.scenario, lead_wall))
-        self.start_wall = pace.clock.start
-        self.regrant()
-        while self._pace(pace, on_progress):
-            pass
-        self.wait_for("every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
-                      lambda: all(st.done for i, st in self.agents.items() if i not in self.faults.absent),
-                      timeout=max(self.hang_timeout, 5.0))
-
-    def _pace(self, pace: Pacing, on_progress: Callable[[int], None] | None) -> bool:
-        """One pass of the realtime loop: do what is due (one command or decision at a time), else
-        sleep until something is; False once the run's last step is over."""
-        clock, n, now = pace.clock, self.planner.n_steps, time.time()
-        self._tick(clock.step_at(now), pace, on_progress)
-        while pace.due and clock.time_of(pace.due[0][0]) <= now:
-            step, events = pace.due.pop(0)
-            self.faults.act(events, step)
-        change = self.faults.next_change(pace.commanded)
-        if change is not None and clock.command_at(change) <= now:
-            self.faults.announce(change)
-            pace.commanded = change
-            return True
-        hold = self.planner.next_stop(pace.decided)
-        if hold < n and clock.decide_at(hold) <= now:
-            pace.due += self._decide(hold, clock)
-            pace.decided = hold
-            return True
-        if hold >= n and not pace.due and now >= clock.time_of(n):
-            return False
-        wake = min(clock.command_at(change) if change is not None else math.inf,
-                   clock.decide_at(hold) if hold < n else clock.time_of(n),
-                   clock.time_of(pace.due[0][0]) if pace.due else math.inf, now + 0.05)
-        time.sleep(max(0.0, wake - time.time()))
-        return True
-
-    def _decide(self, hold: int, clock: WallClock) -> list[tuple[int, list[FaultEvent]]]:
-        """Realtime: decide and announce the hold at ``hold`` now; its faults, to act on at its step."""
-        held = self.planner.at_hold(hold, self.present_z())
-        self.announce_held(held, max(0, hold - clock.ahead), wait=False)
-        return [(hold, held.faults)] if held.faults else []
-
-    def _tick(self, step: int, pace: Pacing, on_progress: Callable[[int], None] | None) -> None:
-        """Realtime, every 50 ms at most: faults of the run, progress, and what was asked for live."""
-        self._raise_on_fault()
-        if on_progress:
-            on_progress(step)
-        self.apply_requests(step + pace.clock.live)
-        ahead = max(step + pace.clock.fault_ahead, pace.commanded + 1)  # its commands in time, after those sent
-        self.faults.requests(ahead)
-        self.faults.returns(ahead)
 
     def regrant(self) -> None:
         """Realtime: the grant of the whole run with its wall-clock start (again, for a new process)."""

@@ -35,7 +35,7 @@ from agents import session as session_mod
 from agents.priority import DEFAULT_RT_PRIORITY
 from orchestrator.record import recording
 from orchestrator.run import child_commands as children
-from orchestrator.run import fault_report, guards, output_paths, scenario_flags, security, signals, up_report
+from orchestrator.run import clocks, fault_report, guards, output_paths, scenario_flags, security, signals, up_report
 from orchestrator.run.child_commands import zenoh_flags
 from orchestrator.run.conductor import Conductor, RunFault
 from orchestrator.run.launch import Processes
@@ -283,9 +283,9 @@ class SwarmRun:
         cpu_before, own_before = self.procs.cpu_seconds(), time.process_time()
         started = time.perf_counter()
         if self.clock == "realtime":
-            self.conductor.run_realtime(progress.update)
+            clocks.run_realtime(self.conductor, progress.update)
         else:
-            self.conductor.run_lockstep(progress.update)
+            clocks.run_lockstep(self.conductor, progress.update)
         wall = time.perf_counter() - started
         cpu_after = self.procs.cpu_seconds()
         self.cpu = {name: round(cpu_after[name] - cpu_before.get(name, 0.0), 3) for name in sorted(cpu_after)}
