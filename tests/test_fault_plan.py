@@ -17,7 +17,7 @@ import zenoh
 
 from agents.cli import _late_start, parse
 from agents.session import config as session_config
-from orchestrator.run import reference
+from orchestrator.run import child_commands, reference
 from orchestrator.run.fault_desk import FaultDesk
 from swarm import faults, rewiring
 from swarm.faults import Fault, FaultError
@@ -151,6 +151,10 @@ def test_agent_late_start_flags() -> None:
     args = parse(["follower", "--id", "4", "--run", "r", "--scenario", "x", "--start-step", "1200",
                   "--initial", "5.2,2.4,1.05,0.1"])
     assert _late_start(args, sc) == (1200, (5.2, 2.4, 1.05, 0.1))
+    # What up passes to a restarted robot, a held state with negative numbers included.
+    held = (-5.25, -0.1, 1.05, -3.0)
+    args = parse(["follower", "--id", "4", "--run", "r", "--scenario", "x", *child_commands.late_start(1200, held)])
+    assert _late_start(args, sc) == (1200, held)
     for flags, problem in ((["--start-step", "2000"], "--start-step 2000: must be a step of the run, 0..1999"),
                            (["--initial", "1,2"], "--initial 1,2: must be 4 finite numbers"),
                            (["--initial", "a,b,c,d"], "--initial a,b,c,d: must be 4 numbers"),

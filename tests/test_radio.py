@@ -238,3 +238,25 @@ def test_radio_with_faults_leaves_the_out_robots_off_the_air(tmp_path: Path) -> 
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["topology"]["without_spanning_tree_s"] > 0
     assert {u for gap in doc["topology"]["without_spanning_tree"] for u in gap["unreached"]} == {6}
+
+
+@pytest.mark.slow
+def test_a_robot_restarted_in_the_v_comes_back_where_it_was(tmp_path: Path) -> None:
+    """A crash with until in a radio swarm: the new process starts from the held state, whose
+    coordinates are negative in the V (its flags must not read as options), back on the air at its
+    step, and the run is the reference's, bit for bit."""
+    table = _table()
+    table["faults"] = [{"at": 0.55, "agent": 3, "kind": "crash", "until": 0.95}]
+    path = tmp_path / "radio-restart.toml"
+    path.write_text(tomli_w.dumps(table))
+    out = tmp_path / "radio-restart"
+    res = up("--scenario", str(path), "--duration", "1.5", "--run", "t-radio-restart", "--out", str(out),
+             "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans("t-radio-restart")
+    traj = Trajectory.from_csv(out / "trajectories.csv")
+    assert_same(traj, reference_of(out))
+    assert (traj.z[3][549, :2] < 0).any()  # a held state with a negative coordinate
+    out_of = json.loads((out / "metrics.json").read_text())["faults"]["out"]
+    assert [(o["kind"], o["from_step"], o["until_step"]) for o in out_of["3"]] == [("crash", 550, 950)]
+

@@ -39,6 +39,15 @@ def agent(role: str, agent_id: int, run: str, scenario: str, net: Sequence[str],
             "--clock", clock, *extra]
 
 
+def late_start(start_step: int, initial: Sequence[float] | None) -> list[str]:
+    """The flags of a robot that starts late (a join, a restart) at ``start_step`` from ``initial``
+    (``--initial=...``: a state may begin with a minus sign, which argparse would take for an option)."""
+    flags = ["--start-step", str(start_step)] if start_step else []
+    if initial is not None:
+        flags.append("--initial=" + ",".join(repr(float(v)) for v in initial))
+    return flags
+
+
 def live_view(run: str, connect: str, scenario: str, *extra: str) -> list[str]:
     return ["-m", "orchestrator.view.live_view", "--run", run, *zenoh_flags([connect]), "--scenario", scenario,
             *extra]

@@ -121,15 +121,18 @@ class FaultDesk:
         return set(range(self.c.n_agents)) - self.absent
 
     def tolerates_loss(self, agent: int) -> bool:
-        """Whether the loss of ``agent``'s process is no fault (planned, or the run goes on without it)."""
-        return agent in self.absent or self.c.scenario.on_agent_loss == "continue"
+        """Whether the loss of ``agent``'s process is no fault: planned (it is out, and no new process
+        of it is on its way back), or the run goes on without it."""
+        planned = agent in self.absent and agent not in self._starting
+        return planned or self.c.scenario.on_agent_loss == "continue"
 
     # --- unplanned loss ---------------------------------------------------------------------------
 
     def lose(self, agent: int) -> None:
         """``agent``'s process is gone without a plan (on_agent_loss = "continue")."""
-        if agent in self.absent:
-            return
+        if agent in self.absent and agent not in self._starting:
+            return  # out by plan
+        self._starting.discard(agent)  # a new process that died on its way back: it does not come back
         self.absent.add(agent)
         self.lost[agent] = None
         step = self.c.progress_step
@@ -232,6 +235,7 @@ class FaultDesk:
             note = self._crash(f)
         elif _restarts(ev):
             self.absent.discard(i)
+            self._starting.discard(i)
             planned = self._late.pop(i, None)
             note = f" (planned for step {planned}: its process was not ready then)" if planned is not None else ""
         if f.kind != LOST:

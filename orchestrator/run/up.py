@@ -226,14 +226,12 @@ class SwarmRun:
         """Start the process of one robot; one that starts late (it joins, or restarts after a crash)
         begins at ``start_step`` from ``initial`` (default the scenario's initial state)."""
         agent = self.scenario.agents[agent_id]
-        late = ["--start-step", str(start_step)] if start_step else []
-        if initial is not None:
-            late += ["--initial", ",".join(repr(float(v)) for v in initial)]
         name = f"agent{agent_id}"
         restarts = sum(1 for n in self.procs.children if n.split(".")[0] == name)
         self.procs.start(name if not restarts else f"{name}.{restarts}", children.agent(
             agent.role, agent_id, self.run_id, str(self._resolved), self._agent_net(agent_id), self.clock,
-            "--rt-priority", str(self.args.rt_priority), *late, *self.security.flags()), env=AGENT_ENV)
+            "--rt-priority", str(self.args.rt_priority), *children.late_start(start_step, initial),
+            *self.security.flags()), env=AGENT_ENV)
 
     def kill_agent(self, agent_id: int) -> None:
         """A crash: SIGKILL the running process of one robot (its exit is expected, not a fault)."""
