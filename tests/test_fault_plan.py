@@ -21,6 +21,7 @@ from orchestrator.run import child_commands, reference
 from orchestrator.run.fault_desk import FaultDesk
 from swarm import faults, rewiring
 from swarm.faults import Fault, FaultError
+from swarm.impairments import LinkParams, NetworkChange
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario, ScenarioError, from_dict
 from tests.conftest import changed_table
@@ -184,6 +185,11 @@ class _Conductor:
         self.told: list[tuple[str, int, int]] = []  # (kind, agent, step) of each FaultCommand
         self.events: list[tuple[str, int, str]] = []
         self.grants = 0
+        self.live_changes: list[NetworkChange] = []
+        self.networks: list[int] = []  # steps a NetworkUpdate of every link was announced from
+
+    def announce_network(self, step: int, live: bool = False) -> None:
+        self.networks.append(step)
 
     def put(self, what: str, msg: pb.FaultCommand) -> None:
         self.told.append((msg.kind, msg.agent, msg.step))
@@ -233,8 +239,9 @@ def test_realtime_a_restart_not_ready_in_time_stays_out_until_it_is() -> None:
         desk.returns(1300)
         assert c.grants == 1 and c.planner.faults == (Fault(4, "crash", 1000, 1300),)
         assert desk.next_change(1100) == 1300
+        c.live_changes.append(NetworkChange(500, LinkParams(loss=0.2)))  # made live, unknown to a new process
         desk.announce(1300)
-        assert c.told == [("recover", 4, 1300)]
+        assert c.told == [("recover", 4, 1300)] and c.networks == [1300]  # every link's, from its step
         desk.act(c.planner.at_hold(1300, {}).faults, 1300)
         desk.close()
     assert [(e["event"], e["step"]) for e in desk.events] == [("out", 1000), ("back", 1300)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -50,23 +51,25 @@ def test_scheduled_impairment_change_is_applied_recorded_and_reproducible(tmp_pa
     assert {e.sender for e in applied} >= {1, 2, 3, 65535}
 
 
-def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Path) -> None:
+def _live_change_run(tmp_path: Path, run: str, *flags: str) -> Path:
+    """A 10 s paper run in which ``orchestrator impair`` sets 30 ms and 20 % loss on every link once
+    the swarm steps; checked against the reference replayed with the change as recorded."""
     from dataclasses import replace
 
     from orchestrator.record.replay import network_from_recording
     from orchestrator.run import reference
 
-    out = tmp_path / "live"
-    proc = up_background("--duration", "10.0", "--run", "t-live", "--out", str(out), "--no-figures")
+    out = tmp_path / run
+    proc = up_background("--duration", "10.0", *flags, "--run", run, "--out", str(out), "--no-figures")
     try:
-        wait_for_pid("agents follower --id 3 --run t-live")
-        router = subprocess.run(["pgrep", "-af", "orchestrator router --listen .* --run t-live"], text=True,
+        wait_for_pid(f"agents follower --id 3 --run {run}")
+        router = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
                                 capture_output=True).stdout
         endpoint = next(w for w in router.split() if w.startswith("tls/"))
         # Ask once the swarm is stepping (not after a fixed sleep: on a loaded machine a short run could
         # be over, or not yet started, by then).
         wait_for_recorded_states(out / "run.mcap", agents=4, steps=100)
-        asked = subprocess.run([sys.executable, "-m", "orchestrator", "impair", "--run", "t-live", "--connect",
+        asked = subprocess.run([sys.executable, "-m", "orchestrator", "impair", "--run", run, "--connect",
                                 endpoint, "--credentials", str(out / "secrets"), "--delay", "30ms", "--loss", "0.2"],
                                cwd=REPO, text=True,
                                capture_output=True, timeout=60)
@@ -75,14 +78,31 @@ def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Pat
     finally:
         if proc.poll() is None:
             proc.kill()
-        kill_run("t-live")
+        kill_run(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     assert len(doc["live_network_changes"]) == 1
     step = doc["live_network_changes"][0]
-    assert 0 < step < 10000
+    assert 0 < step < 8000
     sc = load(out / "scenario.toml")
     net = network_from_recording(out / "run.mcap", sc)
     assert net.params_at(0, 1, step).delay == 0.03 and net.params_at(0, 1, step - 1).delay == 0.0
     replayed = reference.run(replace(sc, network=net), lead=doc["lead_steps"]).trajectory
     assert_same(Trajectory.from_csv(out / "trajectories.csv"), replayed)
+    return out
+
+
+def test_live_impairment_change_is_applied_recorded_and_replayable(tmp_path: Path) -> None:
+    _live_change_run(tmp_path, "t-live")
+
+
+def test_a_robot_restarted_after_a_live_change_uses_it_too(tmp_path: Path) -> None:
+    """Follower 2 crashes at 8 s and a new process takes over at 9 s: it is told the impairments in
+    force (changed live), so the run is still the replayed reference's, bit for bit."""
+    table = tomllib.loads((REPO / "scenarios" / "paper.toml").read_text())
+    table["faults"] = [{"at": 8.0, "agent": 2, "kind": "crash", "until": 9.0}]
+    scenario = tmp_path / "restart.toml"
+    scenario.write_text(tomli_w.dumps(table))
+    out = _live_change_run(tmp_path, "t-live-restart", "--scenario", str(scenario))
+    doc = json.loads((out / "metrics.json").read_text())
+    assert [(o["from_step"], o["until_step"]) for o in doc["faults"]["out"]["2"]] == [(8000, 9000)]

@@ -41,6 +41,7 @@ import zenoh
 
 from swarm import faults, keys, rewiring, wire
 from swarm.faults import LOST, Fault, FaultError, FaultEvent
+from swarm.impairments import NetworkChange
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario
 
@@ -69,6 +70,7 @@ class ConductorView(Protocol):
     scenario: Scenario
     n_agents: int
     progress_step: int
+    live_changes: list[NetworkChange]
 
     @property
     def planner(self) -> rewiring.Planner: ...
@@ -79,6 +81,8 @@ class ConductorView(Protocol):
     def put(self, what: str, msg: object) -> None: ...
 
     def regrant(self) -> None: ...
+
+    def announce_network(self, step: int, live: bool = False) -> None: ...
 
     def event(self, kind: str, step: int, text: str, agents: Sequence[int] = ()) -> None: ...
 
@@ -196,6 +200,7 @@ class FaultDesk:
         for ev in self._standing(events):
             if _restarts(ev):
                 self._wait_back(ev.fault.agent)
+                self._update_newcomer(ev, k)
             self._command(ev, k)
             self._act(ev, k)
 
@@ -213,6 +218,7 @@ class FaultDesk:
             self._command(ev, k)
             if _restarts(ev):
                 self._tell("recover", ev.fault.agent, k)
+                self._update_newcomer(ev, k)
 
     def act(self, events: Sequence[FaultEvent], k: int) -> None:
         """Realtime, the wall clock at ``k``: kill, restart and record what :meth:`announce` decided."""
@@ -263,6 +269,12 @@ class FaultDesk:
         self.c.reset_agent(agent)
         self._starting.add(agent)
         self.processes.launch_agent(agent, step, self._held_x.get(agent))
+
+    def _update_newcomer(self, ev: FaultEvent, k: int) -> None:
+        """A new process after a crash knows the scenario's impairments only: announce every link's
+        as in force now (the changes made live), from ``k``; for the others nothing changes."""
+        if ev.fault.kind == "crash" and self.c.live_changes:
+            self.c.announce_network(k)
 
     def _ready(self, agent: int) -> bool:
         return self.c.agents[agent].ready and self.c.agents[agent].alive
