@@ -112,6 +112,31 @@ def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on
     assert any("agent 4 lost" in t for t in texts), texts
 
 
+def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_graph(tmp_path: Path) -> None:
+    """Realtime, on_agent_loss = "continue": follower 4 killed by the test is out of the graph from a
+    step shortly after its loss (its neighbours stop using its last sample), the others converge."""
+    path = scenario(tmp_path, "rtlost", 6.0, run={"on_agent_loss": "continue"})
+    out, run = tmp_path / "rtlost", "tf-rtlost"
+    with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures", "--clock",
+                       "realtime", "--rtf", "0.5", "--max-late", "1") as proc:
+        pid = conftest.wait_for_pid(f"agents follower --id 4 --run {run}")
+        conftest.wait_for_recorded_states(out / "run.mcap", agents=5, steps=2000)
+        os.kill(pid, signal.SIGKILL)
+        text, _ = proc.communicate(timeout=240)
+        no_orphans(run)
+    assert proc.returncode == 0, text
+    doc = json.loads((out / "metrics.json").read_text())
+    (lost,) = doc["faults"]["out"]["4"]
+    assert lost["kind"] == "lost" and lost["until_step"] is None
+    topology = view_data.from_recording(out / "run.mcap").topology
+    after = [t for t in topology if t.step >= lost["from_step"]]
+    assert after, "no graph announced after the loss"
+    assert after[0].step - lost["from_step"] < 2000  # within ~1 s of wall time at rtf 0.5
+    assert all(4 not in (i, j) for t in after for i, j, _ in t.edges)
+    traj = Trajectory.from_csv(out / "trajectories.csv")
+    assert all(median_error(traj, i, since=4.0) < BAND for i in (1, 2, 3))
+
+
 def test_a_follower_that_joins_takes_its_place_in_the_formation(tmp_path: Path) -> None:
     path = scenario(tmp_path, "join", 5.0, formation=True, follower4={"join": 3.0})
     out = tmp_path / "join"

@@ -154,5 +154,5 @@ def _tick(c: Conductor, step: int, pace: Pacing, on_progress: Callable[[int], No
         on_progress(step)
     c.apply_requests(step + pace.clock.live)
     ahead = max(step + pace.clock.fault_ahead, pace.commanded + 1)  # its commands in time, after those sent
-    c.faults.requests(ahead)
+    c.faults.before_hold(ahead)  # agents lost since (out of the graph from there) and live requests
     c.faults.returns(ahead)

@@ -147,8 +147,9 @@ class FaultDesk:
     # --- at a hold --------------------------------------------------------------------------------
 
     def before_hold(self, k: int) -> None:
-        """Held at ``k``, before the planner decides it: the agents lost since the last hold and the
-        live requests become faults from ``k``."""
+        """Before the planner decides the hold at ``k`` (lockstep: held there; realtime: ``k`` is as
+        far ahead as a fault's commands): the agents lost since and the live requests become
+        faults from ``k``."""
         for agent, taken in self.lost.items():
             if taken is None:
                 self.lost[agent] = k
