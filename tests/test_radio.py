@@ -204,23 +204,30 @@ def test_radio_with_a_distance_delay_wires_early_and_equals_reference(tmp_path: 
     assert len(delays) > 10 and min(delays) >= 0.005  # the distance shows in every link's delay
 
 
+def _radio_run_with_faults(tmp_path: Path, run: str, faults: list[dict], **run_table: str) -> Path:
+    """1.5 s of ``scenarios/radio.toml`` in a lockstep swarm with ``faults``: it ends well, leaves no
+    process and equals the reference to the bit; its output folder."""
+    table = _table()
+    table["run"].update(run_table)
+    table["faults"] = faults
+    path = tmp_path / f"{run}.toml"
+    path.write_text(tomli_w.dumps(table))
+    out = tmp_path / run
+    res = up("--scenario", str(path), "--duration", "1.5", "--run", run, "--out", str(out), "--no-figures")
+    assert res.returncode == 0, res.stdout + res.stderr
+    no_orphans(run)
+    assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
+    return out
+
+
 @pytest.mark.slow
 def test_radio_with_faults_leaves_the_out_robots_off_the_air(tmp_path: Path) -> None:
     """A crash and an isolation in a radio swarm: an out robot has no radio (no link in any graph
     while out), the follower that heard the others only through them is cut off (Assumption 6,
     reported), and the run is still the reference's, bit for bit."""
-    table = _table()
-    table["run"]["on_agent_loss"] = "continue"
-    table["faults"] = [{"at": 0.6, "agent": 5, "kind": "crash"},
-                       {"at": 0.8, "agent": 3, "kind": "isolate", "until": 1.2}]
-    path = tmp_path / "radio-faults.toml"
-    path.write_text(tomli_w.dumps(table))
-    out = tmp_path / "radio-faults"
-    res = up("--scenario", str(path), "--duration", "1.5", "--run", "t-radio-faults", "--out", str(out),
-             "--no-figures")
-    assert res.returncode == 0, res.stdout + res.stderr
-    no_orphans("t-radio-faults")
-    assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
+    out = _radio_run_with_faults(tmp_path, "t-radio-faults", [
+        {"at": 0.6, "agent": 5, "kind": "crash"}, {"at": 0.8, "agent": 3, "kind": "isolate", "until": 1.2}],
+        on_agent_loss="continue")
     sc = load(out / "scenario.toml")
     result = reference.run(sc)
     planner = result.planner
@@ -245,17 +252,9 @@ def test_a_robot_restarted_in_the_v_comes_back_where_it_was(tmp_path: Path) -> N
     """A crash with until in a radio swarm: the new process starts from the held state, whose
     coordinates are negative in the V (its flags must not read as options), back on the air at its
     step, and the run is the reference's, bit for bit."""
-    table = _table()
-    table["faults"] = [{"at": 0.55, "agent": 3, "kind": "crash", "until": 0.95}]
-    path = tmp_path / "radio-restart.toml"
-    path.write_text(tomli_w.dumps(table))
-    out = tmp_path / "radio-restart"
-    res = up("--scenario", str(path), "--duration", "1.5", "--run", "t-radio-restart", "--out", str(out),
-             "--no-figures")
-    assert res.returncode == 0, res.stdout + res.stderr
-    no_orphans("t-radio-restart")
+    crash = {"at": 0.55, "agent": 3, "kind": "crash", "until": 0.95}
+    out = _radio_run_with_faults(tmp_path, "t-radio-restart", [crash])
     traj = Trajectory.from_csv(out / "trajectories.csv")
-    assert_same(traj, reference_of(out))
     assert (traj.z[3][549, :2] < 0).any()  # a held state with a negative coordinate
     out_of = json.loads((out / "metrics.json").read_text())["faults"]["out"]
     assert [(o["kind"], o["from_step"], o["until_step"]) for o in out_of["3"]] == [("crash", 550, 950)]
