@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from orchestrator.record.replay import process_misses
+from orchestrator.run.fault_report import kills
 from orchestrator.run.outcome import Outcome, existing, realtime_check
 from tests.conftest import up
 
@@ -27,6 +29,19 @@ def test_realtime_validity_names_the_worst_agent() -> None:
     assert "agent 1 was late on 300 of 1000 steps (30.0%)" in bad.reason and "--max-late 0.01" in bad.reason
     assert Outcome.fault("agent 3 stopped", [3]).as_json() == {"outcome": "fault", "outcome_reason": "agent 3 stopped",
                                                               "outcome_agents": [3]}
+
+
+def test_deadline_misses_add_up_over_the_processes_of_a_restarted_robot() -> None:
+    """Each process counts its late steps from 0: a robot killed at step 300 and restarted later
+    was late on what its first process and its second counted, not on the second's count only."""
+    batches = [(1100, 4), (0, 3), (100, 5), (200, 9), (1000, 1)]  # (first step, cumulative misses)
+    assert process_misses(batches) == 9  # one process: its last count
+    assert process_misses(batches, [300]) == 9 + 4
+    assert process_misses(batches, [300, 2000]) == 9 + 4  # a kill without a restart adds nothing
+    assert process_misses([(0, 3), (100, 5), (600, 6)]) == 6  # a freeze's gap: the same process
+    assert kills([{"event": "out", "kind": "crash", "agent": 2, "step": 300},
+                  {"event": "back", "kind": "crash", "agent": 2, "step": 1000},
+                  {"event": "out", "kind": "freeze", "agent": 3, "step": 400}]) == {2: [300]}
 
 
 def test_the_file_list_is_what_exists(tmp_path: Path) -> None:

@@ -6,6 +6,8 @@ its ``Telemetry`` batches. Steps an agent never published stay NaN (a cut run).
 
 from __future__ import annotations
 
+import bisect
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +28,7 @@ class Replay:
     states: dict[int, int]  # StateSamples recorded per agent
     telemetry_steps: dict[int, int]  # steps covered by Telemetry per agent
     malformed: int
-    deadline_misses: dict[int, int]
+    deadline_misses: dict[int, int]  # late steps per agent, summed over its processes (a crash's restart)
     links: dict[int, list[pb.LinkStat]]  # the last link statistics each follower reported
     received: dict[int, int]  # neighbour states each agent received, over every link it ever had
     rejected: dict[int, int]  # malformed or foreign samples each agent counted and dropped
@@ -55,12 +57,28 @@ class _LinkCounts:
         return out
 
 
-def from_recording(path: str | Path, scenario: Scenario) -> Replay:
+def process_misses(batches: Sequence[tuple[int, int]], kills: Sequence[int] = ()) -> int:
+    """Late steps of one agent from its telemetry ``(first_step, cumulative misses)``: the counter
+    starts again with each new process, and a process killed at step ``s`` (``kills``) sent every
+    batch of it before ``s``, its successor none."""
+    bounds = sorted(kills)
+    total = last = process = 0
+    for first, count in sorted(batches):
+        owner = bisect.bisect_right(bounds, first)
+        if owner != process:
+            total, last, process = total + last, 0, owner
+        last = max(last, count)
+    return total + last
+
+
+def from_recording(path: str | Path, scenario: Scenario, kills: Mapping[int, Sequence[int]] | None = None) -> Replay:
+    """The run in ``path``; ``kills``: the steps each agent's process was killed at (crashes by plan),
+    after which a new process counts its deadline misses anew."""
     traj = new_trajectory(scenario)
     n = traj.n_steps
     states = {a.id: 0 for a in scenario.agents}
     tel_steps = {a.id: 0 for a in scenario.agents}
-    misses: dict[int, int] = {}
+    batches: dict[int, list[tuple[int, int]]] = {}  # (first step, cumulative deadline misses) per agent
     links: dict[int, list[pb.LinkStat]] = {}
     profiles: dict[int, pb.Profile] = {}
     counts = _LinkCounts()
@@ -93,13 +111,14 @@ def from_recording(path: str | Path, scenario: Scenario) -> Replay:
             if agent == 0 and len(msg.sigma) >= c:
                 traj.sigma[k0:k0 + c] = np.asarray(msg.sigma[:c], dtype=np.int64)
             tel_steps[agent] += c
-            misses[agent] = int(msg.deadline_misses)
+            batches.setdefault(agent, []).append((k0, int(msg.deadline_misses)))
             rejected[agent] = max(rejected[agent], int(msg.malformed))
             counts.add(agent, list(msg.links))
             if msg.links:
                 links[agent] = list(msg.links)
             if msg.HasField("profile") and (agent not in profiles or msg.profile.steps >= profiles[agent].steps):
                 profiles[agent] = msg.profile
+    misses = {a: process_misses(b, (kills or {}).get(a, ())) for a, b in batches.items()}
     return Replay(traj, states, tel_steps, malformed, misses, links, counts.per_agent(list(states)), rejected,
                   profiles)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -28,6 +29,15 @@ def realised(conductor: Conductor, traj: Trajectory) -> dict[str, Any]:
         out.append(f)
     return {"on_agent_loss": sc.on_agent_loss, "out": faults.out_intervals(out, len(sc.agents), sc.h, sc.n_steps),
             "events": desk.events}
+
+
+def kills(events: Sequence[Mapping[str, Any]]) -> dict[int, list[int]]:
+    """The steps each agent's process was killed at (a crash by plan), from the desk's applied events."""
+    out: dict[int, list[int]] = {}
+    for e in events:
+        if e["event"] == "out" and e["kind"] == "crash":
+            out.setdefault(int(e["agent"]), []).append(int(e["step"]))
+    return out
 
 
 def check_runnable(scenario: Scenario, join: bool) -> None:

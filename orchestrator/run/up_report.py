@@ -41,7 +41,8 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
     run's outcome, judged invalid here when a realtime run missed too many deadlines."""
     sc = run.scenario
     assert run.record is not None
-    replay = from_recording(run.record, sc)
+    kills = {} if run.conductor is None else fault_report.kills(run.conductor.faults.events)
+    replay = from_recording(run.record, sc, kills)
     summary = metrics.summarize(replay.trajectory)
     rejected = rejections.from_recording(run.record)
     n = sc.n_steps
