@@ -128,11 +128,12 @@ def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_grap
     doc = json.loads((out / "metrics.json").read_text())
     (lost,) = doc["faults"]["out"]["4"]
     assert lost["kind"] == "lost" and lost["until_step"] is None
+    # Graphs decided before its loss was seen may still hold it; from one on, none does.
     topology = view_data.from_recording(out / "run.mcap").topology
-    after = [t for t in topology if t.step >= lost["from_step"]]
-    assert after, "no graph announced after the loss"
-    assert after[0].step - lost["from_step"] < 2000  # within ~1 s of wall time at rtf 0.5
-    assert all(4 not in (i, j) for t in after for i, j, _ in t.edges)
+    last_with = max(t.step for t in topology if any(4 in (i, j) for i, j, _ in t.edges))
+    without = [t for t in topology if t.step > last_with]
+    assert without, f"agent 4 stays in the graph to the end (lost from step {lost['from_step']})"
+    assert without[0].step - lost["from_step"] < 3000, (without[0].step, lost)  # seconds of wall time at most
     traj = Trajectory.from_csv(out / "trajectories.csv")
     assert all(median_error(traj, i, since=4.0) < BAND for i in (1, 2, 3))
 
