@@ -67,6 +67,9 @@ def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, c
         node.event("fault", node.k, str(fault), [agent_id])
         return 2
     finally:
+        # Ending already: a SIGTERM now (the orchestrator gone, compose's abort) must not turn
+        # this end into a traceback and exit code 1.
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         time.sleep(LINGER)  # let the last samples leave before the session goes
         orchestrator.close()
         node.close()
