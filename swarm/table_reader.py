@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from swarm.signals import Signal, Sine
 
+T = TypeVar("T")
 
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names file, field and value."""
@@ -43,9 +44,7 @@ class TableReader:
     def number(self, data: Mapping[str, Any], key: str, where: str, default: float | None = None,
                positive: bool = False, non_negative: bool = False) -> float:
         if key not in data:
-            if default is None:
-                raise self.fail(f"{where}{key}", "missing field")
-            return default
+            return self.absent(key, where, default)
         return self.as_number(data[key], f"{where}{key}", positive=positive, non_negative=non_negative)
 
     def as_number(self, value: Any, where: str, positive: bool = False, non_negative: bool = False) -> float:
@@ -76,11 +75,15 @@ class TableReader:
             raise self.fail(where, f"rows have different lengths {sorted(widths)}")
         return np.array(rows, dtype=float)
 
+    def absent(self, key: str, where: str, default: T | None) -> T:
+        """The value of a field that is not in the table: its default, or an error naming it."""
+        if default is None:
+            raise self.fail(f"{where}{key}", "missing field")
+        return default
+
     def string(self, data: Mapping[str, Any], key: str, where: str, default: str | None = None) -> str:
         if key not in data:
-            if default is None:
-                raise self.fail(f"{where}{key}", "missing field")
-            return default
+            return self.absent(key, where, default)
         value = data[key]
         if not isinstance(value, str):
             raise self.fail(f"{where}{key}", "must be a string", value)
@@ -88,9 +91,7 @@ class TableReader:
 
     def integer(self, data: Mapping[str, Any], key: str, where: str, default: int | None = None) -> int:
         if key not in data:
-            if default is None:
-                raise self.fail(f"{where}{key}", "missing field")
-            return default
+            return self.absent(key, where, default)
         value = data[key]
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(f"{where}{key}", "must be an integer", value)
