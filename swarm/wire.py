@@ -12,7 +12,7 @@ from typing import TypeVar
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from google.protobuf.message import DecodeError, Message
 
-from swarm.impairments import Burst, LinkParams
+from swarm.impairments import Burst, LinkParams, NetworkSpec
 from swarm.proto import swarm_pb2 as pb
 
 SCHEMA_VERSION = 4  # v3 (v2 + AgentStatus.z, Telemetry.z) + AgentStatus.x, FaultCommand (ctl/fault)
@@ -48,6 +48,13 @@ def link_impairment(src: int, dst: int, p: LinkParams, is_default: bool = False)
                              p_gb=b.p_gb if b else 0.0, p_bg=b.p_bg if b else 0.0,
                              loss_good=b.loss_good if b else 0.0, loss_bad=b.loss_bad if b else 0.0,
                              is_default=is_default)
+
+
+def network_update(net: NetworkSpec, n_agents: int, step: int, h: float, sender: int) -> pb.NetworkUpdate:
+    """The ``NetworkUpdate`` of every directed link's impairment in ``net`` in force from ``step``."""
+    links = [link_impairment(src, dst, net.params_at(src, dst, step))
+             for dst in range(n_agents) for src in range(n_agents) if src != dst]
+    return pb.NetworkUpdate(sender=sender, step=step, time=step * h, links=links, self_delay=net.self_delay)
 
 
 def link_params(msg: pb.LinkImpairment) -> LinkParams:

@@ -308,10 +308,7 @@ class Conductor:
     def announce_network(self, step: int, live: bool = False) -> None:
         """Publish the impairment of every directed link in force from ``step``."""
         net = self.network
-        links = [wire.link_impairment(src, dst, net.params_at(src, dst, step))
-                 for dst in range(self.n_agents) for src in range(self.n_agents) if src != dst]
-        self._put("network", pb.NetworkUpdate(sender=ORCH, step=step, time=step * self.scenario.h, links=links,
-                                              self_delay=net.self_delay))
+        self._put("network", wire.network_update(net, self.n_agents, step, self.scenario.h, ORCH))
         what = "live change" if live else "impairments"
         self.event("network", step, f"{what} from step {step}: default {net.params_at(0, 1, step).describe()}")
 

@@ -18,7 +18,6 @@ from swarm import keys, wire
 from swarm.faults import LOST
 from swarm.graphs import Graph
 from swarm.impairments import NetworkSpec
-from swarm.proto import swarm_pb2 as pb
 from swarm.rewiring import Held
 from swarm.scenario import Scenario
 from swarm.trajectory import Trajectory
@@ -28,9 +27,7 @@ ORCH = keys.ORCHESTRATOR_ID
 
 def _network(step: int, net: NetworkSpec, n_agents: int) -> NetworkChange:
     """Every directed link's impairment in force from ``step``, as a ``NetworkUpdate`` carries it."""
-    links = [wire.link_impairment(src, dst, net.params_at(src, dst, step))
-             for dst in range(n_agents) for src in range(n_agents) if src != dst]
-    return network_change(pb.NetworkUpdate(sender=ORCH, step=step, links=links, self_delay=net.self_delay))
+    return network_change(wire.network_update(net, n_agents, step, 0.0, ORCH))
 
 
 def _edges(graph: Graph) -> tuple[tuple[int, int, float], ...]:
