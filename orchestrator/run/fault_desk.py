@@ -25,8 +25,10 @@ back from the first step that can still be announced once it is (:meth:`FaultDes
 Each is recorded as an ``out`` or ``back`` Event of the orchestrator naming the agent. An agent whose process dies
 without a plan is taken out when the scenario says ``run.on_agent_loss = "continue"``:
 ``FaultCommand(lost)`` at once (a neighbour blocked on its samples wakes and leaves it out from the
-first step it sent nothing for), and out of the graph from the next hold (lockstep; the realtime
-clock does not re-plan for a loss). Live requests (``python -m orchestrator fault``,
+first step it sent nothing for), and out of the graph from the next hold (lockstep) or from a step
+about 250 ms of wall time ahead (realtime, :meth:`FaultDesk.before_hold` called as for a request).
+A new process of a crash is told the impairments in force when it comes back (changes made live).
+Live requests (``python -m orchestrator fault``,
 ``ctl/fault-request``) are applied as a fault that begins at the next window boundary (lockstep),
 or at a step about 250 ms of wall time ahead (realtime: their commands must be in time).
 """

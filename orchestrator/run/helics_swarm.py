@@ -102,6 +102,12 @@ def _federate(scenario: Scenario, agent: int, broker: str, core: str, out: Path)
     h.helicsCloseLibrary()
 
 
+def _read(path: Path) -> dict[str, np.ndarray]:
+    """What a federate wrote (its file closed again)."""
+    with np.load(path) as data:
+        return {name: data[name] for name in data.files}
+
+
 def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float = 600.0) -> HelicsResult:
     """Run ``scenario`` as a HELICS federation (broker here, one process per agent) on HELICS core
     ``core`` (a network core on loopback: ``tcpss``, its fastest here, ``tcp`` or ``zmq``); its figures."""
@@ -133,7 +139,7 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
                 p.wait()
         h.helicsBrokerDisconnect(broker)
         h.helicsBrokerFree(broker)
-    done = {a: np.load(workdir / f"{a}.npz") for a in range(n_agents)}
+    done = {a: _read(workdir / f"{a}.npz") for a in range(n_agents)}
     n = scenario.n_steps
     wall = max(float(d["wall"]) for d in done.values())
     cpu = sum(float(d["cpu"]) for d in done.values()) + broker_cpu
