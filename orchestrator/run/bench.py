@@ -41,6 +41,7 @@ import numpy as np
 import scenarios
 from orchestrator.run import helics_swarm, procfs, reference, scenario_flags, soak
 from swarm.scenario import Scenario
+from swarm.trajectory import Trajectory
 
 SHARE_GROUPS = (("compute", ("controller", "plant")), ("enc+pub", ("encode", "publish")), ("decode", ("decode",)),
                 ("wait nbr", ("wait_neighbours",)), ("wait grant", ("wait_grant",)),
@@ -86,17 +87,18 @@ def _scenario(flags: list[str], duration: float) -> Scenario:
     return scenario_flags.resolve(known)
 
 
-def _reference(sc: Scenario) -> tuple[float, float]:
+def _reference(sc: Scenario) -> tuple[float, float, Trajectory]:
+    """The reference's steps/s, its CPU µs per step, and its trajectory."""
     cpu = time.process_time()
     ref = reference.run(sc)
-    return sc.n_steps / ref.wall_time, 1e6 * (time.process_time() - cpu) / sc.n_steps
+    return sc.n_steps / ref.wall_time, 1e6 * (time.process_time() - cpu) / sc.n_steps, ref.trajectory
 
 
 def measure(case: Case, workdir: Path) -> Result:
     sc = _scenario(case.flags, case.duration)
-    ref_rate, ref_cpu = _reference(sc)
+    ref_rate, ref_cpu, ref = _reference(sc)
     if case.runner == "helics":
-        return _measure_helics(case, sc, ref_rate, ref_cpu, workdir)
+        return _measure_helics(case, sc, ref_rate, ref_cpu, ref, workdir)
     run_id = f"bench-{case.label}-{int(time.time() * 1000) % 10**8}".replace(" ", "-")
     out = workdir / run_id
     cmd = [sys.executable, "-m", "orchestrator", "up", *case.flags, "--duration", str(case.duration), "--run", run_id,
@@ -123,10 +125,10 @@ def measure(case: Case, workdir: Path) -> Result:
                   float(doc["cpu_per_step_us"] or 0.0), peak, pss, f"{rec}/{pub}", *_profile_figures(doc, sc))
 
 
-def _measure_helics(case: Case, sc: Scenario, ref_rate: float, ref_cpu: float, workdir: Path) -> Result:
+def _measure_helics(case: Case, sc: Scenario, ref_rate: float, ref_cpu: float, ref: Trajectory,
+                    workdir: Path) -> Result:
     """The HELICS federation of the case's scenario, its trajectory checked against the reference's."""
     res = helics_swarm.run(sc, workdir / f"helics-{int(time.time() * 1000) % 10**8}", core=case.helics_core)
-    ref = reference.run(sc).trajectory
     same = all(np.array_equal(z, ref.z[a][: sc.n_steps]) for a, z in res.z.items())
     if not same:
         raise RuntimeError(f"{case.label}: the HELICS federation's trajectory differs from the reference's")
