@@ -49,8 +49,13 @@ BAD_SIZE = "wrong-size"
 NOT_FINITE = "not-finite"
 OUT_OF_SEQUENCE = "out-of-sequence"
 
-CONTROL = {"grant": pb.Grant, "topology": pb.Topology, "network": pb.NetworkUpdate, "stop": pb.Stop,
-           "fault": pb.FaultCommand}
+CONTROL = {
+    "grant": pb.Grant,
+    "topology": pb.Topology,
+    "network": pb.NetworkUpdate,
+    "stop": pb.Stop,
+    "fault": pb.FaultCommand,
+}
 
 
 def event_text(key: str, reason: str, count: int) -> str:
@@ -103,15 +108,19 @@ class Admission:
             self._reject(key, UNKNOWN_KEY)
             return None
         msg = wire.decode(cls, sample.payload.to_bytes())
-        reason = UNDECODABLE if msg is None else (
-            NOT_ORCHESTRATOR if msg.sender != keys.ORCHESTRATOR_ID else self._from(sample, "orchestrator"))
+        reason = (
+            UNDECODABLE
+            if msg is None
+            else (NOT_ORCHESTRATOR if msg.sender != keys.ORCHESTRATOR_ID else self._from(sample, "orchestrator"))
+        )
         if reason is not None:
             self._reject(key, reason)
             return None
         return msg
 
-    def state(self, j: int, role: str, sample: zenoh.Sample,
-              expected: int | None) -> list[tuple[int, tuple[float, ...]]]:
+    def state(
+        self, j: int, role: str, sample: zenoh.Sample, expected: int | None
+    ) -> list[tuple[int, tuple[float, ...]]]:
         """``(step, z)`` of each state of agent ``j``'s sample (role ``role``) if acceptable, else
         none (counted)."""
         msg = wire.decode(pb.StateSample, sample.payload.to_bytes())

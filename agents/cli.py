@@ -26,19 +26,37 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--scenario", required=True, help="scenario TOML file")
     p.add_argument("--variant", action="append", default=[], help="scenario variant(s) to apply")
     p.add_argument("--connect", action="append", default=[], help="Zenoh endpoint(s) to connect to (the router)")
-    p.add_argument("--mode", choices=["client", "peer"], default="client",
-                   help="Zenoh mode: client of a router (default), or peer of a full mesh (with --listen)")
+    p.add_argument(
+        "--mode",
+        choices=["client", "peer"],
+        default="client",
+        help="Zenoh mode: client of a router (default), or peer of a full mesh (with --listen)",
+    )
     p.add_argument("--listen", action="append", default=[], help="endpoint(s) to listen on (peer mode)")
     p.add_argument("--clock", choices=["lockstep", "realtime"], help="default: the scenario's run.clock")
     credentials.add_argument(p)
-    p.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
-                   help="realtime clock: run the control loop at SCHED_FIFO priority N where permitted, else at "
-                        f"nice -N (default {DEFAULT_RT_PRIORITY}; 0 = normal priority)")
-    p.add_argument("--start-step", type=int, default=0, metavar="K",
-                   help="start late, at step K (a robot that joins, or restarts after a crash); in realtime it holds "
-                        "still until the orchestrator names the step it comes in at")
-    p.add_argument("--initial", default=None, metavar="X1,X2,...",
-                   help="with --start-step: the plant outputs to start from (default the scenario's initial state)")
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=DEFAULT_RT_PRIORITY,
+        metavar="N",
+        help="realtime clock: run the control loop at SCHED_FIFO priority N where permitted, else at "
+        f"nice -N (default {DEFAULT_RT_PRIORITY}; 0 = normal priority)",
+    )
+    p.add_argument(
+        "--start-step",
+        type=int,
+        default=0,
+        metavar="K",
+        help="start late, at step K (a robot that joins, or restarts after a crash); in realtime it holds "
+        "still until the orchestrator names the step it comes in at",
+    )
+    p.add_argument(
+        "--initial",
+        default=None,
+        metavar="X1,X2,...",
+        help="with --start-step: the plant outputs to start from (default the scenario's initial state)",
+    )
     return p.parse_args(argv)
 
 
@@ -67,8 +85,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"agent {args.id}: {exc}", file=sys.stderr)
         return 2
     if not 0 <= args.id < len(scenario.agents):
-        print(f"agent {args.id}: no such agent in {args.scenario} (agents are 0..{len(scenario.agents) - 1})",
-              file=sys.stderr)
+        print(
+            f"agent {args.id}: no such agent in {args.scenario} (agents are 0..{len(scenario.agents) - 1})",
+            file=sys.stderr,
+        )
         return 2
     if (args.role == "leader") != (args.id == 0):
         print(f"agent {args.id}: role {args.role!r} does not match the id (agent 0 is the leader)", file=sys.stderr)
@@ -80,15 +100,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     role = acl.agent_role(args.id)
     try:
-        cfg, cred = session_mod.for_role(role, args.run, args.credentials, args.mode, args.connect, args.listen,
-                                         gossip=False if args.mode == "peer" else None)
+        cfg, cred = session_mod.for_role(
+            role,
+            args.run,
+            args.credentials,
+            args.mode,
+            args.connect,
+            args.listen,
+            gossip=False if args.mode == "peer" else None,
+        )
     except credentials.CredentialError as exc:
         print(f"agent {args.id}: {exc}", file=sys.stderr)
         return 2
     try:
         with zenoh.open(cfg) as session:
-            return serve(scenario, args.id, args.run, session, args.clock or scenario.clock,
-                         lambda r: credentials.session_zid(r, args.run, cred), args.rt_priority, start_step, initial)
+            return serve(
+                scenario,
+                args.id,
+                args.run,
+                session,
+                args.clock or scenario.clock,
+                lambda r: credentials.session_zid(r, args.run, cred),
+                args.rt_priority,
+                start_step,
+                initial,
+            )
     except PlantError as exc:
         print(f"agent {args.id}: plant error: {exc}", file=sys.stderr)
         return 2

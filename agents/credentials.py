@@ -104,8 +104,9 @@ class Credential:
         """Set TLS, user/password authentication and (router, peer) the access rules on ``cfg``."""
         for ep in endpoints:
             if not ep.startswith("tls/"):
-                raise CredentialError(f"endpoint {ep}: with credentials ({self.folder}) every endpoint must be "
-                                      f"tls/HOST:PORT")
+                raise CredentialError(
+                    f"endpoint {ep}: with credentials ({self.folder}) every endpoint must be tls/HOST:PORT"
+                )
         tls = {
             "root_ca_certificate": self.file("ca.pem"),
             "listen_certificate": self.file(f"{self.role}.pem"),
@@ -151,6 +152,10 @@ def from_args(folder: str | None, role: str) -> Credential | None:
 
 def add_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """The ``--credentials DIR`` option every process of a run has."""
-    p.add_argument("--credentials", default=None, metavar="DIR",
-                   help=f"the run's credentials folder (default ${ENV}); without it the session is "
-                        "unauthenticated, which only a run started with --insecure admits")
+    p.add_argument(
+        "--credentials",
+        default=None,
+        metavar="DIR",
+        help=f"the run's credentials folder (default ${ENV}); without it the session is "
+        "unauthenticated, which only a run started with --insecure admits",
+    )

@@ -77,9 +77,17 @@ class Stopped(Exception):
 class AgentNode:
     """The Zenoh I/O around one :class:`Robot`."""
 
-    def __init__(self, scenario: Scenario, agent_id: int, run: str, session: zenoh.Session,
-                 clock: str = "lockstep", zid_of_role: Callable[[str], str] | None = None,
-                 start_step: int = 0, initial: Sequence[float] | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        agent_id: int,
+        run: str,
+        session: zenoh.Session,
+        clock: str = "lockstep",
+        zid_of_role: Callable[[str], str] | None = None,
+        start_step: int = 0,
+        initial: Sequence[float] | None = None,
+    ) -> None:
         self.scenario = scenario
         self.id = agent_id
         self.run = run
@@ -115,8 +123,7 @@ class AgentNode:
         self._ctl: queue.SimpleQueue[object] = queue.SimpleQueue()
         self.stop_requested = threading.Event()
         block = zenoh.CongestionControl.BLOCK
-        self._pub_state = session.declare_publisher(keys.state(run, agent_id), congestion_control=block,
-                                                   express=True)
+        self._pub_state = session.declare_publisher(keys.state(run, agent_id), congestion_control=block, express=True)
         self._pub_tel = session.declare_publisher(keys.telemetry(run, agent_id), congestion_control=block)
         self._pub_status = session.declare_publisher(keys.status(run, agent_id), congestion_control=block)
         self._pub_event = session.declare_publisher(keys.event(run, agent_id), congestion_control=block)
@@ -134,8 +141,9 @@ class AgentNode:
 
     def open_plant(self, step: int, initial: Sequence[float] | None = None) -> TimedPlant:
         """A plant instance that starts at ``step`` from ``initial`` (default the scenario's)."""
-        return TimedPlant(open_plant(self.scenario.agents[self.id], start_time=step * self.h, initial=initial),
-                          self.profile)
+        return TimedPlant(
+            open_plant(self.scenario.agents[self.id], start_time=step * self.h, initial=initial), self.profile
+        )
 
     def _on_ctl(self, sample: zenoh.Sample) -> None:
         if str(sample.key_expr) in (keys.ctl(self.run, kind) for kind in acl.REQUEST_KINDS):
@@ -174,8 +182,9 @@ class AgentNode:
         if sub is not None:
             self._undeclare(sub)
         self.wired = sorted(self.inbox.links)
-        self.event("unsubscribe", k, f"agent {j} is lost (its last sample here: step {last}); left out from "
-                   f"step {k}", [j])
+        self.event(
+            "unsubscribe", k, f"agent {j} is lost (its last sample here: step {last}); left out from step {k}", [j]
+        )
 
     @staticmethod
     def _on_ping(query: zenoh.Query) -> None:
@@ -274,8 +283,9 @@ class AgentNode:
             self.robot.resume(self.open_plant(k, self.robot.x))
         late = f" (told step {told})" if told is not None and told != k else ""
         held = f" from the state held since step {since}" if self.profile.steps else ""
-        self.event("resumed", k, f"agent {self.id}: {'goes on' if held else 'starts'} at step {k}{late}{held}",
-                   [self.id])
+        self.event(
+            "resumed", k, f"agent {self.id}: {'goes on' if held else 'starts'} at step {k}{late}{held}", [self.id]
+        )
 
     def _on_fault(self, msg: pb.FaultCommand) -> None:
         """A fault of this agent: freeze from ``step`` (back at ``until_step`` if known), or come
@@ -312,9 +322,17 @@ class AgentNode:
 
     def status(self, kind: int, step: int, epoch: int = 0, message: str = "") -> None:
         z = self.robot.z if kind in (pb.AgentStatus.REACHED, pb.AgentStatus.DONE) else ()
-        msg = pb.AgentStatus(sender=self.id, step=step, time=step * self.h, kind=kind, epoch=epoch,
-                             message=message, subscriptions=sorted(self.subs), z=z,
-                             x=self.robot.x if kind == pb.AgentStatus.REACHED else ())
+        msg = pb.AgentStatus(
+            sender=self.id,
+            step=step,
+            time=step * self.h,
+            kind=kind,
+            epoch=epoch,
+            message=message,
+            subscriptions=sorted(self.subs),
+            z=z,
+            x=self.robot.x if kind == pb.AgentStatus.REACHED else (),
+        )
         self._pub_status.put(msg.SerializeToString())
 
     def event(self, kind: str, step: int, text: str, agents: Sequence[int]) -> None:
@@ -368,8 +386,11 @@ class AgentNode:
         n = len(self.scenario.agents)
         deadline = time.monotonic() + timeout
         while True:
-            seen = {keys.agent_of(str(r.ok.key_expr)) for r in self.session.liveliness().get(keys.alive(self.run))
-                    if r.ok is not None}
+            seen = {
+                keys.agent_of(str(r.ok.key_expr))
+                for r in self.session.liveliness().get(keys.alive(self.run))
+                if r.ok is not None
+            }
             if len(seen & set(range(n))) == n:
                 return
             if time.monotonic() > deadline:

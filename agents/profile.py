@@ -20,8 +20,19 @@ from collections.abc import Sequence
 from agents.robot import Plant
 from swarm.proto import swarm_pb2 as pb
 
-SHARES = ("controller", "plant", "encode", "publish", "decode", "wait_neighbours", "wait_grant", "control",
-          "telemetry", "sleep", "other")
+SHARES = (
+    "controller",
+    "plant",
+    "encode",
+    "publish",
+    "decode",
+    "wait_neighbours",
+    "wait_grant",
+    "control",
+    "telemetry",
+    "sleep",
+    "other",
+)
 """The shares of the loop, in the order of :class:`swarm.v1.Profile`'s ``*_s`` fields."""
 
 
@@ -57,12 +68,17 @@ class LoopProfile:
     def message(self) -> pb.Profile:
         """The profile so far as a ``swarm.v1.Profile`` (with the process's CPU time and switches)."""
         use, base = resource.getrusage(resource.RUSAGE_SELF), self._usage
-        return pb.Profile(steps=self.steps, wall_s=self.wall, cpu_user_s=use.ru_utime - base.ru_utime,
-                          cpu_system_s=use.ru_stime - base.ru_stime,
-                          voluntary_switches=use.ru_nvcsw - base.ru_nvcsw,
-                          involuntary_switches=use.ru_nivcsw - base.ru_nivcsw,
-                          messages_published=self.published, messages_received=self.received,
-                          **{f"{name}_s": value for name, value in self.seconds.items()})
+        return pb.Profile(
+            steps=self.steps,
+            wall_s=self.wall,
+            cpu_user_s=use.ru_utime - base.ru_utime,
+            cpu_system_s=use.ru_stime - base.ru_stime,
+            voluntary_switches=use.ru_nvcsw - base.ru_nvcsw,
+            involuntary_switches=use.ru_nivcsw - base.ru_nivcsw,
+            messages_published=self.published,
+            messages_received=self.received,
+            **{f"{name}_s": value for name, value in self.seconds.items()},
+        )
 
 
 class TimedPlant:

@@ -44,8 +44,9 @@ class StepRecord:
     out: ControlOutput
 
 
-def open_plant(agent: AgentSpec, instance: str | None = None, start_time: float = 0.0,
-               initial: Sequence[float] | None = None) -> FmuPlant:
+def open_plant(
+    agent: AgentSpec, instance: str | None = None, start_time: float = 0.0, initial: Sequence[float] | None = None
+) -> FmuPlant:
     """An FMU instance for ``agent`` with its initial state set through the FMU's parameters (the FMU is
     first checked against the plant declaration, :func:`plant_fmu.check.check_plant`).
 
@@ -103,8 +104,10 @@ class Robot:
         sizes = {"u": len(out.u), "s": len(out.s), "v": len(out.v), "gain": len(out.gain) or m}
         wrong = [f"{name} has {n} entries" for name, n in sizes.items() if n != m]
         if wrong:
-            raise AgentFault(f"{where}: {', '.join(wrong)}; the plant has {m} control inputs (u, s, v and gain "
-                             "must have one entry each)")
+            raise AgentFault(
+                f"{where}: {', '.join(wrong)}; the plant has {m} control inputs (u, s, v and gain "
+                "must have one entry each)"
+            )
         self._output_checked = True
 
     def _check(self, k: int, x: Sequence[float]) -> None:
@@ -124,8 +127,10 @@ class Robot:
             try:
                 out = self.controller(t, me, neighbours)
             except Exception as exc:  # a user's controller may fail in any way: name it, the agent and the step
-                raise AgentFault(f"agent {self.id} ({self.spec.role}): controller {type(self.controller).__name__} "
-                                 f"failed at step {k}: {type(exc).__name__}: {exc}") from exc
+                raise AgentFault(
+                    f"agent {self.id} ({self.spec.role}): controller {type(self.controller).__name__} "
+                    f"failed at step {k}: {type(exc).__name__}: {exc}"
+                ) from exc
             if not self._output_checked:
                 self._check_output(out)
             u = out.u

@@ -27,8 +27,7 @@ class OrchestratorWatch:
         self.seen = False
         self.gone = threading.Event()
         self._on_gone = on_gone
-        self._sub = session.liveliness().declare_subscriber(keys.orchestrator_alive(run), self._on_sample,
-                                                            history=True)
+        self._sub = session.liveliness().declare_subscriber(keys.orchestrator_alive(run), self._on_sample, history=True)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:

@@ -40,9 +40,17 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
     raise Terminated()
 
 
-def serve(scenario: Scenario, agent_id: int, run: str, session: zenoh.Session, clock: str,
-          zid_of_role: Callable[[str], str] | None = None, rt_priority: int = 0, start_step: int = 0,
-          initial: Sequence[float] | None = None) -> int:
+def serve(
+    scenario: Scenario,
+    agent_id: int,
+    run: str,
+    session: zenoh.Session,
+    clock: str,
+    zid_of_role: Callable[[str], str] | None = None,
+    rt_priority: int = 0,
+    start_step: int = 0,
+    initial: Sequence[float] | None = None,
+) -> int:
     """Run one agent until the orchestrator stops it; the process exit code (``start_step``,
     ``initial``: a robot that starts late, see :class:`AgentNode`)."""
     node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role, start_step, initial)

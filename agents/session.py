@@ -64,13 +64,26 @@ def config(
     return cfg
 
 
-def for_role(role: str, run: str, credentials_dir: str | None, mode: str = "client", connect: Iterable[str] = (),
-             listen: Iterable[str] = (), gossip: bool | None = None) -> tuple[zenoh.Config, Credential | None]:
+def for_role(
+    role: str,
+    run: str,
+    credentials_dir: str | None,
+    mode: str = "client",
+    connect: Iterable[str] = (),
+    listen: Iterable[str] = (),
+    gossip: bool | None = None,
+) -> tuple[zenoh.Config, Credential | None]:
     """The config of the process of ``role`` in ``run``: its fixed session id and, given a
     credentials folder (or ``SWARM_CREDENTIALS``), its credential. Raises CredentialError."""
     cred = credentials.from_args(credentials_dir, role)
-    cfg = config(mode, connect=connect, listen=listen, gossip=gossip, credential=cred,
-                 zid=credentials.session_zid(role, run, cred))
+    cfg = config(
+        mode,
+        connect=connect,
+        listen=listen,
+        gossip=gossip,
+        credential=cred,
+        zid=credentials.session_zid(role, run, cred),
+    )
     return cfg, cred
 
 
@@ -81,4 +94,3 @@ def _apply_override(cfg: zenoh.Config, override: str) -> None:
         if not sep:
             raise ValueError(f"ZENOH_CONFIG_OVERRIDE: {item!r} is not key=value")
         cfg.insert_json5(key.strip(), value.strip())
-

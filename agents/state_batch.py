@@ -28,7 +28,15 @@ class StateBatch:
     def take(self, sender: int, h: float) -> pb.StateSample:
         """The batch as one message (a single state stays a v1 message: no count, no h), emptied."""
         batch = self.count > 1
-        msg = pb.StateSample(sender=sender, step=self.first, time=self.first * h, x=self.x, z=self.z,
-                             wall_time=time.time(), count=self.count if batch else 0, h=h if batch else 0.0)
+        msg = pb.StateSample(
+            sender=sender,
+            step=self.first,
+            time=self.first * h,
+            x=self.x,
+            z=self.z,
+            wall_time=time.time(),
+            count=self.count if batch else 0,
+            h=h if batch else 0.0,
+        )
         self.x, self.z, self.count = [], [], 0
         return msg

@@ -41,8 +41,22 @@ class TelemetryBuffer:
         self.count += 1
 
     def take(self, links: list[pb.LinkStat], misses: int, malformed: int, profile: pb.Profile) -> pb.Telemetry:
-        msg = pb.Telemetry(sender=self.sender, first_step=self.first, time=self.first * self.h, count=self.count,
-                           m=self.m, u=self.u, s=self.s, v=self.v, gain=self.gain, sigma=self.sigma, links=links,
-                           deadline_misses=misses, malformed=malformed, profile=profile, z=self.z)
+        msg = pb.Telemetry(
+            sender=self.sender,
+            first_step=self.first,
+            time=self.first * self.h,
+            count=self.count,
+            m=self.m,
+            u=self.u,
+            s=self.s,
+            v=self.v,
+            gain=self.gain,
+            sigma=self.sigma,
+            links=links,
+            deadline_misses=misses,
+            malformed=malformed,
+            profile=profile,
+            z=self.z,
+        )
         self.u, self.s, self.v, self.gain, self.sigma, self.count = [], [], [], [], [], 0
         return msg

@@ -87,9 +87,7 @@ def fmpy_runner(fmu: Path) -> tuple[Callable[[int], None], FMU2Slave]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20000, help="steps per repetition (default 20000)")
     parser.add_argument("--repeats", type=int, default=7, help="repetitions (default 7)")
     parser.add_argument("--fmu", default="builtin:wmr", help="FMU reference (default builtin:wmr)")

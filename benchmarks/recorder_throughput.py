@@ -167,8 +167,18 @@ def run_once(intake: str, opts: argparse.Namespace, workdir: Path) -> dict[str, 
             sub = router.declare_subscriber(keys.everything(run), count)
         elif intake == "process":
             rec_proc = subprocess.Popen(
-                [sys.executable, "-m", "orchestrator", "record", "--run", run, "--connect", endpoint,
-                 "--out", str(out)],
+                [
+                    sys.executable,
+                    "-m",
+                    "orchestrator",
+                    "record",
+                    "--run",
+                    run,
+                    "--connect",
+                    endpoint,
+                    "--out",
+                    str(out),
+                ],
                 stdout=subprocess.PIPE,
                 text=True,
                 cwd=Path(__file__).resolve().parent.parent,

@@ -52,8 +52,10 @@ def main(argv: list[str] | None = None) -> int:
             publisher = session.declare_publisher(args.key)
             while not publisher.matching_status.matching:
                 if time.monotonic() > deadline:
-                    print(f"wait_for_subscriber: nobody subscribed to {args.key} within {args.timeout:g} s",
-                          file=sys.stderr)
+                    print(
+                        f"wait_for_subscriber: nobody subscribed to {args.key} within {args.timeout:g} s",
+                        file=sys.stderr,
+                    )
                     return 1
                 time.sleep(0.02)
             publisher.undeclare()

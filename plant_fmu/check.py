@@ -84,16 +84,22 @@ def check_plant(spec: PlantSpec, source: str = "") -> Path:
     if md.fmiVersion != "2.0":
         raise PlantError(f"{where}: FMI version {md.fmiVersion}; a plant must be an FMI 2.0 FMU")
     if md.coSimulation is None:
-        raise PlantError(f"{where}: not a co-simulation FMU (it offers model exchange only); a plant must be "
-                         "FMI 2.0 co-simulation")
+        raise PlantError(
+            f"{where}: not a co-simulation FMU (it offers model exchange only); a plant must be FMI 2.0 co-simulation"
+        )
     platforms = fmpy.supported_platforms(str(path))
     if fmpy.platform not in platforms:
-        raise PlantError(f"{where}: no binary for this platform ({fmpy.platform}); it has: "
-                         f"{', '.join(platforms) or 'none'}")
+        raise PlantError(
+            f"{where}: no binary for this platform ({fmpy.platform}); it has: {', '.join(platforms) or 'none'}"
+        )
     by_name = {v.name: v for v in md.modelVariables}
-    fields = (("control_inputs", spec.control_inputs, INPUT), ("disturbance_inputs", spec.disturbance_inputs, INPUT),
-              ("outputs", spec.outputs, OUTPUT), ("initial_parameters", spec.initial_parameters, PARAMETER),
-              ("parameters", tuple(spec.parameters), PARAMETER))
+    fields = (
+        ("control_inputs", spec.control_inputs, INPUT),
+        ("disturbance_inputs", spec.disturbance_inputs, INPUT),
+        ("outputs", spec.outputs, OUTPUT),
+        ("initial_parameters", spec.initial_parameters, PARAMETER),
+        ("parameters", tuple(spec.parameters), PARAMETER),
+    )
     for field, names, role in fields:
         for name in names:
             problem = variable_problem(by_name, name, role)
@@ -102,6 +108,8 @@ def check_plant(spec: PlantSpec, source: str = "") -> Path:
     if spec.validate and not spec.fmu.startswith(BUILTIN_FMU_PREFIX):
         problems = _validation_problems(path)
         if problems:
-            raise PlantError(f"{where}: fmpy.validation.validate_fmu found {len(problems)} problem(s): "
-                             f"{'; '.join(problems[:3])}; set plants.{spec.name}.validate = false to use it anyway")
+            raise PlantError(
+                f"{where}: fmpy.validation.validate_fmu found {len(problems)} problem(s): "
+                f"{'; '.join(problems[:3])}; set plants.{spec.name}.validate = false to use it anyway"
+            )
     return path

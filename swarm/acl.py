@@ -75,8 +75,12 @@ def _shared_rules(run: str) -> list[dict[str, Any]]:
     requests = [keys.ctl(run, k) for k in REQUEST_KINDS]
     return [
         # every role: declarations may flow out (see the module's documentation)
-        _rule("declarations-out", ["declare_subscriber", "declare_queryable", "liveliness_token",
-                                   "declare_liveliness_subscriber"], "egress", [everything]),
+        _rule(
+            "declarations-out",
+            ["declare_subscriber", "declare_queryable", "liveliness_token", "declare_liveliness_subscriber"],
+            "egress",
+            [everything],
+        ),
         # agents: what every agent may read and ask
         _rule("agent-subscribe", ["declare_subscriber"], "ingress", [state_all, ctl_all]),
         _rule("agent-receive", ["put"], "egress", [state_all, ctl_all]),
@@ -84,18 +88,33 @@ def _shared_rules(run: str) -> list[dict[str, Any]]:
         _rule("agent-answers", ["reply"], "egress", [keys.ping(run)]),
         _rule("agent-peers", ["liveliness_query"], "ingress", [keys.alive(run)]),
         # the orchestrator
-        _rule("orchestrator-put", ["put"], "ingress", [*(keys.ctl(run, k) for k in CONTROL_KINDS),
-                                                       keys.event(run, ORCHESTRATOR)]),
-        _rule("orchestrator-subscribe", ["declare_subscriber"], "ingress",
-              [keys.status(run), keys.telemetry(run, "*"), *requests]),  # type: ignore[arg-type]
-        _rule("orchestrator-receive", ["put"], "egress",
-              [keys.status(run), keys.telemetry(run, "*"), *requests]),  # type: ignore[arg-type]
-        _rule("orchestrator-liveliness", ["declare_liveliness_subscriber", "liveliness_query"], "ingress",
-              [keys.alive(run)]),
+        _rule(
+            "orchestrator-put",
+            ["put"],
+            "ingress",
+            [*(keys.ctl(run, k) for k in CONTROL_KINDS), keys.event(run, ORCHESTRATOR)],
+        ),
+        _rule(
+            "orchestrator-subscribe",
+            ["declare_subscriber"],
+            "ingress",
+            [keys.status(run), keys.telemetry(run, "*"), *requests],
+        ),  # type: ignore[arg-type]
+        _rule("orchestrator-receive", ["put"], "egress", [keys.status(run), keys.telemetry(run, "*"), *requests]),  # type: ignore[arg-type]
+        _rule(
+            "orchestrator-liveliness",
+            ["declare_liveliness_subscriber", "liveliness_query"],
+            "ingress",
+            [keys.alive(run)],
+        ),
         _rule("orchestrator-token", ["liveliness_token"], "ingress", [keys.orchestrator_alive(run)]),
         # the roles that end when the orchestrator is gone watch its token (agents.run_watch)
-        _rule("watch-orchestrator", ["declare_liveliness_subscriber", "liveliness_query"], "ingress",
-              [keys.orchestrator_alive(run)]),
+        _rule(
+            "watch-orchestrator",
+            ["declare_liveliness_subscriber", "liveliness_query"],
+            "ingress",
+            [keys.orchestrator_alive(run)],
+        ),
         # the operator's live requests (impairments, faults)
         _rule("operator-put", ["put"], "ingress", requests),
         # observers: the recorder and the live view read everything
@@ -105,8 +124,13 @@ def _shared_rules(run: str) -> list[dict[str, Any]]:
 
 
 _SHARED_POLICY = {
-    ORCHESTRATOR: ["orchestrator-put", "orchestrator-subscribe", "orchestrator-receive", "orchestrator-liveliness",
-                   "orchestrator-token"],
+    ORCHESTRATOR: [
+        "orchestrator-put",
+        "orchestrator-subscribe",
+        "orchestrator-receive",
+        "orchestrator-liveliness",
+        "orchestrator-token",
+    ],
     OPERATOR: ["operator-put"],
     RECORDER: ["observe-subscribe", "observe-receive", "watch-orchestrator"],
     LIVE_VIEW: ["observe-subscribe", "observe-receive", "watch-orchestrator"],
@@ -141,8 +165,7 @@ def access_control(run: str, n_agents: int, usernames: bool = True, certificates
         if certificates:
             subject["cert_common_names"] = [role]
         subjects.append(subject)
-    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
-            "policies": policies}
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 
 def publisher_role(run: str, key: str) -> str | None:
@@ -151,7 +174,7 @@ def publisher_role(run: str, key: str) -> str | None:
     prefix = keys.root(run) + "/"
     if not key.startswith(prefix):
         return None
-    kind, _, what = key[len(prefix):].partition("/")
+    kind, _, what = key[len(prefix) :].partition("/")
     if kind == "state" and what.isdigit():
         return agent_role(int(what))
     if kind == "ctl" and what in CONTROL_KINDS:

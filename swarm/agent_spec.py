@@ -110,4 +110,3 @@ class ControllerSpec:
     kind: str
     params: Mapping[str, Any]
     source_digest: str | None = None
-

@@ -111,7 +111,7 @@ def lmi37_matrix(c1: np.ndarray, p: np.ndarray, delta: float) -> np.ndarray:
     """The matrix of LMI (37): ``[[-C1^T P - P C1 + I, P], [P, -delta^2 I]]``."""
     k = c1.shape[0]
     eye = np.eye(k)
-    return np.block([[-c1.T @ p - p @ c1 + eye, p], [p, -delta**2 * eye]])  # eq. (37)
+    return np.block([[-c1.T @ p - p @ c1 + eye, p], [p, -(delta**2) * eye]])  # eq. (37)
 
 
 def lmi37(c1: np.ndarray, delta: float) -> LmiResult:
@@ -151,19 +151,28 @@ def _fmt(values: Sequence[float]) -> str:
 def _graph_findings(graph: Graph, beta: float | None) -> list[Finding]:
     out = []
     missing = graph.unreached_followers()
-    out.append(Finding(
-        f"Assumption 6 [{graph.name}]", not missing,
-        "directed spanning tree rooted at the leader" if not missing
-        else f"followers {missing} are not reachable from the leader (agent 0)"))
+    out.append(
+        Finding(
+            f"Assumption 6 [{graph.name}]",
+            not missing,
+            "directed spanning tree rooted at the leader"
+            if not missing
+            else f"followers {missing} are not reachable from the leader (agent 0)",
+        )
+    )
     if beta is not None:
         l1, _ = graph.blocks()
         sym = 0.5 * (l1 + l1.T)
         lam = float(np.linalg.eigvalsh(sym).min())
         which = "L1" if np.array_equal(l1, l1.T) else "the symmetric part of L1 (L1 is not symmetric)"
-        out.append(Finding(
-            f"Theorem 1 graph condition [{graph.name}]", lam > 1.0 / beta,
-            f"L1 ⊗ I_m > beta^-1 I: lambda_min of {which} = {lam:.4g} "
-            f"{'>' if lam > 1.0 / beta else '<='} 1/beta = {1.0 / beta:.4g}"))
+        out.append(
+            Finding(
+                f"Theorem 1 graph condition [{graph.name}]",
+                lam > 1.0 / beta,
+                f"L1 ⊗ I_m > beta^-1 I: lambda_min of {which} = {lam:.4g} "
+                f"{'>' if lam > 1.0 / beta else '<='} 1/beta = {1.0 / beta:.4g}",
+            )
+        )
     return out
 
 
@@ -176,11 +185,11 @@ def _cg_finding(p: SmcParams) -> Finding:
         cg = p.C
         what = "C g_i = C (g_i = I_m)"
     else:
-        return Finding("C g_i > 0 (section 3)", True,
-                       f"not evaluated: C is {m}x{n}, the built-in plants have n = m or n = 2m")
+        return Finding(
+            "C g_i > 0 (section 3)", True, f"not evaluated: C is {m}x{n}, the built-in plants have n = m or n = 2m"
+        )
     lam = float(np.linalg.eigvalsh(0.5 * (cg + cg.T)).min())
-    return Finding("C g_i > 0 (section 3)", lam > 0,
-                   f"{what}: smallest eigenvalue of its symmetric part {lam:.4g}")
+    return Finding("C g_i > 0 (section 3)", lam > 0, f"{what}: smallest eigenvalue of its symmetric part {lam:.4g}")
 
 
 def _gain_findings(scenario: Scenario, p: SmcParams, params: dict) -> list[Finding]:
@@ -195,15 +204,19 @@ def _gain_findings(scenario: Scenario, p: SmcParams, params: dict) -> list[Findi
     n = p.n
     zs = [to_consensus(a.plant.model, a.initial) for a in scenario.agents]
     bounds = [a.disturbance_bound() for a in scenario.agents]
-    used = (f"; with mu0 = {p.mu0:g}, lambda0_bar = {p.lambda0_bar:g}, lambda0 = {p.lambda0:g}, "
-            f"lipschitz = {p.lipschitz:g}, ||C|| = {p.c_norm:.4g}, z for x, d̄_j = bound of ||d_j||")
+    used = (
+        f"; with mu0 = {p.mu0:g}, lambda0_bar = {p.lambda0_bar:g}, lambda0 = {p.lambda0:g}, "
+        f"lipschitz = {p.lipschitz:g}, ||C|| = {p.c_norm:.4g}, z for x, d̄_j = bound of ||d_j||"
+    )
     out: list[Finding] = []
     for graph in scenario.graphs:
         for agent in scenario.followers:
             i = agent.id
             me = SelfState(i, tuple(agent.initial), zs[i], _offset(agent, n), bounds[i])
-            nbs = [Neighbour(j, w, zs[j], _offset(scenario.agents[j], n), bounds[j], j == 0)
-                   for j, w in graph.neighbours(i)]
+            nbs = [
+                Neighbour(j, w, zs[j], _offset(scenario.agents[j], n), bounds[j], j == 0)
+                for j, w in graph.neighbours(i)
+            ]
             need = ctrl.online_gain(me, nbs)
             mu_l, mu_d, mu_f = ctrl.gain_terms(me, nbs)
             terms = f"mu_i = {mu_l:.4g}, mu'_i = {mu_d:.4g}, mu_bar_i = {mu_f:.4g}"
@@ -212,8 +225,10 @@ def _gain_findings(scenario: Scenario, p: SmcParams, params: dict) -> list[Findi
                 ok, text = True, f"online gain: k_i = {need:.4g} I at the initial states ({terms})"
             else:
                 ok = float(np.min(p.k)) >= need
-                text = (f"at the initial states k_i >= {need:.4g} I is required ({terms}); configured "
-                        f"k = {_fmt(p.k)} {'meets' if ok else 'does not meet'} it")
+                text = (
+                    f"at the initial states k_i >= {need:.4g} I is required ({terms}); configured "
+                    f"k = {_fmt(p.k)} {'meets' if ok else 'does not meet'} it"
+                )
             out.append(Finding(name, ok, text + ("" if out else used)))
     return out
 
@@ -222,8 +237,7 @@ def _lmi_finding(p: SmcParams) -> Finding:
     m, n = p.m, p.n
     name = f"Theorem 2 LMI (37), delta = {p.delta:g}"
     if n != 2 * m:
-        return Finding(name, True,
-                       f"not applicable: C is {m}x{n}; eq. (36) needs n = 2m (positions, velocities)")
+        return Finding(name, True, f"not applicable: C is {m}x{n}; eq. (36) needs n = 2m (positions, velocities)")
     c1, c2 = p.C[:, :m], p.C[:, m:]
     note = ""
     if not np.allclose(c2, np.eye(m)):
@@ -235,14 +249,20 @@ def _lmi_finding(p: SmcParams) -> Finding:
     if not res.hurwitz:
         return Finding(name, False, f"{what}: -C1 is not Hurwitz, infeasible for every delta")
     if not res.feasible:
-        return Finding(name, False,
-                       f"{what}: infeasible; the L2 gain from d1 to e1 of eq. (36) is "
-                       f"||(sI + C1)^-1||_inf = {res.gain:.6g} >= delta; feasible for every delta > "
-                       f"{res.gain:.6g}")
-    return Finding(name, True,
-                   f"{what}: feasible (||(sI + C1)^-1||_inf = {res.gain:.6g} < delta); P = "
-                   f"{np.round(res.P, 6).tolist()} has min eigenvalue {res.p_min_eig:.4g}, the LMI matrix "
-                   f"has max eigenvalue {res.lmi_max_eig:.4g} < 0")
+        return Finding(
+            name,
+            False,
+            f"{what}: infeasible; the L2 gain from d1 to e1 of eq. (36) is "
+            f"||(sI + C1)^-1||_inf = {res.gain:.6g} >= delta; feasible for every delta > "
+            f"{res.gain:.6g}",
+        )
+    return Finding(
+        name,
+        True,
+        f"{what}: feasible (||(sI + C1)^-1||_inf = {res.gain:.6g} < delta); P = "
+        f"{np.round(res.P, 6).tolist()} has min eigenvalue {res.p_min_eig:.4g}, the LMI matrix "
+        f"has max eigenvalue {res.lmi_max_eig:.4g} < 0",
+    )
 
 
 def check(scenario: Scenario) -> list[Finding]:
@@ -255,8 +275,11 @@ def check(scenario: Scenario) -> list[Finding]:
     for graph in scenario.graphs:
         findings.extend(_graph_findings(graph, p.beta if p is not None else None))
     if p is None:
-        findings.append(Finding(f"controller {kind!r}", True,
-                                "Theorems 1-2 are conditions of the SMCP (smc, smc-sat); not evaluated"))
+        findings.append(
+            Finding(
+                f"controller {kind!r}", True, "Theorems 1-2 are conditions of the SMCP (smc, smc-sat); not evaluated"
+            )
+        )
         return findings
     findings.append(_cg_finding(p))
     findings.extend(_gain_findings(scenario, p, params))
@@ -269,6 +292,7 @@ def format_report(findings: Sequence[Finding]) -> str:
     width = max((len(f.name) for f in findings), default=0)
     lines = [f"{'ok  ' if f.ok else 'FAIL'}  {f.name:<{width}}  {f.detail}" for f in findings]
     failed = sum(not f.ok for f in findings)
-    lines.append(f"{len(findings) - failed} of {len(findings)} conditions hold"
-                 + (f"; {failed} do not" if failed else ""))
+    lines.append(
+        f"{len(findings) - failed} of {len(findings)} conditions hold" + (f"; {failed} do not" if failed else "")
+    )
     return "\n".join(lines)

@@ -120,8 +120,11 @@ def check_added(faults: Sequence[Fault], new: Fault) -> None:
 
 def format_out(intervals: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
     """One line for the terminal: when each agent that was out was out (:func:`out_intervals`)."""
-    parts = [f"agent {i} {o['kind']} {o['from_s']:g}-{'end' if o['until_s'] is None else format(o['until_s'], 'g')} s"
-             for i, spans in intervals.items() for o in spans]
+    parts = [
+        f"agent {i} {o['kind']} {o['from_s']:g}-{'end' if o['until_s'] is None else format(o['until_s'], 'g')} s"
+        for i, spans in intervals.items()
+        for o in spans
+    ]
     return "out of the swarm: " + ("; ".join(parts) if parts else "nobody")
 
 
@@ -131,8 +134,15 @@ def out_intervals(faults: Iterable[Fault], n_agents: int, h: float, n_steps: int
     out: dict[str, list[dict[str, Any]]] = {str(i): [] for i in range(n_agents)}
     for f in sorted(faults, key=lambda f: (f.agent, f.start)):
         end = f.end if f.end is not None and f.end < n_steps else None
-        out[str(f.agent)].append({"kind": f.kind, "from_step": f.start, "until_step": end,
-                                  "from_s": f.start * h, "until_s": end * h if end is not None else None})
+        out[str(f.agent)].append(
+            {
+                "kind": f.kind,
+                "from_step": f.start,
+                "until_step": end,
+                "from_s": f.start * h,
+                "until_s": end * h if end is not None else None,
+            }
+        )
     return out
 
 
@@ -184,29 +194,44 @@ def parse(raw: Any, joins: Mapping[int, Any], n_agents: int, h: float, n_steps: 
             raise fail(f"{where}.agent", f"must be an agent id 0..{n_agents - 1}", agent)
         kind = spec["kind"]
         if kind == JOIN:
-            raise fail(f"{where}.kind", f"a follower that joins late says so itself: followers[i].join = "
-                       f"<seconds>; a fault is one of {', '.join(KINDS)}", kind)
+            raise fail(
+                f"{where}.kind",
+                f"a follower that joins late says so itself: followers[i].join = "
+                f"<seconds>; a fault is one of {', '.join(KINDS)}",
+                kind,
+            )
         if kind not in KINDS:
             raise fail(f"{where}.kind", f"must be one of {', '.join(KINDS)}", kind)
         start = _seconds(spec["at"], f"{where}.at", h, fail)
         if not 0 < start < n_steps:
-            raise fail(f"{where}.at", f"must be inside the run, 0 < at < {duration:g} s "
-                       "(a follower out from the start is one that joins later: followers[i].join)", spec["at"])
+            raise fail(
+                f"{where}.at",
+                f"must be inside the run, 0 < at < {duration:g} s "
+                "(a follower out from the start is one that joins later: followers[i].join)",
+                spec["at"],
+            )
         end = None
         if "until" in spec:
             end = _seconds(spec["until"], f"{where}.until", h, fail)
             if end <= start:
                 raise fail(f"{where}.until", f"must be after at = {spec['at']!r} s", spec["until"])
             if end >= n_steps:
-                raise fail(f"{where}.until", f"must be before the end of the run ({duration:g} s); leave it "
-                           "out for a fault that lasts to the end", spec["until"])
+                raise fail(
+                    f"{where}.until",
+                    f"must be before the end of the run ({duration:g} s); leave it "
+                    "out for a fault that lasts to the end",
+                    spec["until"],
+                )
         fault = Fault(agent, kind, start, end)
         for other_where, other in faults:
             try:
                 check_added([other], fault)
             except FaultError:
-                raise fail(where, f"overlaps {other_where} ({other.describe(h)}): one fault of agent {agent} "
-                           "at a time", fault.describe(h)) from None
+                raise fail(
+                    where,
+                    f"overlaps {other_where} ({other.describe(h)}): one fault of agent {agent} at a time",
+                    fault.describe(h),
+                ) from None
         faults.append((where, fault))
     return tuple(sorted((f for _, f in faults), key=lambda f: (f.start, f.agent)))
 

@@ -15,8 +15,9 @@ from typing import Any
 from swarm.graphs import GENERATED_TOPOLOGIES
 
 
-def generated(template: Mapping[str, Any], kind: str, n_followers: int, seed: int,
-              period: float = 0.8) -> dict[str, Any]:
+def generated(
+    template: Mapping[str, Any], kind: str, n_followers: int, seed: int, period: float = 0.8
+) -> dict[str, Any]:
     """A scenario table like ``template`` with ``n_followers`` followers on topology ``kind``."""
     if kind not in GENERATED_TOPOLOGIES:
         raise ValueError(f"unknown topology {kind!r}; known: paper, {', '.join(GENERATED_TOPOLOGIES)}")

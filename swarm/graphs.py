@@ -50,9 +50,7 @@ class Graph:
             raise GraphError(f"graph {self.name}: the leader (agent 0) must not receive, but a[0,{j}] > 0")
         a.setflags(write=False)
         object.__setattr__(self, "adjacency", a)
-        rows = tuple(
-            tuple((int(j), float(a[i, j])) for j in np.flatnonzero(a[i])) for i in range(a.shape[0])
-        )
+        rows = tuple(tuple((int(j), float(a[i, j])) for j in np.flatnonzero(a[i])) for i in range(a.shape[0]))
         object.__setattr__(self, "_rows", rows)
 
     @property

@@ -190,8 +190,9 @@ class LinkModel:
             raise ImpairmentError(
                 f"link {self.src}->{self.dst}: change at step {step} comes after sample {len(self._fates) - 1}"
             )
-        self._segments = sorted([seg for seg in self._segments if seg[0] != step] + [(step, params)],
-                                key=lambda seg: seg[0])
+        self._segments = sorted(
+            [seg for seg in self._segments if seg[0] != step] + [(step, params)], key=lambda seg: seg[0]
+        )
         self._starts = [seg[0] for seg in self._segments]
         return step
 

@@ -130,9 +130,7 @@ def chattering(u: np.ndarray, t: np.ndarray, window: tuple[float, float]) -> lis
     return out
 
 
-def consensus_reached(
-    t: np.ndarray, ex: np.ndarray, ey: np.ndarray, band: float, hold: float = DEFAULT_HOLD
-) -> bool:
+def consensus_reached(t: np.ndarray, ex: np.ndarray, ey: np.ndarray, band: float, hold: float = DEFAULT_HOLD) -> bool:
     """Position errors enter the band and stay there to the end, for at least ``hold`` seconds."""
     t = np.asarray(t, dtype=float)
     ts = settle_time(t, np.column_stack([ex, ey]), band)
@@ -156,9 +154,7 @@ def effective_window(t: np.ndarray, window: tuple[float, float]) -> tuple[float,
 # ---------------------------------------------------------------------- summary
 
 
-def signal_stats(
-    t: np.ndarray, e: np.ndarray, band: float, window: tuple[float, float]
-) -> dict[str, float | None]:
+def signal_stats(t: np.ndarray, e: np.ndarray, band: float, window: tuple[float, float]) -> dict[str, float | None]:
     """``settle_time``, ``steady_max``, ``rms`` (window) and ``iae`` (whole run) of one signal."""
     return {
         "settle_time": settle_time(t, e, band),
@@ -202,8 +198,7 @@ def swarm_summary(per_follower: Mapping[str, Mapping[str, Any]]) -> dict[str, An
     for name in (*ERROR_NAMES, "position", "S"):
         keys = _STATS + (("reach_time",) if name == "S" else ())
         out[name] = {
-            key: _worst([r[name][key] for r in rows], none_wins=key in ("settle_time", "reach_time"))
-            for key in keys
+            key: _worst([r[name][key] for r in rows], none_wins=key in ("settle_time", "reach_time")) for key in keys
         }
     width = max((len(r["chattering"]) for r in rows), default=0)
     out["chattering"] = [

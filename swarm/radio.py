@@ -119,7 +119,7 @@ def links_up(spec: RadioSpec, positions: Mapping[int, Position], previous: froze
     ids = sorted(positions)
     up = set()
     for n, i in enumerate(ids):
-        for j in ids[n + 1:]:
+        for j in ids[n + 1 :]:
             d = distance(positions[i], positions[j])
             was_up = previous is not None and (i, j) in previous
             if d <= spec.range or (was_up and d <= spec.range_off):
@@ -137,8 +137,12 @@ def graph_of(pairs: frozenset[Pair], n_agents: int, name: str) -> Graph:
     return Graph(name, a)
 
 
-def link_changes(spec: RadioSpec, positions: Mapping[int, Position], pairs: frozenset[Pair],
-                 base: Mapping[tuple[int, int], LinkParams]) -> dict[tuple[int, int], LinkParams]:
+def link_changes(
+    spec: RadioSpec,
+    positions: Mapping[int, Position],
+    pairs: frozenset[Pair],
+    base: Mapping[tuple[int, int], LinkParams],
+) -> dict[tuple[int, int], LinkParams]:
     """Per directed link ``(src, dst)`` of ``pairs``: its parameters at the current distances.
 
     ``base`` holds the scenario's own parameters of each of those links at that step.

@@ -273,8 +273,9 @@ def topology_report(planner: Planner, h: float) -> dict[str, object]:
         "rewires": len(planner.rewires),
         "graphs": len(planner.graphs),
         "without_spanning_tree_s": sum(stop - start for start, stop, _ in gaps) * h,
-        "without_spanning_tree": [{"from_s": start * h, "to_s": stop * h, "unreached": unreached}
-                                  for start, stop, unreached in gaps],
+        "without_spanning_tree": [
+            {"from_s": start * h, "to_s": stop * h, "unreached": unreached} for start, stop, unreached in gaps
+        ],
     }
 
 

@@ -47,8 +47,23 @@ from swarm.schedule import Schedule
 from swarm.table_reader import ScenarioError, TableReader
 
 # What a scenario file may hold at its top level ([study] is read by the sweep, [docker] by compose).
-TOP_LEVEL_KEYS = frozenset({"run", "leader", "followers", "graphs", "schedule", "controller", "network", "plants",
-                            "faults", "variants", "study", "docker", "selected_variants"})
+TOP_LEVEL_KEYS = frozenset(
+    {
+        "run",
+        "leader",
+        "followers",
+        "graphs",
+        "schedule",
+        "controller",
+        "network",
+        "plants",
+        "faults",
+        "variants",
+        "study",
+        "docker",
+        "selected_variants",
+    }
+)
 INTERNAL_KEYS = frozenset({"selected_variants"})
 
 # What a scenario file may hold at its top level ([study] is read by the sweep, [docker] by compose).
@@ -140,8 +155,13 @@ class Scenario:
         return from_dict(raw, self.source)
 
 
-def with_overrides(table: Mapping[str, Any], *, run: Mapping[str, Any] | None = None, controller: str | None = None,
-                   network: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def with_overrides(
+    table: Mapping[str, Any],
+    *,
+    run: Mapping[str, Any] | None = None,
+    controller: str | None = None,
+    network: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
     """A copy of a scenario table with command-line style overrides (``None`` values are skipped).
 
     ``run`` entries replace those of ``[run]``; ``controller`` replaces ``controller.kind``; ``network``
@@ -226,8 +246,9 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
     followers = tuple(parse_agent(ctx, f, f"followers[{n}]", n + 1, plants, "wmr") for n, f in enumerate(followers_raw))
     agents = (leader, *followers)
     if "join" in data["leader"]:
-        raise ctx.fail("leader.join", "the leader cannot join late (it is the root of every graph)",
-                       data["leader"]["join"])
+        raise ctx.fail(
+            "leader.join", "the leader cannot join late (it is the root of every graph)", data["leader"]["join"]
+        )
     joins = {n + 1: f["join"] for n, f in enumerate(followers_raw) if "join" in f}
     faults = faults_mod.parse(data.get("faults"), joins, len(agents), h, int(round(duration / h)), ctx.fail)
     sizes = {a.id: consensus_size(a.plant) for a in agents}
@@ -299,5 +320,18 @@ def load(path: str | Path, variants: list[str] | None = None) -> Scenario:
     return replace(scenario, source=str(path))
 
 
-__all__ = ["BUILTIN_PLANTS", "AgentSpec", "ControllerSpec", "PlantSpec", "Scenario", "ScenarioError", "apply_variants",
-           "consensus_size", "from_dict", "load", "merge_tables", "to_consensus", "with_overrides"]
+__all__ = [
+    "BUILTIN_PLANTS",
+    "AgentSpec",
+    "ControllerSpec",
+    "PlantSpec",
+    "Scenario",
+    "ScenarioError",
+    "apply_variants",
+    "consensus_size",
+    "from_dict",
+    "load",
+    "merge_tables",
+    "to_consensus",
+    "with_overrides",
+]

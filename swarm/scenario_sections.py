@@ -41,20 +41,36 @@ def parse_plants(ctx: TableReader, data: Mapping[str, Any]) -> dict[str, PlantSp
         validate = spec.get("validate", True)
         if not isinstance(validate, bool):
             raise ctx.fail(f"{w}validate", "must be true or false", validate)
-        plant = PlantSpec(name, ctx.string(spec, "fmu", w), model, names("control_inputs"), names("disturbance_inputs"),
-                          names("outputs"), names("initial_parameters"), params, validate)
+        plant = PlantSpec(
+            name,
+            ctx.string(spec, "fmu", w),
+            model,
+            names("control_inputs"),
+            names("disturbance_inputs"),
+            names("outputs"),
+            names("initial_parameters"),
+            params,
+            validate,
+        )
         if model == "wmr" and (len(plant.outputs) != 4 or len(plant.control_inputs) != 2):
-            raise ctx.fail(f"plants.{name}", "model 'wmr' needs 4 outputs (px, py, v, phi in that order) and 2 "
-                           f"control_inputs (ua, uw), has {len(plant.outputs)} and {len(plant.control_inputs)}")
+            raise ctx.fail(
+                f"plants.{name}",
+                "model 'wmr' needs 4 outputs (px, py, v, phi in that order) and 2 "
+                f"control_inputs (ua, uw), has {len(plant.outputs)} and {len(plant.control_inputs)}",
+            )
         if len(plant.initial_parameters) != len(plant.outputs):
-            raise ctx.fail(f"{w}initial_parameters", f"must name one parameter per output ({len(plant.outputs)}), "
-                           f"has {len(plant.initial_parameters)}", list(plant.initial_parameters))
+            raise ctx.fail(
+                f"{w}initial_parameters",
+                f"must name one parameter per output ({len(plant.outputs)}), has {len(plant.initial_parameters)}",
+                list(plant.initial_parameters),
+            )
         plants[name] = plant
     return plants
 
 
-def parse_agent(ctx: TableReader, spec: Any, where: str, agent_id: int, plants: Mapping[str, PlantSpec],
-           default_plant: str) -> AgentSpec:
+def parse_agent(
+    ctx: TableReader, spec: Any, where: str, agent_id: int, plants: Mapping[str, PlantSpec], default_plant: str
+) -> AgentSpec:
     if not isinstance(spec, Mapping):
         raise ctx.fail(where, "must be a table", spec)
     w = where + "."
@@ -73,8 +89,9 @@ def parse_agent(ctx: TableReader, spec: Any, where: str, agent_id: int, plants: 
     return AgentSpec(agent_id, plant, initial, offset, disturbance, inputs)
 
 
-def _signals(ctx: TableReader, spec: Mapping[str, Any], key: str, where: str, names: tuple[str, ...],
-             what: str) -> tuple[Signal, ...]:
+def _signals(
+    ctx: TableReader, spec: Mapping[str, Any], key: str, where: str, names: tuple[str, ...], what: str
+) -> tuple[Signal, ...]:
     """One signal per plant input ``names`` from the list ``spec[key]`` (zero for every input if absent)."""
     raw = spec.get(key, [])
     if not isinstance(raw, list):
@@ -138,12 +155,16 @@ def check_assumption_6(ctx: TableReader, graphs: tuple[Graph, ...]) -> None:
     for n, g in enumerate(graphs):
         missing = g.unreached_followers()
         if missing:
-            raise ctx.fail(f"graphs[{n}]", f"graph {g.name} has no spanning tree rooted at the leader "
-                           f"(Assumption 6): followers {missing} are unreachable from agent 0")
+            raise ctx.fail(
+                f"graphs[{n}]",
+                f"graph {g.name} has no spanning tree rooted at the leader "
+                f"(Assumption 6): followers {missing} are unreachable from agent 0",
+            )
 
 
-def parse_schedule(ctx: TableReader, data: Mapping[str, Any], graphs: tuple[Graph, ...], h: float,
-              duration: float) -> Schedule:
+def parse_schedule(
+    ctx: TableReader, data: Mapping[str, Any], graphs: tuple[Graph, ...], h: float, duration: float
+) -> Schedule:
     spec = ctx.table(data, "schedule", "", required=False) or {"period": duration, "order": [1]}
     names = {g.name: n for n, g in enumerate(graphs)}
 
@@ -165,15 +186,20 @@ def parse_schedule(ctx: TableReader, data: Mapping[str, Any], graphs: tuple[Grap
             for n, p in enumerate(times):
                 if not isinstance(p, list) or len(p) != 2:
                     raise ctx.fail(f"schedule.times[{n}]", "must be [t, graph]", p)
-                pairs.append((ctx.as_number(p[0], f"schedule.times[{n}][0]", non_negative=True),
-                              index(p[1], f"schedule.times[{n}][1]")))
+                pairs.append(
+                    (
+                        ctx.as_number(p[0], f"schedule.times[{n}][0]", non_negative=True),
+                        index(p[1], f"schedule.times[{n}][1]"),
+                    )
+                )
             return schedule_mod.explicit(pairs, h)
         order = spec.get("order", list(range(1, len(graphs) + 1)))
         if not isinstance(order, list):
             raise ctx.fail("schedule.order", "must be a list of graphs", order)
         period = ctx.number(spec, "period", "schedule.", positive=True)
-        return schedule_mod.periodic(period, [index(r, f"schedule.order[{n}]") for n, r in enumerate(order)],
-                                     h, duration)
+        return schedule_mod.periodic(
+            period, [index(r, f"schedule.order[{n}]") for n, r in enumerate(order)], h, duration
+        )
     except ScheduleError as exc:
         raise ctx.fail("schedule", str(exc)) from None
 
@@ -183,8 +209,12 @@ def _link_params(ctx: TableReader, spec: Mapping[str, Any], where: str, base: Li
     if "burst" in spec:
         b = ctx.table(spec, "burst", where)
         bw = f"{where}burst."
-        burst = Burst(ctx.number(b, "p_gb", bw), ctx.number(b, "p_bg", bw),
-                      ctx.number(b, "loss_good", bw, default=0.0), ctx.number(b, "loss_bad", bw, default=1.0))
+        burst = Burst(
+            ctx.number(b, "p_gb", bw),
+            ctx.number(b, "p_bg", bw),
+            ctx.number(b, "loss_good", bw, default=0.0),
+            ctx.number(b, "loss_bad", bw, default=1.0),
+        )
     params = LinkParams(
         delay=ctx.number(spec, "delay", where, default=base.delay),
         jitter=ctx.number(spec, "jitter", where, default=base.jitter),
@@ -198,8 +228,9 @@ def _link_params(ctx: TableReader, spec: Mapping[str, Any], where: str, base: Li
     return params
 
 
-def _links(ctx: TableReader, spec: Mapping[str, Any], where: str, n_agents: int,
-           default: LinkParams) -> dict[tuple[int, int], LinkParams]:
+def _links(
+    ctx: TableReader, spec: Mapping[str, Any], where: str, n_agents: int, default: LinkParams
+) -> dict[tuple[int, int], LinkParams]:
     out = {}
     for n, link in enumerate(spec.get("links", [])):
         w = f"{where}links[{n}]."
@@ -229,16 +260,27 @@ def parse_network(ctx: TableReader, data: Mapping[str, Any], n_agents: int, h: f
         new_default = _link_params(ctx, ch, w, default) if keys else None
         changes.append(NetworkChange(step, new_default, _links(ctx, ch, w, n_agents, new_default or default)))
     changes.sort(key=lambda c: c.step)
-    return NetworkSpec(default, links, ctx.number(spec, "self_delay", "network.", default=0.0, non_negative=True),
-                       tuple(changes))
+    return NetworkSpec(
+        default, links, ctx.number(spec, "self_delay", "network.", default=0.0, non_negative=True), tuple(changes)
+    )
 
 
 RADIO_NUMBERS = {
     # key: (must be > 0, may be 0)
-    "range": (True, False), "hysteresis": (False, True), "update": (True, False), "loss_max": (False, True),
-    "edge": (True, False), "softness": (True, False), "tx_power": (False, False), "pl0": (False, False),
-    "d0": (True, False), "exponent": (True, False), "noise_floor": (False, False), "snr50": (False, False),
-    "snr_width": (True, False), "delay_per_m": (False, True),
+    "range": (True, False),
+    "hysteresis": (False, True),
+    "update": (True, False),
+    "loss_max": (False, True),
+    "edge": (True, False),
+    "softness": (True, False),
+    "tx_power": (False, False),
+    "pl0": (False, False),
+    "d0": (True, False),
+    "exponent": (True, False),
+    "noise_floor": (False, False),
+    "snr50": (False, False),
+    "snr_width": (True, False),
+    "delay_per_m": (False, True),
 }
 
 
@@ -256,8 +298,11 @@ def parse_radio(ctx: TableReader, data: Mapping[str, Any], h: float) -> RadioSpe
     model = ctx.string(spec, "model", w, default="soft-edge")
     if model not in RADIO_MODELS:
         raise ctx.fail(w + "model", f"must be one of {', '.join(RADIO_MODELS)}", model)
-    values = {key: ctx.as_number(spec[key], w + key, positive=pos, non_negative=nonneg)
-              for key, (pos, nonneg) in RADIO_NUMBERS.items() if key in spec}
+    values = {
+        key: ctx.as_number(spec[key], w + key, positive=pos, non_negative=nonneg)
+        for key, (pos, nonneg) in RADIO_NUMBERS.items()
+        if key in spec
+    }
     if not values.get("loss_max", 1.0) <= 1.0:
         raise ctx.fail(w + "loss_max", "must be a probability in [0, 1]", values["loss_max"])
     radio = RadioSpec(model=model, **values)
@@ -266,4 +311,3 @@ def parse_radio(ctx: TableReader, data: Mapping[str, Any], h: float) -> RadioSpe
     except ScheduleError as exc:
         raise ctx.fail(w + "update", str(exc)) from None
     return radio
-

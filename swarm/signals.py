@@ -51,5 +51,4 @@ class Signal:
         return abs(self.bias) + sum(abs(s.amp) for s in self.sines) + step_max
 
 
-
 ZERO = Signal()

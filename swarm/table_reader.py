@@ -17,6 +17,7 @@ from swarm.signals import Signal, Sine
 
 T = TypeVar("T")
 
+
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names file, field and value."""
 
@@ -41,8 +42,15 @@ class TableReader:
             raise self.fail(f"{where}{key}", "must be a table", value)
         return dict(value)
 
-    def number(self, data: Mapping[str, Any], key: str, where: str, default: float | None = None,
-               positive: bool = False, non_negative: bool = False) -> float:
+    def number(
+        self,
+        data: Mapping[str, Any],
+        key: str,
+        where: str,
+        default: float | None = None,
+        positive: bool = False,
+        non_negative: bool = False,
+    ) -> float:
         if key not in data:
             return self.absent(key, where, default)
         return self.as_number(data[key], f"{where}{key}", positive=positive, non_negative=non_negative)
@@ -111,11 +119,15 @@ class TableReader:
             w = f"{where}.sin[{n}]"
             if not isinstance(term, Mapping):
                 raise self.fail(w, "must be a table {amp, omega, phase}", term)
-            sines.append(Sine(self.number(term, "amp", w + "."), self.number(term, "omega", w + "."),
-                              self.number(term, "phase", w + ".", default=0.0)))
+            sines.append(
+                Sine(
+                    self.number(term, "amp", w + "."),
+                    self.number(term, "omega", w + "."),
+                    self.number(term, "phase", w + ".", default=0.0),
+                )
+            )
         steps = []
         for n, pair in enumerate(value.get("steps", [])):
             t, v = self.vector(pair, f"{where}.steps[{n}]", length=2)
             steps.append((t, v))
         return Signal(self.number(value, "bias", where + ".", default=0.0), tuple(sines), tuple(sorted(steps)))
-

@@ -156,9 +156,7 @@ class Trajectory:
             if model == "wmr" and self.x[i].shape[1] != 4:
                 raise TrajectoryError(f"agent {i}: a WMR has 4 outputs (got {self.x[i].shape[1]})")
             if self.offsets[i].shape != (self.nz,):
-                raise TrajectoryError(
-                    f"agent {i}: offset has shape {self.offsets[i].shape}, expected ({self.nz},)"
-                )
+                raise TrajectoryError(f"agent {i}: offset has shape {self.offsets[i].shape}, expected ({self.nz},)")
             for name, arr, width in self._arrays(i):
                 if arr.ndim != 2 or arr.shape[0] != n or (width is not None and arr.shape[1] != width):
                     want = f"({n}, {width if width is not None else 'n'})"

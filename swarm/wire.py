@@ -44,16 +44,29 @@ def file_descriptor_set() -> bytes:
 def link_impairment(src: int, dst: int, p: LinkParams, is_default: bool = False) -> pb.LinkImpairment:
     """The wire form of one link's impairment."""
     b = p.burst
-    return pb.LinkImpairment(src=src, dst=dst, delay=p.delay, jitter=p.jitter, loss=p.loss, burst=b is not None,
-                             p_gb=b.p_gb if b else 0.0, p_bg=b.p_bg if b else 0.0,
-                             loss_good=b.loss_good if b else 0.0, loss_bad=b.loss_bad if b else 0.0,
-                             is_default=is_default)
+    return pb.LinkImpairment(
+        src=src,
+        dst=dst,
+        delay=p.delay,
+        jitter=p.jitter,
+        loss=p.loss,
+        burst=b is not None,
+        p_gb=b.p_gb if b else 0.0,
+        p_bg=b.p_bg if b else 0.0,
+        loss_good=b.loss_good if b else 0.0,
+        loss_bad=b.loss_bad if b else 0.0,
+        is_default=is_default,
+    )
 
 
 def network_update(net: NetworkSpec, n_agents: int, step: int, h: float, sender: int) -> pb.NetworkUpdate:
     """The ``NetworkUpdate`` of every directed link's impairment in ``net`` in force from ``step``."""
-    links = [link_impairment(src, dst, net.params_at(src, dst, step))
-             for dst in range(n_agents) for src in range(n_agents) if src != dst]
+    links = [
+        link_impairment(src, dst, net.params_at(src, dst, step))
+        for dst in range(n_agents)
+        for src in range(n_agents)
+        if src != dst
+    ]
     return pb.NetworkUpdate(sender=sender, step=step, time=step * h, links=links, self_delay=net.self_delay)
 
 
@@ -81,13 +94,16 @@ def state_rows(msg: pb.StateSample) -> Iterator[tuple[int, Sequence[float], Sequ
         return
     x, z = list(msg.x), list(msg.z)
     for n in range(count):
-        yield k0 + n, x[n * nx:(n + 1) * nx], z[n * nz:(n + 1) * nz]
+        yield k0 + n, x[n * nx : (n + 1) * nx], z[n * nz : (n + 1) * nz]
 
 
 def split_states(msg: pb.StateSample) -> list[pb.StateSample]:
     """One single-step ``StateSample`` per step of ``msg`` (the same message when it holds one)."""
     if state_count(msg) == 1:
         return [msg]
-    return [pb.StateSample(sender=msg.sender, step=k, time=msg.time + (k - msg.step) * msg.h, x=x, z=z,
-                           wall_time=msg.wall_time) for k, x, z in state_rows(msg)]
-
+    return [
+        pb.StateSample(
+            sender=msg.sender, step=k, time=msg.time + (k - msg.step) * msg.h, x=x, z=z, wall_time=msg.wall_time
+        )
+        for k, x, z in state_rows(msg)
+    ]

@@ -39,16 +39,22 @@ def main() -> int:
                 return  # one of ours, delivered back to us
             real = pb.StateSample()
             real.ParseFromString(sample.payload.to_bytes())
-            fake = pb.StateSample(sender=2, step=real.step + 1, time=real.time, x=real.x,
-                                  z=[1000.0 if i % 2 else -1000.0 for i in range(len(real.z))])
+            fake = pb.StateSample(
+                sender=2,
+                step=real.step + 1,
+                time=real.time,
+                x=real.x,
+                z=[1000.0 if i % 2 else -1000.0 for i in range(len(real.z))],
+            )
             s.put(keys.state(run, 2), fake.SerializeToString(), congestion_control=block)
 
         s.declare_subscriber(keys.state(run, 2), forge)
         forged = {
             keys.ctl(run, "stop"): pb.Stop(sender=orch, reason="forged stop", error=False),
             keys.ctl(run, "grant"): pb.Grant(sender=orch, until_step=10**9),
-            keys.ctl(run, "topology"): pb.Topology(sender=orch, epoch=99, step=1, hold_step=0,
-                                                   edges=[pb.Edge(dst=i, src=0, weight=1.0) for i in (1, 2, 3)]),
+            keys.ctl(run, "topology"): pb.Topology(
+                sender=orch, epoch=99, step=1, hold_step=0, edges=[pb.Edge(dst=i, src=0, weight=1.0) for i in (1, 2, 3)]
+            ),
             keys.state(run, 3): pb.StateSample(sender=3, step=1, z=[1000.0] * 4),
         }
         end = time.monotonic() + seconds

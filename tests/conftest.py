@@ -26,13 +26,24 @@ REPO = Path(__file__).resolve().parent.parent
 
 def up(*args: str, timeout: float = 240.0, **popen: Any) -> subprocess.CompletedProcess[str]:
     """``python -m orchestrator up ARGS`` to completion (``popen``: more of :func:`subprocess.run`)."""
-    return subprocess.run([sys.executable, "-m", "orchestrator", "up", *args], cwd=REPO, text=True,
-                          capture_output=True, timeout=timeout, **popen)
+    return subprocess.run(
+        [sys.executable, "-m", "orchestrator", "up", *args],
+        cwd=REPO,
+        text=True,
+        capture_output=True,
+        timeout=timeout,
+        **popen,
+    )
 
 
 def up_background(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "orchestrator", "up", *args], cwd=REPO, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    return subprocess.Popen(
+        [sys.executable, "-m", "orchestrator", "up", *args],
+        cwd=REPO,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
 
 
 def pgrep(pattern: str) -> list[int]:
@@ -107,15 +118,15 @@ def kill_run(run: str) -> None:
             os.kill(pid, signal.SIGKILL)
 
 
-def rk4(f: Callable[[Sequence[float], float], Sequence[float]], x: Sequence[float], t: float,
-        h: float) -> tuple[float, ...]:
+def rk4(
+    f: Callable[[Sequence[float], float], Sequence[float]], x: Sequence[float], t: float, h: float
+) -> tuple[float, ...]:
     """One classical RK4 step of ``x' = f(x, t)``: the tests' own, written apart from the FMU's C."""
     k1 = f(x, t)
     k2 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k1, strict=True)), t + 0.5 * h)
     k3 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k2, strict=True)), t + 0.5 * h)
     k4 = f(tuple(a + h * b for a, b in zip(x, k3, strict=True)), t + h)
-    return tuple(a + h / 6.0 * (b + 2 * c + 2 * d + e)
-                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True))
+    return tuple(a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True))
 
 
 def changed_table(table: dict[str, Any], **changes: Any) -> dict[str, Any]:
@@ -170,18 +181,50 @@ def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
     from orchestrator.run.router import free_port
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "orchestrator", "router", "--listen", endpoint], cwd=REPO,
-                              stdout=subprocess.PIPE, text=True)
+    router = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator", "router", "--listen", endpoint],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     live = None
     rrd = out / "live.rrd"
     try:
         assert router.stdout is not None and router.stdout.readline().startswith("ready")
-        live = subprocess.Popen([sys.executable, "-m", "orchestrator.view.live_view", "--run", run, "--connect",
-                                 endpoint, "--scenario", str(scenario), "--save", str(rrd)], cwd=REPO, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        live = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "orchestrator.view.live_view",
+                "--run",
+                run,
+                "--connect",
+                endpoint,
+                "--scenario",
+                str(scenario),
+                "--save",
+                str(rrd),
+            ],
+            cwd=REPO,
+            text=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
         assert live.stdout is not None and live.stdout.readline().startswith("ready")
-        done = up("--scenario", str(scenario), "--connect", endpoint, "--run", run, "--out", str(out / "run"),
-                  "--no-figures", "--insecure", *up_args, timeout=180)
+        done = up(
+            "--scenario",
+            str(scenario),
+            "--connect",
+            endpoint,
+            "--run",
+            run,
+            "--out",
+            str(out / "run"),
+            "--no-figures",
+            "--insecure",
+            *up_args,
+            timeout=180,
+        )
         assert done.returncode == 0, done.stdout + done.stderr
         rest, _ = live.communicate(timeout=30)
         assert live.returncode == 0 and "stopped (finished)" in rest

@@ -24,12 +24,9 @@ PAPER = {
     "run": {"name": "paper", "h": 0.001, "duration": 10.0},
     "leader": {"plant": "wmr", "initial": [6.0, 1.0, 1.0, 0.5 * PI]},
     "followers": [
-        {"initial": [5.1, 2.5, 1.25, 0.5 * PI],
-         "disturbance": _sines((0.2, 5), (0.2, 5), (0.6, 1), (0.8, 5))},
-        {"initial": [5.0, 2.5, 0.85, 0.15 * PI],
-         "disturbance": _sines((0.18, 5), (0.18, 5), (0.5, 2), (0.7, 6))},
-        {"initial": [4.9, 2.5, 1.15, 0.3 * PI],
-         "disturbance": _sines((0.22, 5), (0.22, 5), (0.7, 1.5), (0.9, 4))},
+        {"initial": [5.1, 2.5, 1.25, 0.5 * PI], "disturbance": _sines((0.2, 5), (0.2, 5), (0.6, 1), (0.8, 5))},
+        {"initial": [5.0, 2.5, 0.85, 0.15 * PI], "disturbance": _sines((0.18, 5), (0.18, 5), (0.5, 2), (0.7, 6))},
+        {"initial": [4.9, 2.5, 1.15, 0.3 * PI], "disturbance": _sines((0.22, 5), (0.22, 5), (0.7, 1.5), (0.9, 4))},
     ],
     "graphs": [
         {"name": "G1", "L1": [[3, -1, -1], [-1, 2, -1], [-1, -1, 2]], "L2": [-1, 0, 0]},
@@ -38,8 +35,14 @@ PAPER = {
         {"name": "G4", "L1": [[2, -1, 0], [-1, 2, -1], [0, -1, 1]], "L2": [-1, 0, 0]},
     ],
     "schedule": {"period": 0.8, "order": ["G1", "G2", "G3", "G4"]},
-    "controller": {"kind": "smc", "alpha": 2.0, "beta": 0.5, "eta": [8.0, 8.0],
-                   "C": [[10.0, 0.0, 1.0, 0.0], [0.0, 8.0, 0.0, 1.0]], "delta": 0.02},
+    "controller": {
+        "kind": "smc",
+        "alpha": 2.0,
+        "beta": 0.5,
+        "eta": [8.0, 8.0],
+        "C": [[10.0, 0.0, 1.0, 0.0], [0.0, 8.0, 0.0, 1.0]],
+        "delta": 0.02,
+    },
 }
 
 
@@ -88,12 +91,13 @@ def test_graph_findings_on_a_directed_graph_and_a_graph_without_spanning_tree():
 def test_gain_bound_at_the_initial_states_by_hand():
     found = by_name(conditions.check(paper()))
     # follower 1 in G1: neighbours leader (a=1), followers 2 and 3 (a=1 each), l_11 = 3
-    z = [np.array([6.0, 1.0, 0.0, 1.0]),
-         np.array([5.1, 2.5, 1.25 * math.cos(PI / 2), 1.25]),
-         np.array([5.0, 2.5, 0.85 * math.cos(0.15 * PI), 0.85 * math.sin(0.15 * PI)]),
-         np.array([4.9, 2.5, 1.15 * math.cos(0.3 * PI), 1.15 * math.sin(0.3 * PI)])]
-    dbar = [0.0, math.hypot(0.2, 0.2, 0.6, 0.8), math.hypot(0.18, 0.18, 0.5, 0.7),
-            math.hypot(0.22, 0.22, 0.7, 0.9)]
+    z = [
+        np.array([6.0, 1.0, 0.0, 1.0]),
+        np.array([5.1, 2.5, 1.25 * math.cos(PI / 2), 1.25]),
+        np.array([5.0, 2.5, 0.85 * math.cos(0.15 * PI), 0.85 * math.sin(0.15 * PI)]),
+        np.array([4.9, 2.5, 1.15 * math.cos(0.3 * PI), 1.15 * math.sin(0.3 * PI)]),
+    ]
+    dbar = [0.0, math.hypot(0.2, 0.2, 0.6, 0.8), math.hypot(0.18, 0.18, 0.5, 0.7), math.hypot(0.22, 0.22, 0.7, 0.9)]
     mu_i = 1.0 * (1.0 * np.linalg.norm(z[0]) + 0.0)  # lambda0_bar = 1, lambda0 = 0 (defaults)
     mu_p = 3 * dbar[1] + dbar[2] + dbar[3]
     mu_bar = 1.0 * (3 * np.linalg.norm(z[1]) + np.linalg.norm(z[2]) + np.linalg.norm(z[3]))

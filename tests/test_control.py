@@ -31,10 +31,8 @@ LAPLACIANS = [
     ([[1, 0, 0], [0, 1, -1], [0, -1, 2]], [-1, 0, -1]),
     ([[2, -1, 0], [-1, 2, -1], [0, -1, 1]], [-1, 0, 0]),
 ]
-GRAPHS = [from_laplacian_blocks(f"G{k + 1}", np.array(l1), np.array(l2))
-          for k, (l1, l2) in enumerate(LAPLACIANS)]
-X0 = [(6.0, 1.0, 1.0, 0.5 * PI), (5.1, 2.5, 1.25, 0.5 * PI), (5.0, 2.5, 0.85, 0.15 * PI),
-      (4.9, 2.5, 1.15, 0.3 * PI)]
+GRAPHS = [from_laplacian_blocks(f"G{k + 1}", np.array(l1), np.array(l2)) for k, (l1, l2) in enumerate(LAPLACIANS)]
+X0 = [(6.0, 1.0, 1.0, 0.5 * PI), (5.1, 2.5, 1.25, 0.5 * PI), (5.0, 2.5, 0.85, 0.15 * PI), (4.9, 2.5, 1.15, 0.3 * PI)]
 DIST = {  # (amplitude, omega) per component, section 6
     1: ((0.2, 5.0), (0.2, 5.0), (0.6, 1.0), (0.8, 5.0)),
     2: ((0.18, 5.0), (0.18, 5.0), (0.5, 2.0), (0.7, 6.0)),
@@ -52,8 +50,9 @@ def disturbance(i: int, t: float) -> tuple[float, ...]:
     return tuple(a * math.sin(w * t) for a, w in DIST[i])
 
 
-def simulate(kind: str, params: dict, follower_plant: str = "wmr", duration: float = 10.0,
-             offsets=None, leader_inputs=(0.0, 0.0)):
+def simulate(
+    kind: str, params: dict, follower_plant: str = "wmr", duration: float = 10.0, offsets=None, leader_inputs=(0.0, 0.0)
+):
     """Section 6: a WMR leader (inputs uF_d, omega_d) and 3 followers; returns t and e_i = z_i - z_0 - p_i."""
     offsets = offsets or [(0.0,) * 4] * 4
     model = "wmr" if follower_plant == "wmr" else "integrator"
@@ -81,12 +80,15 @@ def simulate(kind: str, params: dict, follower_plant: str = "wmr", duration: flo
         for i in range(4):
             u = us[i]
             if i == 0 or follower_plant == "wmr":
+
                 def f(x, tt, u=u, i=i):
                     return wmr.derivative(x, u, disturbance(i, tt))  # eq. (29)
             else:
+
                 def f(x, tt, u=u, i=i):
                     d = disturbance(i, tt)
                     return (x[2] + d[0], x[3] + d[1], u[0] + d[2], u[1] + d[3])  # p' = v + d, v' = u + d
+
             xs[i] = rk4(f, xs[i], t, H)
     return ts, errs, outs
 
@@ -122,8 +124,7 @@ def test_eq30_gives_the_commanded_z_acceleration():
     rng = random.Random(2)
     eps = 1e-6
     for _ in range(100):
-        x = (rng.uniform(-5, 5), rng.uniform(-5, 5), rng.choice([-1, 1]) * rng.uniform(0.1, 3),
-             rng.uniform(-PI, PI))
+        x = (rng.uniform(-5, 5), rng.uniform(-5, 5), rng.choice([-1, 1]) * rng.uniform(0.1, 3), rng.uniform(-PI, PI))
         v = (rng.uniform(-20, 20), rng.uniform(-20, 20))
         u = wmr.u_from_v(x, v)
         xdot = wmr.derivative(x, u)
@@ -158,8 +159,7 @@ def test_leader_v0_is_the_z_acceleration_of_the_leader():
 
 def _example():
     """Follower 1 with the leader (a_10 = 1) and follower 2 (a_12 = 2), formation offsets."""
-    me = SelfState(1, x=(1.0, 2.0, 0.5, 0.0), z=(1.0, 2.0, 0.5, 0.0), offset=(0.5, -1.0, 0.0, 0.0),
-                   d_bound=0.3)
+    me = SelfState(1, x=(1.0, 2.0, 0.5, 0.0), z=(1.0, 2.0, 0.5, 0.0), offset=(0.5, -1.0, 0.0, 0.0), d_bound=0.3)
     leader = Neighbour(0, 1.0, (0.0, 1.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0), 0.0, True)
     other = Neighbour(2, 2.0, (2.0, 4.0, 0.2, 0.1), (1.0, 1.0, 0.0, 0.0), 0.5, False)
     return me, [leader, other]
@@ -224,7 +224,8 @@ def test_online_gain_by_hand():
     single = CONTROLLERS["smc"]({"C": [[1.0, 0.0], [0.0, 1.0]], "gain": {"mode": "online"}}, "integrator")
     me2 = SelfState(1, (1.0, 1.0), (1.0, 1.0), (0.0, 0.0), 0.4)
     assert single.gain_terms(me2, [Neighbour(2, 1.5, (0.0, 0.0), (0.0, 0.0), 0.1)]) == pytest.approx(
-        (0.0, 1.5 * 0.4 + 1.5 * 0.1, 0.0))
+        (0.0, 1.5 * 0.4 + 1.5 * 0.1, 0.0)
+    )
 
 
 def test_general_eta_matrix():
@@ -238,8 +239,13 @@ def test_general_eta_matrix():
 
 def test_controllers_are_deterministic_and_return_plain_floats():
     me, nbs = _example()
-    for kind, model in (("smc", "wmr"), ("smc-sat", "wmr"), ("pt30", "wmr"), ("pt30", "integrator"),
-                        ("linear", "integrator")):
+    for kind, model in (
+        ("smc", "wmr"),
+        ("smc-sat", "wmr"),
+        ("pt30", "wmr"),
+        ("pt30", "integrator"),
+        ("linear", "integrator"),
+    ):
         ctrl = CONTROLLERS[kind]({}, model)
         a, b = ctrl(0.3, me, nbs), ctrl(0.3, me, nbs)
         assert a == b
@@ -258,32 +264,35 @@ def test_registry():
 # --- validation ---------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("kind", "params", "name"), [
-    ("smc", {"alpha": -1.0}, "controller.alpha"),
-    ("smc", {"beta": 0}, "controller.beta"),
-    ("smc", {"beta": "big"}, "controller.beta"),
-    ("smc", {"eta": [8.0, -1.0]}, "controller.eta"),
-    ("smc", {"eta": [8.0]}, "controller.eta"),
-    ("smc", {"eta": [[1.0, 0.0], [0.0, -2.0]]}, "controller.eta"),
-    ("smc", {"C": [[1.0, 0.0, 1.0, 0.0], [2.0, 0.0, 2.0, 0.0]]}, "controller.C"),
-    ("smc", {"C": [[1.0, 0.0], [2.0]]}, "controller.C"),
-    ("smc", {"C": [[1.0, float("nan"), 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]]}, "controller.C[0][1]"),
-    ("smc", {"gain": {"mode": "constant", "k": [1.0, 2.0, 3.0]}}, "controller.gain.k"),
-    ("smc", {"gain": {"mode": "constant", "k": [1.0, 0.0]}}, "controller.gain.k[1]"),
-    ("smc", {"gain": {"mode": "adaptive"}}, "controller.gain.mode"),
-    ("smc", {"gain": {"mode": "online", "mu00": 1.0}}, "controller.gain.mu00"),
-    ("smc", {"gain": {"mode": "online", "k": [1.0, 1.0]}}, "controller.gain.k"),
-    ("smc", {"gain": {"mode": "online", "mu0": 0.0}}, "controller.gain.mu0"),
-    ("smc", {"gain": 3.0}, "controller.gain"),
-    ("smc", {"alpah": 2.0}, "controller.alpah"),
-    ("smc-sat", {"phi": 0.0}, "controller.phi"),
-    ("smc", {"v_min": 0.0}, "controller.v_min"),
-    ("smc", {"delta": -0.1}, "controller.delta"),
-    ("pt30", {"T": 0.0}, "controller.T"),
-    ("pt30", {"Kpp": 1.0}, "controller.Kpp"),
-    ("linear", {"gain": "x"}, "controller.gain"),
-    ("linear", {"gian": 1.0}, "controller.gian"),
-])
+@pytest.mark.parametrize(
+    ("kind", "params", "name"),
+    [
+        ("smc", {"alpha": -1.0}, "controller.alpha"),
+        ("smc", {"beta": 0}, "controller.beta"),
+        ("smc", {"beta": "big"}, "controller.beta"),
+        ("smc", {"eta": [8.0, -1.0]}, "controller.eta"),
+        ("smc", {"eta": [8.0]}, "controller.eta"),
+        ("smc", {"eta": [[1.0, 0.0], [0.0, -2.0]]}, "controller.eta"),
+        ("smc", {"C": [[1.0, 0.0, 1.0, 0.0], [2.0, 0.0, 2.0, 0.0]]}, "controller.C"),
+        ("smc", {"C": [[1.0, 0.0], [2.0]]}, "controller.C"),
+        ("smc", {"C": [[1.0, float("nan"), 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]]}, "controller.C[0][1]"),
+        ("smc", {"gain": {"mode": "constant", "k": [1.0, 2.0, 3.0]}}, "controller.gain.k"),
+        ("smc", {"gain": {"mode": "constant", "k": [1.0, 0.0]}}, "controller.gain.k[1]"),
+        ("smc", {"gain": {"mode": "adaptive"}}, "controller.gain.mode"),
+        ("smc", {"gain": {"mode": "online", "mu00": 1.0}}, "controller.gain.mu00"),
+        ("smc", {"gain": {"mode": "online", "k": [1.0, 1.0]}}, "controller.gain.k"),
+        ("smc", {"gain": {"mode": "online", "mu0": 0.0}}, "controller.gain.mu0"),
+        ("smc", {"gain": 3.0}, "controller.gain"),
+        ("smc", {"alpah": 2.0}, "controller.alpah"),
+        ("smc-sat", {"phi": 0.0}, "controller.phi"),
+        ("smc", {"v_min": 0.0}, "controller.v_min"),
+        ("smc", {"delta": -0.1}, "controller.delta"),
+        ("pt30", {"T": 0.0}, "controller.T"),
+        ("pt30", {"Kpp": 1.0}, "controller.Kpp"),
+        ("linear", {"gain": "x"}, "controller.gain"),
+        ("linear", {"gian": 1.0}, "controller.gian"),
+    ],
+)
 def test_validate_names_the_parameter(kind, params, name):
     with pytest.raises(ValueError) as exc:
         CONTROLLERS[kind].validate(params)

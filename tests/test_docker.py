@@ -47,6 +47,7 @@ def _load(name: str):
 
 # ---- without Docker ---------------------------------------------------------------------------------
 
+
 def _services(text: str) -> dict[str, dict]:
     return yaml.safe_load(text)["services"]
 
@@ -55,7 +56,8 @@ def test_checked_in_compose_file_is_the_generators_output():
     assert (REPO / "docker" / "compose.yaml").read_text() == paper_compose(), (
         "docker/compose.yaml is stale: regenerate it with "
         "python -c 'from orchestrator.containers.compose import paper_compose; print(paper_compose(), end=\"\")' "
-        "> docker/compose.yaml")
+        "> docker/compose.yaml"
+    )
 
 
 def test_generate_has_one_service_per_role_and_agent():
@@ -64,18 +66,32 @@ def test_generate_has_one_service_per_role_and_agent():
     assert compose.services(text) == ["router", "orchestrator", *agents]  # the router records
     svc = _services(text)
     router = svc["router"]["command"]
-    assert router[router.index("--record"):][:4] == ["--record", "/data/run.mcap", "--scenario", SCENARIO_IN]
+    assert router[router.index("--record") :][:4] == ["--record", "/data/run.mcap", "--scenario", SCENARIO_IN]
     assert svc["router"]["volumes"] == ["./s.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-./out}:/data"]
     assert all(svc[a]["depends_on"] == ["router"] for a in agents)
     assert all(svc[a]["cap_add"] == ["NET_ADMIN", "SYS_NICE"] for a in agents)
     assert [svc[a]["environment"]["NETEM_DELAY"] for a in agents] == [
-        "${NETEM_DELAY:-}", "${NETEM_DELAY:-}", "${NETEM_DELAY:-20ms}", "${NETEM_DELAY:-}", "${NETEM_DELAY:-20ms}",
-        "${NETEM_DELAY:-}"]  # agents 2 and 4 only
+        "${NETEM_DELAY:-}",
+        "${NETEM_DELAY:-}",
+        "${NETEM_DELAY:-20ms}",
+        "${NETEM_DELAY:-}",
+        "${NETEM_DELAY:-20ms}",
+        "${NETEM_DELAY:-}",
+    ]  # agents 2 and 4 only
     command = svc["orchestrator"]["command"]
-    assert command[command.index("--join"):][:4] == ["--join", "--no-record", "--record", "/data/run.mcap"]
+    assert command[command.index("--join") :][:4] == ["--join", "--no-record", "--record", "/data/run.mcap"]
     assert svc["orchestrator"]["volumes"] == ["./s.toml:/scenario/scenario.toml:ro", "${SWARM_OUT:-./out}:/data"]
-    plain = generate("./s.toml", 1, run_id="r1", image="img", out_dir="/abs/out", netem=None, variables=False,
-                     publish_router="127.0.0.1:7447", recorder="process")
+    plain = generate(
+        "./s.toml",
+        1,
+        run_id="r1",
+        image="img",
+        out_dir="/abs/out",
+        netem=None,
+        variables=False,
+        publish_router="127.0.0.1:7447",
+        recorder="process",
+    )
     svc = _services(plain)
     assert compose.services(plain) == ["router", "orchestrator", "recorder", "leader", "follower-1"]
     assert "${" not in plain and "NETEM" not in plain and svc["leader"]["image"] == "img"
@@ -90,13 +106,16 @@ def test_yaml_scalars_are_quoted_safely():
     assert "  c: [1, two, '15', '${X:-1%}']\n" in text and "&" not in text  # flow lists, no anchors
 
 
-@pytest.mark.parametrize(("netem", "message"), [
-    ({"delay": "20 parsecs"}, "netem.delay: '20 parsecs' is not a netem time"),
-    ({"jitter": "5ms"}, "netem.jitter: netem needs a delay"),
-    ({"loss": "120%"}, "netem.loss: '120%' is not a percentage"),
-    ({"delay": "1ms", "rate": "1mbit"}, "unknown keys ['rate']"),
-    ({"delay": "1ms", "agents": ["one"]}, "netem.agents: must be a list of agent ids"),
-])
+@pytest.mark.parametrize(
+    ("netem", "message"),
+    [
+        ({"delay": "20 parsecs"}, "netem.delay: '20 parsecs' is not a netem time"),
+        ({"jitter": "5ms"}, "netem.jitter: netem needs a delay"),
+        ({"loss": "120%"}, "netem.loss: '120%' is not a percentage"),
+        ({"delay": "1ms", "rate": "1mbit"}, "unknown keys ['rate']"),
+        ({"delay": "1ms", "agents": ["one"]}, "netem.agents: must be a list of agent ids"),
+    ],
+)
 def test_generate_rejects_bad_netem(netem, message):
     with pytest.raises(ComposeError, match=message.replace("[", r"\[").replace("]", r"\]")):
         generate("./s.toml", 3, netem=netem)
@@ -113,15 +132,35 @@ def test_generate_rejects_bad_run_and_size():
 
 def test_cli_writes_the_compose_file_its_scenario_and_the_data_folder(tmp_path, capsys):
     out = tmp_path / "ring" / "compose.yaml"
-    code = compose.main(["--agents", "5", "--topology", "ring", "--duration", "2", "--run", "ring5",
-                         "--netem-delay", "10ms", "--netem-loss", "1", "--out", str(out)])
+    code = compose.main(
+        [
+            "--agents",
+            "5",
+            "--topology",
+            "ring",
+            "--duration",
+            "2",
+            "--run",
+            "ring5",
+            "--netem-delay",
+            "10ms",
+            "--netem-loss",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     svc = _services(out.read_text())
     assert len([s for s in svc if s.startswith("follower-")]) == 5
-    assert svc["router"]["volumes"][:2] == ["./compose.scenario.toml:/scenario/scenario.toml:ro",
-                                          "${SWARM_OUT:-./runs/ring5}:/data"]
+    assert svc["router"]["volumes"][:2] == [
+        "./compose.scenario.toml:/scenario/scenario.toml:ro",
+        "${SWARM_OUT:-./runs/ring5}:/data",
+    ]
     assert [s for s, v in svc.items() if v.get("environment", {}).get("NETEM_LOSS") == "${NETEM_LOSS:-1%}"] == [
-        "leader", *(f"follower-{i}" for i in range(1, 6))]
+        "leader",
+        *(f"follower-{i}" for i in range(1, 6)),
+    ]
     assert (tmp_path / "ring" / "runs" / "ring5").is_dir()
     from swarm.scenario import load
 
@@ -143,7 +182,8 @@ def test_cli_makes_one_credentials_folder_per_container_and_mounts_it_read_only(
         assert f"{role}.key" in files and not [f for f in files if f.endswith(".key") and f != f"{role}.key"]
         assert all((secrets / role / f).stat().st_mode & 0o777 == 0o600 for f in files)
     assert sorted(p.name for p in (secrets / "router").iterdir()) == sorted(
-        ["access_control.json", "ca.pem", "passwords", "router.json", "router.key", "router.pem", "salt"])
+        ["access_control.json", "ca.pem", "passwords", "router.json", "router.key", "router.pem", "salt"]
+    )
     assert "tcp/" not in text and "tls/router:7447" in svc["leader"]["command"] and "--insecure" not in text
     assert "${SWARM_RUN" not in text  # the access rules name the run
     plain = tmp_path / "plain" / "compose.yaml"
@@ -154,21 +194,29 @@ def test_cli_makes_one_credentials_folder_per_container_and_mounts_it_read_only(
 
 def test_cli_reads_the_scenarios_docker_netem_table_and_flags_win(tmp_path):
     scenario = tmp_path / "s.toml"
-    scenario.write_text((REPO / "scenarios" / "paper.toml").read_text()
-                        + '\n[docker.netem]\ndelay = "30ms"\njitter = "3ms"\nagents = [1]\n')
+    scenario.write_text(
+        (REPO / "scenarios" / "paper.toml").read_text()
+        + '\n[docker.netem]\ndelay = "30ms"\njitter = "3ms"\nagents = [1]\n'
+    )
     out = tmp_path / "c.yaml"
     assert compose.main(["--scenario", str(scenario), "--netem-jitter", "1ms", "--out", str(out)]) == 0
-    impaired = {s: (v["environment"]["NETEM_DELAY"], v["environment"]["NETEM_JITTER"])
-                for s, v in _services(out.read_text()).items() if "NETEM_DELAY" in v.get("environment", {})}
-    assert impaired == {"leader": ("${NETEM_DELAY:-}", "${NETEM_JITTER:-}"),
-                        "follower-1": ("${NETEM_DELAY:-30ms}", "${NETEM_JITTER:-1ms}"),
-                        **{f"follower-{i}": ("${NETEM_DELAY:-}", "${NETEM_JITTER:-}") for i in (2, 3)}}
+    impaired = {
+        s: (v["environment"]["NETEM_DELAY"], v["environment"]["NETEM_JITTER"])
+        for s, v in _services(out.read_text()).items()
+        if "NETEM_DELAY" in v.get("environment", {})
+    }
+    assert impaired == {
+        "leader": ("${NETEM_DELAY:-}", "${NETEM_JITTER:-}"),
+        "follower-1": ("${NETEM_DELAY:-30ms}", "${NETEM_JITTER:-1ms}"),
+        **{f"follower-{i}": ("${NETEM_DELAY:-}", "${NETEM_JITTER:-}") for i in (2, 3)},
+    }
 
 
 def test_cli_bad_input_is_one_clear_line(tmp_path, capsys):
     assert compose.main(["--netem-jitter", "5ms", "--out", str(tmp_path / "c.yaml")]) == 2
     assert capsys.readouterr().err.strip() == (
-        "error: --netem-jitter: netem needs a delay with a jitter (e.g. delay 20ms jitter 5ms)")
+        "error: --netem-jitter: netem needs a delay with a jitter (e.g. delay 20ms jitter 5ms)"
+    )
     assert compose.main(["--out", str(tmp_path / "c.txt")]) == 2
     assert "ends in .yaml" in capsys.readouterr().err
     assert not (tmp_path / "c.yaml").exists()
@@ -190,11 +238,18 @@ def test_netem_nfqueue_parses_netem_units():
 def _entrypoint(grace: str, code: str) -> int:
     """Exit status of docker/entrypoint.sh running ``python -c code`` on this host (no impairment, no
     barrier, no user switch) with SWARM_TERM_GRACE=grace."""
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith(("NETEM_", "SWARM_WAIT", "SWARM_ROUTER", "SWARM_CREDENTIALS", "SWARM_NICE"))}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if not k.startswith(("NETEM_", "SWARM_WAIT", "SWARM_ROUTER", "SWARM_CREDENTIALS", "SWARM_NICE"))
+    }
     env.update(SWARM_RUN_AS="root", SWARM_TERM_GRACE=grace)
-    return subprocess.run(["bash", str(REPO / "docker" / "entrypoint.sh"), sys.executable, "-c", code],
-                          env=env, capture_output=True, timeout=60).returncode
+    return subprocess.run(
+        ["bash", str(REPO / "docker" / "entrypoint.sh"), sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        timeout=60,
+    ).returncode
 
 
 def test_entrypoint_keeps_the_commands_status_when_a_stop_signal_lands_as_it_ends():
@@ -208,6 +263,7 @@ def test_entrypoint_keeps_the_commands_status_when_a_stop_signal_lands_as_it_end
 
 
 # ---- with Docker ------------------------------------------------------------------------------------
+
 
 def _run(cmd: list[str], timeout: float, **kw) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, **kw)
@@ -247,9 +303,19 @@ def docker_image() -> str:
     built = _run([*build, "."], 1500, cwd=REPO)
     assert built.returncode == 0, f"docker build failed:\n{built.stdout[-3000:]}\n{built.stderr[-3000:]}"
     _say(f"image {IMAGE} built in {time.monotonic() - t1:.0f} s (base {base or 'swarm-base:offline'})")
-    smoke = _run(["docker", "run", "--rm", IMAGE, "python", "-c",
-                  "import zenoh, fmpy, plant_fmu, orchestrator, agents; "
-                  "from plant_fmu import resolve_fmu; print(resolve_fmu('builtin:wmr'))"], 120)
+    smoke = _run(
+        [
+            "docker",
+            "run",
+            "--rm",
+            IMAGE,
+            "python",
+            "-c",
+            "import zenoh, fmpy, plant_fmu, orchestrator, agents; "
+            "from plant_fmu import resolve_fmu; print(resolve_fmu('builtin:wmr'))",
+        ],
+        120,
+    )
     assert smoke.returncode == 0, smoke.stderr
     return IMAGE
 
@@ -262,8 +328,23 @@ class ComposeRun:
         self.project = f"swarmtest{os.getpid()}"
         self.file = folder / "compose.yaml"
         self.data = folder / "runs" / "paper"
-        assert compose.main(["--h", str(H), "--duration", str(DURATION), "--run", "paper", "--image", image,
-                             "--out", str(self.file)]) == 0
+        assert (
+            compose.main(
+                [
+                    "--h",
+                    str(H),
+                    "--duration",
+                    str(DURATION),
+                    "--run",
+                    "paper",
+                    "--image",
+                    image,
+                    "--out",
+                    str(self.file),
+                ]
+            )
+            == 0
+        )
         self.tool = [*(compose.compose_command() or []), "-p", self.project, "-f", str(self.file)]
         self.baseline: dict[int, float] | None = None
 
@@ -272,8 +353,7 @@ class ComposeRun:
             if stale.is_file():
                 stale.unlink()
         t0 = time.monotonic()
-        done = _run([*self.tool, "up", "--exit-code-from", "orchestrator"], 300,
-                    env={**os.environ, **(env or {})})
+        done = _run([*self.tool, "up", "--exit-code-from", "orchestrator"], 300, env={**os.environ, **(env or {})})
         return done, time.monotonic() - t0
 
     def exit_codes(self) -> dict[str, int]:
@@ -288,8 +368,12 @@ class ComposeRun:
     def down(self) -> None:
         _run([*self.tool, "down", "-v", "--remove-orphans", "-t", "5"], 120)
         label = f"label=com.docker.compose.project={self.project}"
-        left = [_run(["docker", kind, "ls", "-q", *(["-a"] if kind == "container" else []), "--filter", label],
-                     60).stdout.split() for kind in ("container", "network", "volume")]
+        left = [
+            _run(
+                ["docker", kind, "ls", "-q", *(["-a"] if kind == "container" else []), "--filter", label], 60
+            ).stdout.split()
+            for kind in ("container", "network", "volume")
+        ]
         assert left == [[], [], []], f"compose left behind (containers, networks, volumes): {left}"
 
 
@@ -314,7 +398,8 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
     services = ["router", "orchestrator", "leader", "follower-1", "follower-2", "follower-3"]
     failed = [s for s in services if codes.get(s) != 0]
     assert not failed, f"exit codes {codes}; the logs of {failed}:\n" + "\n".join(
-        f"--- {s}:\n{run.logs(s)[-3000:]}" for s in failed)
+        f"--- {s}:\n{run.logs(s)[-3000:]}" for s in failed
+    )
     mcap = run.data / "run.mcap"
     assert recording.is_finished(mcap)
     latencies = _latencies_ms(mcap)  # per message (the leader sends lookahead batches)
@@ -344,9 +429,11 @@ def compose_run(docker_image, tmp_path_factory):
 def test_paper_swarm_runs_in_containers_and_is_recorded(compose_run):
     done, wall = compose_run.up()
     medians = _check_run(compose_run, done)
-    _say(f"compose run ({DURATION:g} s lockstep, h = {H:g} s): {wall:.1f} s wall; "
-         f"latency per agent (10th percentile / median) "
-         f"{', '.join(f'{a}: {p:.2f} / {m:.2f} ms' for a, (p, m) in medians.items())}")
+    _say(
+        f"compose run ({DURATION:g} s lockstep, h = {H:g} s): {wall:.1f} s wall; "
+        f"latency per agent (10th percentile / median) "
+        f"{', '.join(f'{a}: {p:.2f} / {m:.2f} ms' for a, (p, m) in medians.items())}"
+    )
     compose_run.baseline = medians
 
 
@@ -373,8 +460,10 @@ def test_the_checked_in_compose_file_reproduces_the_paper(docker_image, tmp_path
         assert f["ex"]["steady_max"] <= 0.03 and f["ey"]["steady_max"] <= 0.03, (i, f["ex"], f["ey"])
         assert f["consensus_reached"], i
     worst = max(max(f["ex"]["steady_max"], f["ey"]["steady_max"]) for f in doc["followers"].values())
-    _say(f"docker/compose.yaml: the paper in {wall:.0f} s wall ({doc['steps_per_s']:,.0f} steps/s); worst settle "
-         f"{max(f['position']['settle_time'] for f in doc['followers'].values()):.3f} s, worst steady {worst:.3f}")
+    _say(
+        f"docker/compose.yaml: the paper in {wall:.0f} s wall ({doc['steps_per_s']:,.0f} steps/s); worst settle "
+        f"{max(f['position']['settle_time'] for f in doc['followers'].values()):.3f} s, worst steady {worst:.3f}"
+    )
 
 
 @pytest.mark.docker
@@ -384,8 +473,22 @@ def test_netem_delay_on_every_agent_shows_in_the_recorded_latency(compose_run, d
         done, _ = compose_run.up()
         compose_run.baseline = _check_run(compose_run, done)
     baseline = compose_run.baseline
-    probe = _run(["docker", "run", "--rm", "--cap-add", "NET_ADMIN", "-e", "NETEM_DELAY=1ms", "-e", "NETEM_MODE=auto",
-                  docker_image, "true"], 120)
+    probe = _run(
+        [
+            "docker",
+            "run",
+            "--rm",
+            "--cap-add",
+            "NET_ADMIN",
+            "-e",
+            "NETEM_DELAY=1ms",
+            "-e",
+            "NETEM_MODE=auto",
+            docker_image,
+            "true",
+        ],
+        120,
+    )
     if probe.returncode != 0:
         pytest.skip(f"no link impairment possible in a container here: {probe.stderr.strip()[-400:]}")
     mode = "tc netem" if "tc netem on eth0" in probe.stderr else "nfqueue delayer (no sch_netem in this kernel)"
@@ -394,8 +497,10 @@ def test_netem_delay_on_every_agent_shows_in_the_recorded_latency(compose_run, d
     for agent in ("leader", "follower-1", "follower-2", "follower-3"):
         assert f"delay={NETEM_DELAY_MS:g}ms" in compose_run.logs(agent) or "netem delay" in compose_run.logs(agent)
     grown = {a: medians[a][0] - baseline[a][0] for a in medians}
-    _say(f"netem {NETEM_DELAY_MS:g} ms via {mode}: {wall:.1f} s wall; 10th percentile of the latency grew by "
-         f"{', '.join(f'{a}: {g:.1f} ms' for a, g in grown.items())}")
+    _say(
+        f"netem {NETEM_DELAY_MS:g} ms via {mode}: {wall:.1f} s wall; 10th percentile of the latency grew by "
+        f"{', '.join(f'{a}: {g:.1f} ms' for a, g in grown.items())}"
+    )
     for agent, extra in grown.items():
         # One-way: the sample leaves the agent 20 ms late (TCP adds a little on top).
         assert 0.75 * NETEM_DELAY_MS <= extra <= NETEM_DELAY_MS + 40, (agent, baseline[agent], medians[agent])
@@ -416,22 +521,52 @@ def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, d
     assert _run(["docker", "network", "create", hostb], 60).returncode == 0
     router = None
     try:
-        started = _run([*run.tool, "up", "-d", "router", "orchestrator", "leader", "follower-1",
-                        "follower-2"], 180)
+        started = _run([*run.tool, "up", "-d", "router", "orchestrator", "leader", "follower-1", "follower-2"], 180)
         assert started.returncode == 0, started.stderr
         router = _run([*run.tool, "ps", "-q", "router"], 60).stdout.strip()
         assert _run(["docker", "network", "connect", hostb, router], 60).returncode == 0
-        ip = _run(["docker", "inspect", "-f", f'{{{{(index .NetworkSettings.Networks "{hostb}").IPAddress}}}}',
-                   router], 60).stdout.strip()
-        agent = _run(["docker", "run", "--rm", "--name", follower, "--network", hostb, "--cap-add", "NET_ADMIN",
-                      "-e", f'ZENOH_CONFIG_OVERRIDE=connect/endpoints=["tls/{ip}:7447"]',
-                      "-e", "SWARM_WAIT_FOR=swarm/paper/event/compose-probe",
-                      "-e", "SWARM_CREDENTIALS=/credentials",
-                      "-v", f"{run.folder / 'compose.secrets' / 'agent-3'}:/credentials:ro",
-                      "-v", f"{run.folder / 'compose.scenario.toml'}:/scenario/scenario.toml:ro",
-                      docker_image, "python", "-m", "agents", "follower", "--id", "3", "--run", "paper",
-                      "--scenario", "/scenario/scenario.toml", "--connect", "tls/router:7447",
-                      "--clock", "lockstep"], 240)
+        ip = _run(
+            ["docker", "inspect", "-f", f'{{{{(index .NetworkSettings.Networks "{hostb}").IPAddress}}}}', router], 60
+        ).stdout.strip()
+        agent = _run(
+            [
+                "docker",
+                "run",
+                "--rm",
+                "--name",
+                follower,
+                "--network",
+                hostb,
+                "--cap-add",
+                "NET_ADMIN",
+                "-e",
+                f'ZENOH_CONFIG_OVERRIDE=connect/endpoints=["tls/{ip}:7447"]',
+                "-e",
+                "SWARM_WAIT_FOR=swarm/paper/event/compose-probe",
+                "-e",
+                "SWARM_CREDENTIALS=/credentials",
+                "-v",
+                f"{run.folder / 'compose.secrets' / 'agent-3'}:/credentials:ro",
+                "-v",
+                f"{run.folder / 'compose.scenario.toml'}:/scenario/scenario.toml:ro",
+                docker_image,
+                "python",
+                "-m",
+                "agents",
+                "follower",
+                "--id",
+                "3",
+                "--run",
+                "paper",
+                "--scenario",
+                "/scenario/scenario.toml",
+                "--connect",
+                "tls/router:7447",
+                "--clock",
+                "lockstep",
+            ],
+            240,
+        )
         assert agent.returncode == 0, agent.stderr[-2000:]
         orchestrator = _run([*run.tool, "ps", "-q", "orchestrator"], 60).stdout.strip()
         waited = _run(["docker", "wait", orchestrator], 120)

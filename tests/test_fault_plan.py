@@ -40,42 +40,71 @@ def fails(table: dict[str, Any]) -> str:
     return str(err.value)
 
 
-@pytest.mark.parametrize(("changes", "expected"), [
-    ({"faults": [{"at": 1.0, "agent": 5, "kind": "crash"}]},
-     "four.toml: faults[0].agent: must be an agent id 0..4 (got 5)"),
-    ({"faults": [{"at": 1.0, "agent": 2, "kind": "explode"}]},
-     "four.toml: faults[0].kind: must be one of crash, freeze, isolate (got 'explode')"),
-    ({"faults": [{"at": 1.0, "agent": 2, "kind": "join"}]}, "faults[0].kind: a follower that joins late says so"),
-    ({"faults": [{"at": 1.0, "agent": 2, "kind": "freeze", "until": 0.5}]},
-     "four.toml: faults[0].until: must be after at = 1.0 s (got 0.5)"),
-    ({"faults": [{"at": 1.0, "agent": 2, "kind": "freeze", "until": 1.0}]}, "faults[0].until: must be after"),
-    ({"faults": [{"at": 1.0, "agent": 2, "kind": "freeze", "until": 2.0}]},
-     "faults[0].until: must be before the end of the run (2 s)"),
-    ({"faults": [{"at": 0.0, "agent": 2, "kind": "crash"}]}, "faults[0].at: must be inside the run"),
-    ({"faults": [{"at": 1.0005, "agent": 2, "kind": "crash"}]},
-     "faults[0].at: must lie on the step grid (a multiple of h = 0.001 s) (got 1.0005)"),
-    ({"faults": [{"agent": 2, "kind": "crash"}]}, "faults[0].at: missing field"),
-    ({"faults": [{"at": 1.0, "agent": 2, "kind": "crash", "when": 3}]}, "faults[0].when: unknown key"),
-    ({"faults": {"at": 1.0}}, "faults: must be an array of tables [[faults]]"),
-    ({"faults": [{"at": 0.5, "agent": 3, "kind": "freeze", "until": 1.5},
-                 {"at": 1.0, "agent": 3, "kind": "isolate"}]},
-     "faults[1]: overlaps faults[0] (agent 3 freeze at t = 0.5 s until t = 1.5 s): one fault of agent 3 at a time"),
-    ({"follower4": {"join": 1.0}, "faults": [{"at": 0.5, "agent": 4, "kind": "isolate"}]},
-     "faults[0]: overlaps followers[3].join (agent 4 joins at t = 1 s)"),
-    ({"leader": {**FOUR["leader"], "join": 1.0}}, "four.toml: leader.join: the leader cannot join late"),
-    ({"follower2": {"join": 0.0}}, "followers[1].join: must be inside the run, 0 < join < 2 s (got 0.0)"),
-    ({"follower2": {"join": "soon"}}, "followers[1].join: must be a finite number of seconds (got 'soon')"),
-    ({"run": {"on_agent_loss": "ignore"}},
-     "four.toml: run.on_agent_loss: must be one of 'stop', 'continue' (got 'ignore')"),
-])
+@pytest.mark.parametrize(
+    ("changes", "expected"),
+    [
+        (
+            {"faults": [{"at": 1.0, "agent": 5, "kind": "crash"}]},
+            "four.toml: faults[0].agent: must be an agent id 0..4 (got 5)",
+        ),
+        (
+            {"faults": [{"at": 1.0, "agent": 2, "kind": "explode"}]},
+            "four.toml: faults[0].kind: must be one of crash, freeze, isolate (got 'explode')",
+        ),
+        ({"faults": [{"at": 1.0, "agent": 2, "kind": "join"}]}, "faults[0].kind: a follower that joins late says so"),
+        (
+            {"faults": [{"at": 1.0, "agent": 2, "kind": "freeze", "until": 0.5}]},
+            "four.toml: faults[0].until: must be after at = 1.0 s (got 0.5)",
+        ),
+        ({"faults": [{"at": 1.0, "agent": 2, "kind": "freeze", "until": 1.0}]}, "faults[0].until: must be after"),
+        (
+            {"faults": [{"at": 1.0, "agent": 2, "kind": "freeze", "until": 2.0}]},
+            "faults[0].until: must be before the end of the run (2 s)",
+        ),
+        ({"faults": [{"at": 0.0, "agent": 2, "kind": "crash"}]}, "faults[0].at: must be inside the run"),
+        (
+            {"faults": [{"at": 1.0005, "agent": 2, "kind": "crash"}]},
+            "faults[0].at: must lie on the step grid (a multiple of h = 0.001 s) (got 1.0005)",
+        ),
+        ({"faults": [{"agent": 2, "kind": "crash"}]}, "faults[0].at: missing field"),
+        ({"faults": [{"at": 1.0, "agent": 2, "kind": "crash", "when": 3}]}, "faults[0].when: unknown key"),
+        ({"faults": {"at": 1.0}}, "faults: must be an array of tables [[faults]]"),
+        (
+            {
+                "faults": [
+                    {"at": 0.5, "agent": 3, "kind": "freeze", "until": 1.5},
+                    {"at": 1.0, "agent": 3, "kind": "isolate"},
+                ]
+            },
+            "faults[1]: overlaps faults[0] (agent 3 freeze at t = 0.5 s until t = 1.5 s): "
+            "one fault of agent 3 at a time",
+        ),
+        (
+            {"follower4": {"join": 1.0}, "faults": [{"at": 0.5, "agent": 4, "kind": "isolate"}]},
+            "faults[0]: overlaps followers[3].join (agent 4 joins at t = 1 s)",
+        ),
+        ({"leader": {**FOUR["leader"], "join": 1.0}}, "four.toml: leader.join: the leader cannot join late"),
+        ({"follower2": {"join": 0.0}}, "followers[1].join: must be inside the run, 0 < join < 2 s (got 0.0)"),
+        ({"follower2": {"join": "soon"}}, "followers[1].join: must be a finite number of seconds (got 'soon')"),
+        (
+            {"run": {"on_agent_loss": "ignore"}},
+            "four.toml: run.on_agent_loss: must be one of 'stop', 'continue' (got 'ignore')",
+        ),
+    ],
+)
 def test_bad_faults_are_named_by_field_and_value(changes: dict[str, Any], expected: str) -> None:
     assert expected in fails(four(**changes))
 
 
 def test_faults_and_joins_parse_onto_the_step_grid() -> None:
-    sc = from_dict(four(faults=[{"at": 1.5, "agent": 4, "kind": "crash"},
-                                {"at": 0.5, "agent": 0, "kind": "freeze", "until": 0.75}],
-                        follower2={"join": 1.0}, run={"on_agent_loss": "continue"}), "four.toml")
+    sc = from_dict(
+        four(
+            faults=[{"at": 1.5, "agent": 4, "kind": "crash"}, {"at": 0.5, "agent": 0, "kind": "freeze", "until": 0.75}],
+            follower2={"join": 1.0},
+            run={"on_agent_loss": "continue"},
+        ),
+        "four.toml",
+    )
     assert sc.faults == (Fault(2, "join", 0, 1000), Fault(0, "freeze", 500, 750), Fault(4, "crash", 1500, None))
     assert sc.on_agent_loss == "continue"
     assert from_dict(four(), "four.toml").on_agent_loss == "stop"
@@ -97,8 +126,9 @@ def test_mask_takes_every_edge_of_the_out_agents() -> None:
 def test_planner_holds_at_faults_and_wires_a_return_at_its_step() -> None:
     """With 20 steps of lead, the graph without agent 4 is announced early, but the one that brings
     it back only at its step (it sends nothing before), and the fault steps are holds."""
-    sc = from_dict(four(faults=[{"at": 0.5, "agent": 4, "kind": "crash", "until": 0.9}], network={"delay": 0.02}),
-                   "four.toml")
+    sc = from_dict(
+        four(faults=[{"at": 0.5, "agent": 4, "kind": "crash", "until": 0.9}], network={"delay": 0.02}), "four.toml"
+    )
     planner = rewiring.Planner(sc)
     planner.start()
     assert {500, 900} <= set(planner.hold_steps())
@@ -131,17 +161,25 @@ def test_a_fault_added_during_the_run_is_announced_again_for_a_graph_wired_early
 
 
 def test_reference_runner_holds_a_frozen_robot_still_and_restarts_a_crashed_one() -> None:
-    sc = from_dict(four(faults=[{"at": 0.5, "agent": 2, "kind": "freeze", "until": 0.8},
-                                {"at": 0.6, "agent": 3, "kind": "crash", "until": 1.0},
-                                {"at": 0.7, "agent": 1, "kind": "isolate", "until": 0.9}],
-                        follower4={"join": 1.2}), "four.toml")
+    sc = from_dict(
+        four(
+            faults=[
+                {"at": 0.5, "agent": 2, "kind": "freeze", "until": 0.8},
+                {"at": 0.6, "agent": 3, "kind": "crash", "until": 1.0},
+                {"at": 0.7, "agent": 1, "kind": "isolate", "until": 0.9},
+            ],
+            follower4={"join": 1.2},
+        ),
+        "four.toml",
+    )
     traj = reference.run(sc).trajectory
     assert np.isnan(traj.x[2][500:800]).all() and np.isfinite(traj.x[2][800:]).all()
     assert np.isnan(traj.x[3][600:1000]).all() and np.isfinite(traj.x[3][1000:]).all()
     assert np.isfinite(traj.x[1]).all()  # isolated: it keeps stepping
     assert np.isnan(traj.x[4][:1200]).all() and np.array_equal(traj.x[4][1200], sc.agents[4].initial)
-    held = reference.run(from_dict(four(faults=[{"at": 0.5, "agent": 2, "kind": "freeze", "until": 0.8}]),
-                                   "four.toml")).trajectory
+    held = reference.run(
+        from_dict(four(faults=[{"at": 0.5, "agent": 2, "kind": "freeze", "until": 0.8}]), "four.toml")
+    ).trajectory
     # a frozen robot goes on from where it stopped: x at 0.8 s is the state it reached at 0.5 s
     free = reference.run(from_dict(four(), "four.toml")).trajectory
     assert np.array_equal(held.x[2][800], free.x[2][500])
@@ -149,17 +187,32 @@ def test_reference_runner_holds_a_frozen_robot_still_and_restarts_a_crashed_one(
 
 def test_agent_late_start_flags() -> None:
     sc = from_dict(four(), "four.toml")
-    args = parse(["follower", "--id", "4", "--run", "r", "--scenario", "x", "--start-step", "1200",
-                  "--initial", "5.2,2.4,1.05,0.1"])
+    args = parse(
+        [
+            "follower",
+            "--id",
+            "4",
+            "--run",
+            "r",
+            "--scenario",
+            "x",
+            "--start-step",
+            "1200",
+            "--initial",
+            "5.2,2.4,1.05,0.1",
+        ]
+    )
     assert _late_start(args, sc) == (1200, (5.2, 2.4, 1.05, 0.1))
     # What up passes to a restarted robot, a held state with negative numbers included.
     held = (-5.25, -0.1, 1.05, -3.0)
     args = parse(["follower", "--id", "4", "--run", "r", "--scenario", "x", *child_commands.late_start(1200, held)])
     assert _late_start(args, sc) == (1200, held)
-    for flags, problem in ((["--start-step", "2000"], "--start-step 2000: must be a step of the run, 0..1999"),
-                           (["--initial", "1,2"], "--initial 1,2: must be 4 finite numbers"),
-                           (["--initial", "a,b,c,d"], "--initial a,b,c,d: must be 4 numbers"),
-                           (["--initial", f"1,2,3,{math.nan}"], "must be 4 finite numbers")):
+    for flags, problem in (
+        (["--start-step", "2000"], "--start-step 2000: must be a step of the run, 0..1999"),
+        (["--initial", "1,2"], "--initial 1,2: must be 4 finite numbers"),
+        (["--initial", "a,b,c,d"], "--initial a,b,c,d: must be 4 numbers"),
+        (["--initial", f"1,2,3,{math.nan}"], "must be 4 finite numbers"),
+    ):
         with pytest.raises(ValueError, match=problem.replace("(", r"\(").replace(".", r"\.")):
             _late_start(parse(["follower", "--id", "4", "--run", "r", "--scenario", "x", *flags]), sc)
 

@@ -91,8 +91,19 @@ def test_sigkill_of_up_leaves_no_process_and_a_finished_recording(tmp_path: Path
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_a_signal_while_the_agents_start_leaks_nothing(tmp_path: Path, sig: int) -> None:
     run = f"t-launch-{sig}"
-    proc = up_background("--topology", "ring", "--agents", "6", "--duration", "30", "--run", run,
-                         "--out", str(tmp_path / "launch"), "--no-figures")
+    proc = up_background(
+        "--topology",
+        "ring",
+        "--agents",
+        "6",
+        "--duration",
+        "30",
+        "--run",
+        run,
+        "--out",
+        str(tmp_path / "launch"),
+        "--no-figures",
+    )
     try:
         wait_for_pid(f"agents follower --id 1 --run {run}")  # the launch is under way
         proc.send_signal(sig)
@@ -115,17 +126,66 @@ def test_roles_that_are_not_children_of_up_end_when_it_is_killed(tmp_path: Path)
     scenario.write_text((REPO / "scenarios" / "paper.toml").read_text().replace("duration = 10.0", "duration = 60.0"))
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     py = [sys.executable, "-m"]
-    roles = [subprocess.Popen([*py, "orchestrator", "router", "--listen", endpoint, "--run", run,
-                               "--exit-after-stop", "1"], cwd=REPO)]
+    roles = [
+        subprocess.Popen(
+            [*py, "orchestrator", "router", "--listen", endpoint, "--run", run, "--exit-after-stop", "1"], cwd=REPO
+        )
+    ]
     orchestrator = None
     try:
-        roles.append(subprocess.Popen([*py, "orchestrator", "record", "--run", run, "--connect", endpoint,
-                                       "--out", str(out / "run.mcap"), "--scenario", str(scenario)], cwd=REPO))
-        roles += [subprocess.Popen([*py, "agents", "leader" if i == 0 else "follower", "--id", str(i), "--run", run,
-                                    "--scenario", str(scenario), "--connect", endpoint], cwd=REPO) for i in range(4)]
-        orchestrator = up_background("--join", "--connect", endpoint, "--run", run, "--scenario", str(scenario),
-                                     "--no-record", "--record", str(out / "run.mcap"), "--out", str(out),
-                                     "--no-figures", "--insecure")
+        roles.append(
+            subprocess.Popen(
+                [
+                    *py,
+                    "orchestrator",
+                    "record",
+                    "--run",
+                    run,
+                    "--connect",
+                    endpoint,
+                    "--out",
+                    str(out / "run.mcap"),
+                    "--scenario",
+                    str(scenario),
+                ],
+                cwd=REPO,
+            )
+        )
+        roles += [
+            subprocess.Popen(
+                [
+                    *py,
+                    "agents",
+                    "leader" if i == 0 else "follower",
+                    "--id",
+                    str(i),
+                    "--run",
+                    run,
+                    "--scenario",
+                    str(scenario),
+                    "--connect",
+                    endpoint,
+                ],
+                cwd=REPO,
+            )
+            for i in range(4)
+        ]
+        orchestrator = up_background(
+            "--join",
+            "--connect",
+            endpoint,
+            "--run",
+            run,
+            "--scenario",
+            str(scenario),
+            "--no-record",
+            "--record",
+            str(out / "run.mcap"),
+            "--out",
+            str(out),
+            "--no-figures",
+            "--insecure",
+        )
         wait_for_recorded_states(out / "run.mcap", agents=4, steps=200)
         orchestrator.kill()
         orchestrator.wait(10)
@@ -169,8 +229,9 @@ def test_rogue_publisher_garbage_is_counted_and_dropped(tmp_path: Path) -> None:
     rogue = None
     try:
         wait_for_pid("orchestrator router --listen .* --run t-rogue")
-        router = subprocess.run(["pgrep", "-af", "orchestrator router --listen .* --run t-rogue"], text=True,
-                                capture_output=True).stdout
+        router = subprocess.run(
+            ["pgrep", "-af", "orchestrator router --listen .* --run t-rogue"], text=True, capture_output=True
+        ).stdout
         endpoint = next(w for w in router.split() if w.startswith("tcp/"))
         wait_for_pid("agents follower --id 1 --run t-rogue")
         rogue = subprocess.Popen([sys.executable, "-c", ROGUE, "t-rogue", endpoint, "6"], cwd=REPO)

@@ -18,18 +18,14 @@ def formation_run(n_steps=10_001, h=1e-3, rate=5.0, followers=(1, 2, 3)):
     """A leader turning on a circle; followers at their offsets with decaying errors, a small
     sinusoid and one spike (to check that decimation keeps peaks); chattering sliding variables."""
     agents = (0, *followers)
-    tr = Trajectory.allocate(
-        h, n_steps, agents, dict.fromkeys(agents, "wmr"), OFFSETS, dict.fromkeys(agents, 4), 4, 2
-    )
+    tr = Trajectory.allocate(h, n_steps, agents, dict.fromkeys(agents, "wmr"), OFFSETS, dict.fromkeys(agents, 4), 4, 2)
     t = tr.t
     tr.x[0][:] = np.column_stack(
         [6 + 3 * np.cos(0.3 * t), 1 + 3 * np.sin(0.3 * t), np.ones_like(t), 0.5 * np.pi + 0.3 * t]
     )
     chatter = np.sign(np.sin(300 * t))
     for i in followers:
-        err = (
-            np.exp(-rate * t)[:, None] * np.array([0.9, -1.4, 0.25, 0.4]) * i + 0.01 * np.sin(5 * t)[:, None]
-        )
+        err = np.exp(-rate * t)[:, None] * np.array([0.9, -1.4, 0.25, 0.4]) * i + 0.01 * np.sin(5 * t)[:, None]
         err[n_steps // 2, 0] += 0.05 * i  # a one-sample spike in ex
         tr.x[i][:] = tr.x[0] + [*OFFSETS[i], 0, 0] + err
         tr.s[i][:] = np.exp(-8 * t)[:, None] * [1.0, -2.0] * i + 0.005 * chatter[:, None]
@@ -66,9 +62,7 @@ def test_decimation_keeps_peaks_and_ends(run):
     s = figures.position_errors(run).panels[0].series[2]
     full = run.errors(3)[:, 0]
     assert len(s.index) <= figures.MAX_POINTS + 2
-    assert {0, run.n_steps - 1, int(full.argmax()), int(full.argmin()), run.n_steps // 2} <= set(
-        s.index.tolist()
-    )
+    assert {0, run.n_steps - 1, int(full.argmax()), int(full.argmin()), run.n_steps // 2} <= set(s.index.tolist())
     assert np.all(np.diff(s.index) > 0)
     np.testing.assert_array_equal(figures.envelope_indices(np.arange(5.0), 10), np.arange(5))
 
@@ -155,9 +149,7 @@ def test_figures_without_speed_or_heading_are_skipped(tmp_path):
 def test_write_run_outputs(tmp_path):
     tr = formation_run(2001)
     summary = metrics.summarize(tr)
-    written = write_run_outputs(
-        tmp_path / "run", tr, summary, {"scenario": "paper", "seed": 7, "h": tr.h}, dpi=40
-    )
+    written = write_run_outputs(tmp_path / "run", tr, summary, {"scenario": "paper", "seed": 7, "h": tr.h}, dpi=40)
     assert {"trajectories", "trajectory_meta", "metrics", "table", "fig3_position_errors"} <= set(written)
 
     def no_nan(name):

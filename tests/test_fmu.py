@@ -264,9 +264,7 @@ def test_start_time_is_honoured(wmr_fmu):
         (["px"], WMR_OUT, {}, "variable 'px' has causality 'output', it cannot be used as input"),
     ],
 )
-def test_bad_variable_names_raise_plant_error_naming_variable_and_fmu(
-    wmr_fmu, inputs, outputs, params, culprit
-):
+def test_bad_variable_names_raise_plant_error_naming_variable_and_fmu(wmr_fmu, inputs, outputs, params, culprit):
     with pytest.raises(PlantError, match=culprit) as info:
         FmuPlant(wmr_fmu, "bad", inputs, outputs, params)
     assert str(wmr_fmu) in str(info.value) and "'bad'" in str(info.value)

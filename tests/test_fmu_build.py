@@ -100,9 +100,7 @@ def test_cli_builds_the_defaults_and_extra_integrators(tmp_path, capsys):
 
 def test_missing_compiler_named_by_cc_gives_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    with pytest.raises(
-        PlantBuildError, match=r"no C compiler was found: CC=.*no-such-cc.*apt-get install gcc"
-    ):
+    with pytest.raises(PlantBuildError, match=r"no C compiler was found: CC=.*no-such-cc.*apt-get install gcc"):
         build_fmu("wmr", tmp_path / "out")
     assert not (tmp_path / "out" / "wmr.fmu").exists()
 
@@ -152,9 +150,7 @@ def test_concurrent_resolve_in_several_processes_yields_one_valid_fmu(tmp_path):
     env = {**os.environ, "SWARM_FMU_DIR": str(tmp_path), "PYTHONPATH": str(REPO)}
     code = "from plant_fmu import resolve_fmu; print(resolve_fmu('builtin:integrator_o2_n3'))"
     procs = [
-        subprocess.Popen(
-            [sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
-        )
+        subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         for _ in range(4)
     ]
     results = [p.communicate(timeout=120) for p in procs]

@@ -11,8 +11,9 @@ import pytest
 from orchestrator.run import guards
 from tests.conftest import kill_run, processes_of, up
 
-ROOMY = guards.Machine(mem_available=64 * 1024**3, nofile_soft=1024, nofile_hard=1 << 20, threads=1 << 20,
-                       ephemeral_ports=28000)
+ROOMY = guards.Machine(
+    mem_available=64 * 1024**3, nofile_soft=1024, nofile_hard=1 << 20, threads=1 << 20, ephemeral_ports=28000
+)
 
 
 def _launch(n: int, mesh: bool = False) -> guards.Launch:
@@ -53,8 +54,9 @@ def test_the_descriptor_limit_is_named_and_force_overrides_it(tmp_path: Path) ->
 
 def test_what_each_guard_names() -> None:
     assert guards.problems(_launch(3), ROOMY) == []
-    small = guards.Machine(mem_available=2 * 1024**3, nofile_soft=256, nofile_hard=256, threads=200,
-                           ephemeral_ports=500)
+    small = guards.Machine(
+        mem_available=2 * 1024**3, nofile_soft=256, nofile_hard=256, threads=200, ephemeral_ports=500
+    )
     found = " | ".join(guards.problems(_launch(100, mesh=True), small))
     for limit in ("MemAvailable", "RLIMIT_NOFILE", "RLIMIT_NPROC", "ip_local_port_range"):
         assert limit in found, found
@@ -63,8 +65,9 @@ def test_what_each_guard_names() -> None:
 
 
 def test_force_returns_what_it_overrode_and_join_launches_no_agents() -> None:
-    tight = guards.Machine(mem_available=1024**3, nofile_soft=1 << 16, nofile_hard=1 << 16, threads=None,
-                           ephemeral_ports=None)
+    tight = guards.Machine(
+        mem_available=1024**3, nofile_soft=1 << 16, nofile_hard=1 << 16, threads=None, ephemeral_ports=None
+    )
     with pytest.raises(guards.GuardError, match="--force"):
         guards.check(_launch(50), machine=tight)
     assert guards.check(_launch(50), force=True, machine=tight)

@@ -34,8 +34,10 @@ def test_scheduled_impairment_change_is_applied_recorded_and_reproducible(tmp_pa
 
     table = tomllib.loads((REPO / "scenarios" / "paper.toml").read_text())
     table["run"]["duration"] = 2.0
-    table["network"]["changes"] = [{"at": 1.0, "delay": 0.03, "loss": 0.2},
-                                   {"at": 1.5, "links": [{"from": 0, "to": 1, "delay": 0.0}]}]
+    table["network"]["changes"] = [
+        {"at": 1.0, "delay": 0.03, "loss": 0.2},
+        {"at": 1.5, "links": [{"from": 0, "to": 1, "delay": 0.0}]},
+    ]
     path = tmp_path / "changes.toml"
     path.write_text(tomli_w.dumps(table))
     out = tmp_path / "changes"
@@ -63,16 +65,35 @@ def _live_change_run(tmp_path: Path, run: str, *flags: str) -> Path:
     proc = up_background("--duration", "10.0", *flags, "--run", run, "--out", str(out), "--no-figures")
     try:
         wait_for_pid(f"agents follower --id 3 --run {run}")
-        router = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
-                                capture_output=True).stdout
+        router = subprocess.run(
+            ["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True, capture_output=True
+        ).stdout
         endpoint = next(w for w in router.split() if w.startswith("tls/"))
         # Ask once the swarm is stepping (not after a fixed sleep: on a loaded machine a short run could
         # be over, or not yet started, by then).
         wait_for_recorded_states(out / "run.mcap", agents=4, steps=100)
-        asked = subprocess.run([sys.executable, "-m", "orchestrator", "impair", "--run", run, "--connect",
-                                endpoint, "--credentials", str(out / "secrets"), "--delay", "30ms", "--loss", "0.2"],
-                               cwd=REPO, text=True,
-                               capture_output=True, timeout=60)
+        asked = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "orchestrator",
+                "impair",
+                "--run",
+                run,
+                "--connect",
+                endpoint,
+                "--credentials",
+                str(out / "secrets"),
+                "--delay",
+                "30ms",
+                "--loss",
+                "0.2",
+            ],
+            cwd=REPO,
+            text=True,
+            capture_output=True,
+            timeout=60,
+        )
         assert asked.returncode == 0, asked.stdout + asked.stderr
         text, _ = proc.communicate(timeout=240)
     finally:

@@ -40,8 +40,9 @@ def test_a_file_given_as_the_output_folder_is_refused(tmp_path: Path) -> None:
 
 
 def test_a_folder_given_as_the_recording_is_refused(tmp_path: Path) -> None:
-    res = up("--duration", "0.2", "--run", "t-recdir", "--out", str(tmp_path / "o"), "--record", str(tmp_path),
-             timeout=60)
+    res = up(
+        "--duration", "0.2", "--run", "t-recdir", "--out", str(tmp_path / "o"), "--record", str(tmp_path), timeout=60
+    )
     assert res.returncode == 2, res.stdout + res.stderr
     _one_line_error(res, "--record", str(tmp_path), "not a file")
 
@@ -51,8 +52,17 @@ def test_a_read_only_recording_folder_is_refused(tmp_path: Path) -> None:
     folder = tmp_path / "ro"
     folder.mkdir()
     folder.chmod(0o500)
-    res = up("--duration", "0.2", "--run", "t-ro", "--out", str(tmp_path / "o"), "--record",
-             str(folder / "run.mcap"), timeout=60)
+    res = up(
+        "--duration",
+        "0.2",
+        "--run",
+        "t-ro",
+        "--out",
+        str(tmp_path / "o"),
+        "--record",
+        str(folder / "run.mcap"),
+        timeout=60,
+    )
     assert res.returncode == 2, res.stdout + res.stderr
     _one_line_error(res, "--record", str(folder))
 
@@ -62,8 +72,9 @@ def _small_tmpfs(where: Path, size: str) -> Iterator[Path]:
     where.mkdir()
     if os.geteuid() != 0:
         pytest.skip("a full disk needs a small tmpfs, and mounting one needs root")
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
-                             capture_output=True, text=True)
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)], capture_output=True, text=True
+    )
     if mounted.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip()}")
     try:
@@ -77,8 +88,18 @@ def test_a_full_disk_stops_the_run_naming_the_recording(tmp_path: Path) -> None:
     with _small_tmpfs(tmp_path / "small", "192k") as small:
         record = small / "run.mcap"
         try:
-            res = up("--duration", "120", "--run", "t-full", "--out", str(tmp_path / "out"), "--record", str(record),
-                     "--no-figures", timeout=180)
+            res = up(
+                "--duration",
+                "120",
+                "--run",
+                "t-full",
+                "--out",
+                str(tmp_path / "out"),
+                "--record",
+                str(record),
+                "--no-figures",
+                timeout=180,
+            )
         finally:
             kill_run("t-full")
     assert res.returncode == 3, res.stdout + res.stderr

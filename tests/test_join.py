@@ -20,8 +20,9 @@ pytestmark = pytest.mark.slow
 
 
 @contextlib.contextmanager
-def _hand_started(run: str, scenario: Path, secrets: Path, recorder_out: Path | None = None,
-                  exit_code: int = 0) -> Iterator[list[str]]:
+def _hand_started(
+    run: str, scenario: Path, secrets: Path, recorder_out: Path | None = None, exit_code: int = 0
+) -> Iterator[list[str]]:
     """A router, optionally a recorder, and the four agents of ``scenario`` started by hand (as
     containers would be) with credentials made by ``orchestrator credentials`` in ``secrets``;
     yields the flags that reach them (``--connect EP --credentials DIR``), checks that they exit
@@ -30,21 +31,58 @@ def _hand_started(run: str, scenario: Path, secrets: Path, recorder_out: Path | 
 
     endpoint = f"tls/127.0.0.1:{free_port()}"
     py = [sys.executable, "-m"]
-    made = subprocess.run([*py, "orchestrator", "credentials", "--run", run, "--agents", "3", "--out", str(secrets)],
-                          cwd=REPO, capture_output=True, text=True, timeout=60)
+    made = subprocess.run(
+        [*py, "orchestrator", "credentials", "--run", run, "--agents", "3", "--out", str(secrets)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert made.returncode == 0, made.stderr
     creds = ["--credentials", str(secrets)]
     started = [subprocess.Popen([*py, "orchestrator", "router", "--listen", endpoint, "--run", run, *creds], cwd=REPO)]
     try:
         time.sleep(1.0)
         if recorder_out is not None:
-            started.append(subprocess.Popen([*py, "orchestrator", "record", "--run", run, "--connect", endpoint,
-                                             "--out", str(recorder_out), "--scenario", str(scenario), *creds],
-                                            cwd=REPO))
+            started.append(
+                subprocess.Popen(
+                    [
+                        *py,
+                        "orchestrator",
+                        "record",
+                        "--run",
+                        run,
+                        "--connect",
+                        endpoint,
+                        "--out",
+                        str(recorder_out),
+                        "--scenario",
+                        str(scenario),
+                        *creds,
+                    ],
+                    cwd=REPO,
+                )
+            )
         for i in range(4):
-            started.append(subprocess.Popen([*py, "agents", "leader" if i == 0 else "follower", "--id", str(i),
-                                             "--run", run, "--scenario", str(scenario), "--connect", endpoint,
-                                             *creds], cwd=REPO))
+            started.append(
+                subprocess.Popen(
+                    [
+                        *py,
+                        "agents",
+                        "leader" if i == 0 else "follower",
+                        "--id",
+                        str(i),
+                        "--run",
+                        run,
+                        "--scenario",
+                        str(scenario),
+                        "--connect",
+                        endpoint,
+                        *creds,
+                    ],
+                    cwd=REPO,
+                )
+            )
         yield ["--connect", endpoint, *creds]
         for p in started[1:]:
             assert p.wait(timeout=20) == exit_code
@@ -64,8 +102,20 @@ def test_up_joins_agents_already_running_with_an_external_recorder(tmp_path: Pat
     scenario.write_text((REPO / "scenarios" / "paper.toml").read_text().replace("duration = 10.0", "duration = 1.0"))
     with _hand_started("t-join", scenario, out / "secrets", recorder_out=out / "run.mcap") as net:
         time.sleep(2.0)  # the agents are up (and announcing READY) before the orchestrator
-        res = up("--join", *net, "--run", "t-join", "--scenario", str(scenario), "--no-record",
-                 "--record", str(out / "run.mcap"), "--out", str(out), "--no-figures")
+        res = up(
+            "--join",
+            *net,
+            "--run",
+            "t-join",
+            "--scenario",
+            str(scenario),
+            "--no-record",
+            "--record",
+            str(out / "run.mcap"),
+            "--out",
+            str(out),
+            "--no-figures",
+        )
         assert res.returncode == 0, res.stdout + res.stderr
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["recorded_states"] == {str(i): 1000 for i in range(4)}
@@ -73,10 +123,21 @@ def test_up_joins_agents_already_running_with_an_external_recorder(tmp_path: Pat
 
 
 def test_join_refuses_agents_running_another_scenario(tmp_path: Path) -> None:
-    with _hand_started("t-mismatch", REPO / "scenarios" / "paper.toml", tmp_path / "secrets",
-                       exit_code=1) as net:  # stopped on error
-        res = up("--join", *net, "--run", "t-mismatch", "--duration", "2", "--out",
-                 str(tmp_path / "mm"), "--no-figures", timeout=120)
+    with _hand_started(
+        "t-mismatch", REPO / "scenarios" / "paper.toml", tmp_path / "secrets", exit_code=1
+    ) as net:  # stopped on error
+        res = up(
+            "--join",
+            *net,
+            "--run",
+            "t-mismatch",
+            "--duration",
+            "2",
+            "--out",
+            str(tmp_path / "mm"),
+            "--no-figures",
+            timeout=120,
+        )
     assert res.returncode == 3
     assert "run a different scenario" in res.stderr
 

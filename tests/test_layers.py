@@ -13,8 +13,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ("swarm", "plant_fmu", "agents", "orchestrator")
 # What each layer may import (besides itself); orchestrator's sub-packages by rank, highest first.
-LAYERS = {"swarm": set(), "plant_fmu": {"swarm"}, "agents": {"plant_fmu", "swarm"},
-          "orchestrator": {"agents", "plant_fmu", "swarm"}}
+LAYERS = {
+    "swarm": set(),
+    "plant_fmu": {"swarm"},
+    "agents": {"plant_fmu", "swarm"},
+    "orchestrator": {"agents", "plant_fmu", "swarm"},
+}
 ORCHESTRATOR = ("containers", "study", "run", "view", "record")
 
 
@@ -76,8 +80,13 @@ def test_every_import_points_down() -> None:
                 wrong.append(f"{name} -> {target}")
                 continue
             mine, theirs = sub_package(name), sub_package(target)
-            if (layer == other == "orchestrator" and mine and theirs and mine != theirs
-                    and ORCHESTRATOR.index(mine) > ORCHESTRATOR.index(theirs)):
+            if (
+                layer == other == "orchestrator"
+                and mine
+                and theirs
+                and mine != theirs
+                and ORCHESTRATOR.index(mine) > ORCHESTRATOR.index(theirs)
+            ):
                 wrong.append(f"{name} -> {target} (orchestrator: {' -> '.join(ORCHESTRATOR)})")
             if layer == other == "orchestrator" and mine and theirs is None:
                 wrong.append(f"{name} -> {target} (the command table is above the sub-packages)")
@@ -93,7 +102,7 @@ def test_no_import_cycle() -> None:
         state[name] = 1
         for target in sorted(edges[name]):
             if state.get(target) == 1:
-                cycles.append(path[path.index(target):] + [target])
+                cycles.append(path[path.index(target) :] + [target])
             elif target not in state:
                 visit(target, path + [target])
         state[name] = 2

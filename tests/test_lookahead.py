@@ -20,8 +20,9 @@ def _batch(first: int, count: int) -> pb.StateSample:
 def test_a_single_state_stays_a_v1_message() -> None:
     msg = _batch(7, 1)
     assert msg.count == 0 and msg.h == 0.0 and wire.state_count(msg) == 1
-    assert [(k, list(x), list(z)) for k, x, z in wire.state_rows(msg)] == [(7, [7.0, 1.0, 2.0, 3.0],
-                                                                            [7.0, -1.0, 0.5, 0.25])]
+    assert [(k, list(x), list(z)) for k, x, z in wire.state_rows(msg)] == [
+        (7, [7.0, 1.0, 2.0, 3.0], [7.0, -1.0, 0.5, 0.25])
+    ]
     assert wire.split_states(msg) == [msg]
 
 

@@ -26,9 +26,7 @@ def closed_form_swarm(stuck_follower=None):
     ex = 0.5 i e^{-2t}, ey = 0.01 sin(2 pi t), ev = 0.2 i e^{-3t}, ephi = 0.3 e^{-4t} (across +-pi),
     S = i e^{-10t} [1, 0.5], u = [i (-1)^k, 0.5]."""
     offsets = {1: [3.0, 3.0], 2: [0.0, 4.24], 3: [-3.0, 3.0]}
-    tr = Trajectory.allocate(
-        H, K, range(4), dict.fromkeys(range(4), "wmr"), offsets, dict.fromkeys(range(4), 4), 4, 2
-    )
+    tr = Trajectory.allocate(H, K, range(4), dict.fromkeys(range(4), "wmr"), offsets, dict.fromkeys(range(4), 4), 4, 2)
     t = tr.t
     heading0 = math.pi - 0.05
     tr.x[0][:] = np.column_stack([t, 0.5 * t, np.ones(K), np.full(K, heading0)])

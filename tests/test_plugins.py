@@ -37,8 +37,12 @@ PD_FILE = REPO / "examples" / "controllers" / "pd_consensus.py"
 
 
 def _pythonfmu_build(script: Path, dest: Path, *project_files: Path) -> Path:
-    done = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(dest),
-                           *map(str, project_files)], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(dest), *map(str, project_files)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     (fmu,) = dest.glob("*.fmu")
     return fmu
@@ -50,9 +54,15 @@ def wmr_lag_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _plant(fmu: Path | str, **parameters: float) -> dict[str, Any]:
-    return {"fmu": str(fmu), "model": "wmr", "control_inputs": ["ua", "uw"],
-            "disturbance_inputs": ["d1", "d2", "d3", "d4"],
-            "outputs": list(WMR_OUT), "initial_parameters": ["px0", "py0", "v0", "phi0"], "parameters": parameters}
+    return {
+        "fmu": str(fmu),
+        "model": "wmr",
+        "control_inputs": ["ua", "uw"],
+        "disturbance_inputs": ["d1", "d2", "d3", "d4"],
+        "outputs": list(WMR_OUT),
+        "initial_parameters": ["px0", "py0", "v0", "phi0"],
+        "parameters": parameters,
+    }
 
 
 def _paper(duration: float, **changes: Any) -> dict[str, Any]:
@@ -130,15 +140,21 @@ def _spec(tmp_path: Path, fmu: Path, **plant: Any) -> PlantSpec:
     return load(_write(tmp_path / "s.toml", table)).agents[1].plant
 
 
-@pytest.mark.parametrize(("change", "culprit"), [
-    ({"control_inputs": ["ux", "uw"]}, "control_inputs: unknown input variable 'ux'"),
-    ({"disturbance_inputs": ["d1", "d2", "d3", "px"]},
-     "disturbance_inputs: variable 'px' has causality 'output', it cannot be used as input"),
-    ({"outputs": ["px", "py", "v", "heading"]}, "outputs: unknown output variable 'heading'"),
-    ({"parameters": {"mass": 2.0}}, "parameters: unknown parameter variable 'mass'"),
-])
+@pytest.mark.parametrize(
+    ("change", "culprit"),
+    [
+        ({"control_inputs": ["ux", "uw"]}, "control_inputs: unknown input variable 'ux'"),
+        (
+            {"disturbance_inputs": ["d1", "d2", "d3", "px"]},
+            "disturbance_inputs: variable 'px' has causality 'output', it cannot be used as input",
+        ),
+        ({"outputs": ["px", "py", "v", "heading"]}, "outputs: unknown output variable 'heading'"),
+        ({"parameters": {"mass": 2.0}}, "parameters: unknown parameter variable 'mass'"),
+    ],
+)
 def test_a_plant_declaration_that_does_not_fit_the_fmu_names_plant_file_and_variable(
-        tmp_path: Path, wmr_lag_fmu: Path, change: dict[str, Any], culprit: str) -> None:
+    tmp_path: Path, wmr_lag_fmu: Path, change: dict[str, Any], culprit: str
+) -> None:
     with pytest.raises(PlantError) as info:
         check_plant(_spec(tmp_path, wmr_lag_fmu, **change), "s.toml")
     assert str(info.value).startswith(f"s.toml: plants.lag (FMU {wmr_lag_fmu}): {culprit}")
@@ -149,9 +165,11 @@ def test_missing_fmu_and_one_fmpy_finds_invalid(tmp_path: Path) -> None:
         check_plant(_spec(tmp_path, tmp_path / "nowhere.fmu"))
     # the same class with pythonfmu's own model description, which lacks ModelStructure/InitialUnknowns
     script = tmp_path / "plain.py"
-    script.write_text("from pythonfmu import Fmi2Slave\nfrom wmr_lag import WmrLag\n\n\nclass Plain(WmrLag):\n"
-                      "    def to_xml(self, model_options=None):\n"
-                      "        return Fmi2Slave.to_xml(self, model_options or {})\n")
+    script.write_text(
+        "from pythonfmu import Fmi2Slave\nfrom wmr_lag import WmrLag\n\n\nclass Plain(WmrLag):\n"
+        "    def to_xml(self, model_options=None):\n"
+        "        return Fmi2Slave.to_xml(self, model_options or {})\n"
+    )
     shutil.copy(REPO / "examples" / "plants" / "wmr_lag.py", tmp_path / "wmr_lag.py")
     plain = _pythonfmu_build(script, tmp_path / "out", tmp_path / "wmr_lag.py")
     with pytest.raises(PlantError, match="validate_fmu found 1 problem.*InitialUnknowns.*plants.lag.validate = false"):
@@ -227,37 +245,46 @@ def _kind_error(tmp_path: Path, kind: str, **params: Any) -> str:
 
 def test_bad_controller_kinds_name_file_field_and_problem(tmp_path: Path) -> None:
     laws = tmp_path / "laws.py"
-    laws.write_text("def gain():\n    return 1\n\n\nclass NoLaw:\n    pass\n\n\nclass TwoArgs:\n"
-                    "    validate = classmethod(lambda cls, params: None)\n\n"
-                    "    def __init__(self, params):\n        pass\n\n    def __call__(self, t, me, nbs):\n"
-                    "        pass\n\n\nclass Crashes(TwoArgs):\n    def __init__(self, params, plant_model):\n"
-                    "        pass\n\n    @classmethod\n    def validate(cls, params):\n"
-                    "        return params['needed']\n")
+    laws.write_text(
+        "def gain():\n    return 1\n\n\nclass NoLaw:\n    pass\n\n\nclass TwoArgs:\n"
+        "    validate = classmethod(lambda cls, params: None)\n\n"
+        "    def __init__(self, params):\n        pass\n\n    def __call__(self, t, me, nbs):\n"
+        "        pass\n\n\nclass Crashes(TwoArgs):\n    def __init__(self, params, plant_model):\n"
+        "        pass\n\n    @classmethod\n    def validate(cls, params):\n"
+        "        return params['needed']\n"
+    )
     (tmp_path / "broken.py").write_text("1 / 0\n")
     prefix = "bad.toml: controller.kind: "
     assert _kind_error(tmp_path, "nowhere.py:Law").startswith(f"{prefix}file not found: {tmp_path / 'nowhere.py'}")
     assert _kind_error(tmp_path, "laws.py:Law").startswith(
-        f"{prefix}{laws} has no attribute 'Law' (classes defined there: Crashes, NoLaw, TwoArgs)")
+        f"{prefix}{laws} has no attribute 'Law' (classes defined there: Crashes, NoLaw, TwoArgs)"
+    )
     assert _kind_error(tmp_path, "laws.py:gain").startswith(f"{prefix}gain is a function, not a class")
     assert _kind_error(tmp_path, "laws.py:NoLaw").startswith(
         f"{prefix}NoLaw is not a Controller: it lacks validate(params), a classmethod raising ValueError and "
-        "__call__(self, t, me, neighbours) -> ControlOutput")
+        "__call__(self, t, me, neighbours) -> ControlOutput"
+    )
     assert _kind_error(tmp_path, "laws.py:TwoArgs").startswith(
-        f"{prefix}TwoArgs is not a Controller: it must be built as TwoArgs(params, plant_model)")
+        f"{prefix}TwoArgs is not a Controller: it must be built as TwoArgs(params, plant_model)"
+    )
     assert _kind_error(tmp_path, "broken.py:Law").startswith(
-        f"{prefix}{tmp_path / 'broken.py'}: running the file failed: ZeroDivisionError")
+        f"{prefix}{tmp_path / 'broken.py'}: running the file failed: ZeroDivisionError"
+    )
     assert _kind_error(tmp_path, "laws.py:Crashes") == (
-        "bad.toml: controller: Crashes.validate(params) raised KeyError: 'needed'")
+        "bad.toml: controller: Crashes.validate(params) raised KeyError: 'needed'"
+    )
     assert _kind_error(tmp_path, "no_such_pkg.laws:Law").startswith(f"{prefix}no module named 'no_such_pkg'")
     assert _kind_error(tmp_path, "json:loads").startswith(f"{prefix}loads is a function, not a class")
     assert _kind_error(tmp_path, "pid").startswith(f"{prefix}unknown controller; known: linear, pt30, smc, smc-sat")
     shutil.copy(PD_FILE, tmp_path / "pd.py")
     assert _kind_error(tmp_path, "pd.py:PdConsensus", kp=-1) == (
-        "bad.toml: controller: controller.kp: must be a number > 0 (got -1)")
+        "bad.toml: controller: controller.kp: must be a number > 0 (got -1)"
+    )
 
 
 def test_controller_path_is_relative_to_the_scenario_and_its_content_is_fingerprinted(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     for folder in ("a/laws", "b/laws"):
         (tmp_path / folder).mkdir(parents=True)
         shutil.copy(PD_FILE, tmp_path / folder / "pd.py")
@@ -271,16 +298,19 @@ def test_controller_path_is_relative_to_the_scenario_and_its_content_is_fingerpr
     assert load(tmp_path / "a" / "s.toml").fingerprint() != first.fingerprint()
     # an override on the command line is relative to the working directory
     assert first.with_overrides(controller="b/laws/pd.py:PdConsensus").controller.kind == (
-        f"{tmp_path / 'b' / 'laws' / 'pd.py'}:PdConsensus")
+        f"{tmp_path / 'b' / 'laws' / 'pd.py'}:PdConsensus"
+    )
 
 
 def test_an_installed_package_registers_a_kind_by_entry_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     site = tmp_path / "site"
     (site / "swarm_pd_plugin-0.1.dist-info").mkdir(parents=True)
     (site / "swarm_pd_plugin-0.1.dist-info" / "METADATA").write_text(
-        "Metadata-Version: 2.1\nName: swarm-pd-plugin\nVersion: 0.1\n")
+        "Metadata-Version: 2.1\nName: swarm-pd-plugin\nVersion: 0.1\n"
+    )
     (site / "swarm_pd_plugin-0.1.dist-info" / "entry_points.txt").write_text(
-        "[swarm.controllers]\npd-consensus = swarm_pd_plugin:PdConsensus\n")
+        "[swarm.controllers]\npd-consensus = swarm_pd_plugin:PdConsensus\n"
+    )
     shutil.copy(PD_FILE, site / "swarm_pd_plugin.py")
     monkeypatch.syspath_prepend(str(site))
     monkeypatch.delitem(sys.modules, "swarm_pd_plugin", raising=False)
@@ -295,17 +325,19 @@ def test_an_installed_package_registers_a_kind_by_entry_point(tmp_path: Path, mo
 def test_up_refuses_a_plant_that_does_not_fit_before_launching(tmp_path: Path, wmr_lag_fmu: Path) -> None:
     table = _paper(0.5, plants={"lag": {**_plant(wmr_lag_fmu), "control_inputs": ["ua", "steer"]}})
     table["followers"][2]["plant"] = "lag"
-    res = up("--scenario", str(_write(tmp_path / "s.toml", table)), "--run", "t-badplant", "--out",
-             str(tmp_path / "out"))
+    res = up(
+        "--scenario", str(_write(tmp_path / "s.toml", table)), "--run", "t-badplant", "--out", str(tmp_path / "out")
+    )
     assert res.returncode == 2, res.stdout + res.stderr
-    assert res.stderr.strip() == (f"error: {tmp_path / 's.toml'}: plants.lag (FMU {wmr_lag_fmu}): control_inputs: "
-                                  "unknown input variable 'steer' (variables: d1, d2, d3, d4, max_step, phi, phi0, px, "
-                                  "px0, py, py0, tau, ua, uw, v, v0)")
+    assert res.stderr.strip() == (
+        f"error: {tmp_path / 's.toml'}: plants.lag (FMU {wmr_lag_fmu}): control_inputs: "
+        "unknown input variable 'steer' (variables: d1, d2, d3, d4, max_step, phi, phi0, px, "
+        "px0, py, py0, tau, ua, uw, v, v0)"
+    )
     assert not (tmp_path / "out" / "logs").exists()  # nothing was started
 
 
-def test_a_user_controller_that_fails_or_returns_wrong_sizes_faults_naming_agent_and_controller(
-        tmp_path: Path) -> None:
+def test_a_user_controller_that_fails_or_returns_wrong_sizes_faults_naming_agent_and_controller(tmp_path: Path) -> None:
     from agents.robot import AgentFault
 
     (tmp_path / "bad_laws.py").write_text(
@@ -314,9 +346,12 @@ def test_a_user_controller_that_fails_or_returns_wrong_sizes_faults_naming_agent
         "    def __init__(self, params, plant_model):\n        pass\n\n\n"
         "class Wide(Base):\n    def __call__(self, t, me, nbs):\n"
         "        return ControlOutput(u=(0.0, 0.0, 0.0), s=(0.0, 0.0), v=(0.0, 0.0))\n\n\n"
-        "class Fails(Base):\n    def __call__(self, t, me, nbs):\n        return 1 / 0\n")
-    for law, problem in (("Wide", "controller Wide: u has 3 entries; the plant has 2 control inputs"),
-                         ("Fails", "controller Fails failed at step 0: ZeroDivisionError: division by zero")):
+        "class Fails(Base):\n    def __call__(self, t, me, nbs):\n        return 1 / 0\n"
+    )
+    for law, problem in (
+        ("Wide", "controller Wide: u has 3 entries; the plant has 2 control inputs"),
+        ("Fails", "controller Fails failed at step 0: ZeroDivisionError: division by zero"),
+    ):
         table = _paper(0.01)
         table["controller"] = {"kind": f"bad_laws.py:{law}"}
         with pytest.raises(AgentFault, match=f"^agent 1 \\(follower\\): {problem}"):
@@ -331,8 +366,9 @@ def test_a_recorded_run_is_viewable_after_its_controller_file_is_gone(tmp_path: 
     table = _paper(0.05)
     table["controller"] = {"kind": "pd.py:PdConsensus"}
     out = tmp_path / "out"
-    res = up("--scenario", str(_write(tmp_path / "s.toml", table)), "--run", "t-gone", "--out", str(out),
-             "--no-figures")
+    res = up(
+        "--scenario", str(_write(tmp_path / "s.toml", table)), "--run", "t-gone", "--out", str(out), "--no-figures"
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-gone")
     (tmp_path / "pd.py").unlink()

@@ -12,8 +12,10 @@ from agents.priority import raise_priority
 
 
 def _in_child(level: int) -> tuple[str, str]:
-    code = (f"import os; from agents.priority import raise_priority; r = raise_priority({level}); "
-            "print(r); print(os.sched_getscheduler(0) == os.SCHED_FIFO)")
+    code = (
+        f"import os; from agents.priority import raise_priority; r = raise_priority({level}); "
+        "print(r); print(os.sched_getscheduler(0) == os.SCHED_FIFO)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     return out[0], out[1]
 

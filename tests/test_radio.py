@@ -41,8 +41,16 @@ def test_packet_error_rate_grows_with_distance_in_both_models() -> None:
     soft = radio.RadioSpec(range=3.0, loss_max=0.8, softness=0.3)
     assert soft.error_rate(3.0) == pytest.approx(0.4)
     assert soft.error_rate(1.0) < 0.01 < soft.error_rate(3.5)
-    log = radio.RadioSpec(range=50.0, model="log-distance", tx_power=0.0, pl0=40.0, exponent=3.0,
-                          noise_floor=-95.0, snr50=8.0, snr_width=1.5)
+    log = radio.RadioSpec(
+        range=50.0,
+        model="log-distance",
+        tx_power=0.0,
+        pl0=40.0,
+        exponent=3.0,
+        noise_floor=-95.0,
+        snr50=8.0,
+        snr_width=1.5,
+    )
     rates = [log.error_rate(d) for d in (5.0, 20.0, 40.0, 60.0)]
     assert rates == sorted(rates) and rates[0] < 0.01 and rates[-1] > 0.5
     # SNR at 50 % loss: 0 - (40 + 30 log10 d) + 95 = 8  ->  d = 10 ** (47 / 30)
@@ -59,14 +67,20 @@ def _table() -> dict:
     return tomllib.loads(RADIO.read_text())
 
 
-@pytest.mark.parametrize(("change", "message"), [
-    (lambda t: t["network"]["radio"].pop("range"), r"network\.radio\.range: missing field"),
-    (lambda t: t["network"]["radio"].update(range=-1.0), r"network\.radio\.range: must be > 0"),
-    (lambda t: t["network"]["radio"].update(model="free-space"), r"network\.radio\.model: must be one of"),
-    (lambda t: t["network"]["radio"].update(rng=3), r"network\.radio\.rng: unknown key"),
-    (lambda t: t["network"]["radio"].update(update=0.0105), r"network\.radio\.update.*not a multiple"),
-    (lambda t: t.update(graphs=[{"name": "G", "edges": [[1, 0]]}]), r"graphs: cannot be given with \[network\.radio\]"),
-])
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda t: t["network"]["radio"].pop("range"), r"network\.radio\.range: missing field"),
+        (lambda t: t["network"]["radio"].update(range=-1.0), r"network\.radio\.range: must be > 0"),
+        (lambda t: t["network"]["radio"].update(model="free-space"), r"network\.radio\.model: must be one of"),
+        (lambda t: t["network"]["radio"].update(rng=3), r"network\.radio\.rng: unknown key"),
+        (lambda t: t["network"]["radio"].update(update=0.0105), r"network\.radio\.update.*not a multiple"),
+        (
+            lambda t: t.update(graphs=[{"name": "G", "edges": [[1, 0]]}]),
+            r"graphs: cannot be given with \[network\.radio\]",
+        ),
+    ],
+)
 def test_radio_table_errors_name_the_field(change, message: str) -> None:
     table = _table()
     change(table)
@@ -79,8 +93,9 @@ def test_radio_reference_rewires_from_positions_and_converges() -> None:
     res = reference.run(sc)
     planner, traj = res.planner, res.trajectory
     assert len(planner.rewires) >= 4  # the V opens: links stretch and break
-    assert planner.rewires[0].graph.n_agents == 8 and len(planner.rewires[0].graph.edges()) > \
-        len(planner.rewires[-1].graph.edges())
+    assert planner.rewires[0].graph.n_agents == 8 and len(planner.rewires[0].graph.edges()) > len(
+        planner.rewires[-1].graph.edges()
+    )
     for i in sc.agents[1:]:
         assert np.linalg.norm(traj.z_errors(i.id)[-1, :2]) < 0.05  # in place in the formation
     # The same run from the same planner is the same (the planner is deterministic).
@@ -165,8 +180,23 @@ def test_radio_links_in_the_realtime_clock_follow_the_reported_positions(tmp_pat
     """Realtime: the graph follows the positions the agents' telemetry reports (not reproducible,
     so checked for what it must be: radio graphs, announced ahead, rewired as the V opens)."""
     out = tmp_path / "radio-rt"
-    res = up("--scenario", str(RADIO), "--duration", "1.5", "--clock", "realtime", "--rtf", "0.5", "--max-late", "1",
-             "--run", "t-radio-rt", "--out", str(out), "--no-figures")
+    res = up(
+        "--scenario",
+        str(RADIO),
+        "--duration",
+        "1.5",
+        "--clock",
+        "realtime",
+        "--rtf",
+        "0.5",
+        "--max-late",
+        "1",
+        "--run",
+        "t-radio-rt",
+        "--out",
+        str(out),
+        "--no-figures",
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-radio-rt")
     doc = json.loads((out / "metrics.json").read_text())
@@ -192,15 +222,30 @@ def test_radio_with_a_distance_delay_wires_early_and_equals_reference(tmp_path: 
     path = tmp_path / "radio-delay.toml"
     path.write_text(tomli_w.dumps(table))
     out = tmp_path / "radio-delay"
-    res = up("--scenario", str(path), "--duration", "1.5", "--delay", "5ms", "--run", "t-radio-delay",
-             "--out", str(out), "--no-figures")
+    res = up(
+        "--scenario",
+        str(path),
+        "--duration",
+        "1.5",
+        "--delay",
+        "5ms",
+        "--run",
+        "t-radio-delay",
+        "--out",
+        str(out),
+        "--no-figures",
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-radio-delay")
     assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["lead_steps"] == 5 + math.ceil(0.004 * 3.6 / 0.001) + 1
-    delays = {round(lk.delay, 6) for m in recording.control(out / "run.mcap") if isinstance(m.msg, pb.NetworkUpdate)
-              for lk in m.msg.links}
+    delays = {
+        round(lk.delay, 6)
+        for m in recording.control(out / "run.mcap")
+        if isinstance(m.msg, pb.NetworkUpdate)
+        for lk in m.msg.links
+    }
     assert len(delays) > 10 and min(delays) >= 0.005  # the distance shows in every link's delay
 
 
@@ -225,9 +270,12 @@ def test_radio_with_faults_leaves_the_out_robots_off_the_air(tmp_path: Path) -> 
     """A crash and an isolation in a radio swarm: an out robot has no radio (no link in any graph
     while out), the follower that heard the others only through them is cut off (Assumption 6,
     reported), and the run is still the reference's, bit for bit."""
-    out = _radio_run_with_faults(tmp_path, "t-radio-faults", [
-        {"at": 0.6, "agent": 5, "kind": "crash"}, {"at": 0.8, "agent": 3, "kind": "isolate", "until": 1.2}],
-        on_agent_loss="continue")
+    out = _radio_run_with_faults(
+        tmp_path,
+        "t-radio-faults",
+        [{"at": 0.6, "agent": 5, "kind": "crash"}, {"at": 0.8, "agent": 3, "kind": "isolate", "until": 1.2}],
+        on_agent_loss="continue",
+    )
     sc = load(out / "scenario.toml")
     result = reference.run(sc)
     planner = result.planner
@@ -258,4 +306,3 @@ def test_a_robot_restarted_in_the_v_comes_back_where_it_was(tmp_path: Path) -> N
     assert (traj.z[3][549, :2] < 0).any()  # a held state with a negative coordinate
     out_of = json.loads((out / "metrics.json").read_text())["faults"]["out"]
     assert [(o["kind"], o["from_step"], o["until_step"]) for o in out_of["3"]] == [("crash", 550, 950)]
-

@@ -79,8 +79,9 @@ def test_the_gaps_shaded_are_the_runs_time_without_spanning_tree(radio_run: Path
     doc = json.loads((radio_run / "metrics.json").read_text())["topology"]
     gaps = radio_data.spanning_tree_gaps(data.events, data.trajectory.n_steps)
     flat = [t for g in gaps for t in g.seconds(data.h)]
-    assert gaps and flat == pytest.approx([t for iv in _intervals_s([(g["from_s"], g["to_s"]) for g in
-                                                                    doc["without_spanning_tree"]]) for t in iv])
+    assert gaps and flat == pytest.approx(
+        [t for iv in _intervals_s([(g["from_s"], g["to_s"]) for g in doc["without_spanning_tree"]]) for t in iv]
+    )
     fig = radio_figures.link_quality(data)
     assert [(s.t0, s.t1) for s in fig.spans] == [g.seconds(data.h) for g in gaps]
     assert sum(g.stop - g.start for g in gaps) * data.h == pytest.approx(doc["without_spanning_tree_s"])
@@ -130,8 +131,9 @@ def test_report_of_a_radio_recording_writes_the_radio_figures(radio_run: Path, t
     assert (tmp_path / "fig11_radio_plan.png").exists() and (tmp_path / "fig12_radio_links.png").exists()
 
 
-def test_reference_draws_the_radio_figures_from_the_data_the_swarm_recorded(radio_run: Path, tmp_path: Path,
-                                                                           radio_data_of_run: RunData) -> None:
+def test_reference_draws_the_radio_figures_from_the_data_the_swarm_recorded(
+    radio_run: Path, tmp_path: Path, radio_data_of_run: RunData
+) -> None:
     """``reference --out`` writes fig11/fig12 from its planner's decisions, which are what the lockstep
     swarm announced and recorded: the same graphs, link impairments and Assumption-6 gaps."""
     from orchestrator.run import reference, reference_cli
@@ -150,7 +152,8 @@ def test_reference_draws_the_radio_figures_from_the_data_the_swarm_recorded(radi
     assert radio_data.spanning_tree_gaps(planned.events, n)  # the V opens beyond the range
     plan, rec_plan = radio_figures.plan(planned), radio_figures.plan(recorded)
     assert [(s.k, s.links, s.spanning_tree) for s in plan.snapshots] == [
-        (s.k, s.links, s.spanning_tree) for s in rec_plan.snapshots]
+        (s.k, s.links, s.spanning_tree) for s in rec_plan.snapshots
+    ]
 
 
 def rrd_columns(path: Path) -> tuple[collections.Counter[str], dict[str, dict[str, list]]]:
@@ -167,8 +170,9 @@ def rrd_columns(path: Path) -> tuple[collections.Counter[str], dict[str, dict[st
     return rows, cols
 
 
-def test_the_rrd_shows_range_link_quality_and_assumption_6(radio_run: Path, radio_data_of_run: RunData,
-                                                         tmp_path: Path) -> None:
+def test_the_rrd_shows_range_link_quality_and_assumption_6(
+    radio_run: Path, radio_data_of_run: RunData, tmp_path: Path
+) -> None:
     conv = view.convert(radio_run / "run.mcap", tmp_path / "radio.rrd")
     rows, cols = rrd_columns(conv.rrd)
     data = radio_data_of_run
@@ -185,7 +189,8 @@ def test_the_rrd_shows_range_link_quality_and_assumption_6(radio_run: Path, radi
     series = radio_data.link_loss(data.topology, data.network)
     assert rows["/graph"] == len(data.topology) + series.steps.size  # the edges, then link_loss at every change
     assert sum(len(v) for v in cols["/graph"]["link_loss"] if v) == sum(
-        len(e) for e in radio_data.edges_at(data.topology, series.steps))
+        len(e) for e in radio_data.edges_at(data.topology, series.steps)
+    )
     tree = cols["/status/spanning_tree"]
     assert [v[0] for v in tree["Scalars:scalars"]] == [1.0, 0.0, 0.0] and tree["step"] == [0, 300, 999]
     names = blueprint_names(conv.rrd)
@@ -198,8 +203,11 @@ def test_the_live_view_of_a_radio_swarm_draws_the_range_and_the_links_quality(tm
     rrd = live_view_of("rv-live", scenario, tmp_path)
     rows, cols = rrd_columns(rrd)
     assert 0 < rows["/map/radio_range"] == rows["/map/robots"]
-    assert all(hs == pytest.approx([RANGE, RANGE]) for frame in cols["/map/radio_range"]["Ellipses2D:half_sizes"]
-               for hs in frame)
+    assert all(
+        hs == pytest.approx([RANGE, RANGE])
+        for frame in cols["/map/radio_range"]["Ellipses2D:half_sizes"]
+        for hs in frame
+    )
     assert rows["/radio/distance/0_1"] > 0 and rows["/radio/loss/0_1"] > 0  # 0-1 is up at the start
     tree = cols["/status/spanning_tree"]
     # lost at 0.3 s for good (a second event at 0.4 s: one more follower unreachable)
@@ -211,8 +219,9 @@ def test_the_live_view_of_a_radio_swarm_draws_the_range_and_the_links_quality(tm
 
 def _trajectory(n: int, h: float = 0.01) -> Trajectory:
     agents = (0, 1, 2, 3)
-    tr = Trajectory.allocate(h, n, agents, dict.fromkeys(agents, "wmr"), {i: [0.0, 0.0] for i in agents[1:]},
-                             dict.fromkeys(agents, 4), 4, 2)
+    tr = Trajectory.allocate(
+        h, n, agents, dict.fromkeys(agents, "wmr"), {i: [0.0, 0.0] for i in agents[1:]}, dict.fromkeys(agents, 4), 4, 2
+    )
     for i in agents:
         tr.x[i][:] = [float(i), 0.0, 1.0, 0.0]
         tr.z[i][:] = [float(i), 0.0, 1.0, 0.0]
@@ -224,14 +233,22 @@ def _events() -> list[EventRow]:
     return [
         EventRow(0, ORCH, "plan", "holds"),
         EventRow(20, ORCH, "out", "agent 2 out (crash) from step 20", (2,)),
-        EventRow(20, ORCH, "assumption-6", "no spanning tree rooted at the leader from step 20 (Assumption 6): "
-                 "followers [3] unreachable"),
+        EventRow(
+            20,
+            ORCH,
+            "assumption-6",
+            "no spanning tree rooted at the leader from step 20 (Assumption 6): followers [3] unreachable",
+        ),
         EventRow(30, 2, "out", "an agent's own event is not the orchestrator's", (2,)),
         EventRow(40, ORCH, "assumption-6", "spanning tree rooted at the leader again from step 40 (Assumption 6)"),
         EventRow(50, ORCH, "back", "agent 2 back from step 50", (2,)),
         EventRow(70, ORCH, "out", "agent 3 out (isolate) from step 70", (3,)),
-        EventRow(80, ORCH, "assumption-6", "no spanning tree rooted at the leader from step 80 (Assumption 6): "
-                 "followers [1] unreachable"),
+        EventRow(
+            80,
+            ORCH,
+            "assumption-6",
+            "no spanning tree rooted at the leader from step 80 (Assumption 6): followers [1] unreachable",
+        ),
     ]
 
 
@@ -246,10 +263,14 @@ def test_out_intervals_and_gaps_from_the_events() -> None:
 
 
 def test_link_loss_is_the_announced_loss_while_up_nan_while_down() -> None:
-    topo = [TopologyChange(0, 0, "a", ((1, 0, 1.0), (2, 1, 1.0), (1, 2, 1.0))),
-            TopologyChange(10, 1, "b", ((1, 0, 1.0),))]
-    net = [NetworkChange(0, (LinkSetting(0, 1, 0, 0, 0.1), LinkSetting(1, 2, 0, 0, 0.3)), 0.0),
-           NetworkChange(5, (LinkSetting(0, 1, 0, 0, 0.2), LinkSetting(1, 2, 0, 0, 0.4)), 0.0)]
+    topo = [
+        TopologyChange(0, 0, "a", ((1, 0, 1.0), (2, 1, 1.0), (1, 2, 1.0))),
+        TopologyChange(10, 1, "b", ((1, 0, 1.0),)),
+    ]
+    net = [
+        NetworkChange(0, (LinkSetting(0, 1, 0, 0, 0.1), LinkSetting(1, 2, 0, 0, 0.3)), 0.0),
+        NetworkChange(5, (LinkSetting(0, 1, 0, 0, 0.2), LinkSetting(1, 2, 0, 0, 0.4)), 0.0),
+    ]
     series = radio_data.link_loss(topo, net)
     assert series.steps.tolist() == [0, 5, 10]
     assert series.values[(0, 1)].tolist() == [0.1, 0.2, 0.2]
@@ -297,5 +318,7 @@ def test_the_rrd_of_a_run_with_agents_out_has_their_status(tmp_path: Path) -> No
     log = {t[0]: lv[0] for t, lv in zip(events["TextLog:text"], events["TextLog:level"], strict=True)}
     assert log["[orchestrator] out: agent 2 out (crash) from step 20"] == "WARN"
     assert log["[orchestrator] back: agent 2 back from step 50"] == "INFO"
-    assert log["[orchestrator] assumption-6: spanning tree rooted at the leader again from step 40 (Assumption 6)"] \
+    assert (
+        log["[orchestrator] assumption-6: spanning tree rooted at the leader again from step 40 (Assumption 6)"]
         == "WARN"
+    )

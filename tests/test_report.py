@@ -16,8 +16,17 @@ from swarm import scenario as scenario_mod
 from tests.conftest import up
 
 REPO = Path(__file__).resolve().parent.parent
-FIGS = ["fig2_topology", "fig3_position_errors", "fig4_velocity_errors", "fig5_yaw_errors", "fig6_paths",
-        "fig7_sliding", "fig8_compare_agent1", "fig9_compare_agent2", "fig10_compare_agent3"]
+FIGS = [
+    "fig2_topology",
+    "fig3_position_errors",
+    "fig4_velocity_errors",
+    "fig5_yaw_errors",
+    "fig6_paths",
+    "fig7_sliding",
+    "fig8_compare_agent1",
+    "fig9_compare_agent2",
+    "fig10_compare_agent3",
+]
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +78,24 @@ def recording_scenario_text(path):
 
 def test_report_of_a_sweep_prints_the_table_and_writes_the_plots(tmp_path, capsys):
     run = tmp_path / "sweep"
-    assert sweep.main(["--duration", "0.2", "--delay", "0,10ms", "--controller", "smc", "--out", str(run),
-                       "--jobs", "1", "--no-plots"]) == 0
+    assert (
+        sweep.main(
+            [
+                "--duration",
+                "0.2",
+                "--delay",
+                "0,10ms",
+                "--controller",
+                "smc",
+                "--out",
+                str(run),
+                "--jobs",
+                "1",
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     plots = tmp_path / "plots"
     assert report.main([str(run), "--out", str(plots)]) == 0

@@ -27,8 +27,11 @@ def test_realtime_validity_names_the_worst_agent() -> None:
     bad = realtime_check({0: 5, 1: 300, 2: 20}, {0: 1000, 1: 1000, 2: 1000}, 0.01)
     assert bad is not None and bad.status == "invalid" and bad.exit_code == 4 and bad.agents == (1, 2)
     assert "agent 1 was late on 300 of 1000 steps (30.0%)" in bad.reason and "--max-late 0.01" in bad.reason
-    assert Outcome.fault("agent 3 stopped", [3]).as_json() == {"outcome": "fault", "outcome_reason": "agent 3 stopped",
-                                                              "outcome_agents": [3]}
+    assert Outcome.fault("agent 3 stopped", [3]).as_json() == {
+        "outcome": "fault",
+        "outcome_reason": "agent 3 stopped",
+        "outcome_agents": [3],
+    }
 
 
 def test_deadline_misses_add_up_over_the_processes_of_a_restarted_robot() -> None:
@@ -39,14 +42,20 @@ def test_deadline_misses_add_up_over_the_processes_of_a_restarted_robot() -> Non
     assert process_misses(batches, [300]) == 9 + 4
     assert process_misses(batches, [300, 2000]) == 9 + 4  # a kill without a restart adds nothing
     assert process_misses([(0, 3), (100, 5), (600, 6)]) == 6  # a freeze's gap: the same process
-    assert kills([{"event": "out", "kind": "crash", "agent": 2, "step": 300},
-                  {"event": "back", "kind": "crash", "agent": 2, "step": 1000},
-                  {"event": "out", "kind": "freeze", "agent": 3, "step": 400}]) == {2: [300]}
+    assert kills(
+        [
+            {"event": "out", "kind": "crash", "agent": 2, "step": 300},
+            {"event": "back", "kind": "crash", "agent": 2, "step": 1000},
+            {"event": "out", "kind": "freeze", "agent": 3, "step": 400},
+        ]
+    ) == {2: [300]}
 
 
 def test_the_file_list_is_what_exists(tmp_path: Path) -> None:
     (tmp_path / "run.mcap.part").write_bytes(b"x")
     (tmp_path / "metrics.json").write_text("{}")
     listed = existing([tmp_path / "run.mcap", tmp_path / "metrics.json", tmp_path / "gone.csv"])
-    assert listed == [f"{tmp_path / 'run.mcap.part'} (not finalized; readable up to its last chunk)",
-                      str(tmp_path / "metrics.json")]
+    assert listed == [
+        f"{tmp_path / 'run.mcap.part'} (not finalized; readable up to its last chunk)",
+        str(tmp_path / "metrics.json"),
+    ]

@@ -44,8 +44,23 @@ def secrets(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def router(secrets: Path) -> Iterator[str]:
     """A router process with the run's credentials; its endpoint."""
     endpoint = f"tls/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "router", "--listen", endpoint, "--run", RUN,
-                             "--credentials", str(secrets)], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "router",
+            "--listen",
+            endpoint,
+            "--run",
+            RUN,
+            "--credentials",
+            str(secrets),
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert proc.stdout is not None and proc.stdout.readline().startswith("ready")
         yield endpoint
@@ -106,22 +121,35 @@ def test_each_role_publishes_only_its_own_keys(router: str, secrets: Path) -> No
     try:
         observer.declare_subscriber(keys.everything(RUN), lambda s: got.append(str(s.key_expr)))
         _wait_subscribed(agent2, keys.state(RUN, 2))
-        forbidden = [keys.state(RUN, 3), keys.telemetry(RUN, 3), keys.status(RUN, 1), keys.event(RUN, 0),
-                     keys.ctl(RUN, "stop"), keys.ctl(RUN, "grant"), keys.ctl(RUN, "topology"), keys.ctl(RUN, "impair")]
+        forbidden = [
+            keys.state(RUN, 3),
+            keys.telemetry(RUN, 3),
+            keys.status(RUN, 1),
+            keys.event(RUN, 0),
+            keys.ctl(RUN, "stop"),
+            keys.ctl(RUN, "grant"),
+            keys.ctl(RUN, "topology"),
+            keys.ctl(RUN, "impair"),
+        ]
         for key in forbidden:
             agent2.put(key, b"forged")
         operator.put(keys.ctl(RUN, "stop"), b"forged")
         agent2.put(keys.state(RUN, 2), b"own")  # Zenoh keeps one session's order: it comes last
         operator.put(keys.ctl(RUN, "impair"), b"request")
-        _wait("agent 2's own state and the operator's request",
-              lambda: keys.state(RUN, 2) in got and keys.ctl(RUN, "impair") in got)
+        _wait(
+            "agent 2's own state and the operator's request",
+            lambda: keys.state(RUN, 2) in got and keys.ctl(RUN, "impair") in got,
+        )
         assert sorted(got) == sorted([keys.state(RUN, 2), keys.ctl(RUN, "impair")]), got
         # Liveliness: agent 2 may hold alive/2, not alive/3; the orchestrator sees only the former.
         tokens = [agent2.liveliness().declare_token(keys.alive(RUN, i)) for i in (3, 2)]
 
         def alive() -> set[str]:
-            return {str(r.ok.key_expr) for r in orchestrator.liveliness().get(keys.alive(RUN), timeout=2)
-                    if r.ok is not None}
+            return {
+                str(r.ok.key_expr)
+                for r in orchestrator.liveliness().get(keys.alive(RUN), timeout=2)
+                if r.ok is not None
+            }
 
         _wait("agent 2's token", lambda: keys.alive(RUN, 2) in alive())
         assert alive() == {keys.alive(RUN, 2)}
@@ -145,8 +173,9 @@ def test_a_peer_enforces_the_rules_on_its_own_ingress(secrets: Path) -> None:
     """The mesh: no router, agent 1 applies the run's rules to what agent 2 sends it."""
     endpoint = f"tls/127.0.0.1:{free_port()}"
     got: list[str] = []
-    listener = session_mod.config("peer", listen=[endpoint], gossip=False,
-                                  credential=Credential.load(secrets, "agent-1"))
+    listener = session_mod.config(
+        "peer", listen=[endpoint], gossip=False, credential=Credential.load(secrets, "agent-1")
+    )
     with zenoh.open(listener) as agent1:
         agent1.declare_subscriber(keys.state(RUN, "*"), lambda s: got.append(str(s.key_expr)))  # type: ignore[arg-type]
         stranger = _config(endpoint, None, mode="peer")
@@ -169,13 +198,18 @@ def _run_with_rogue(tmp_path: Path, run: str, *up_args: str, rogue_role: str | N
     rogue = None
     try:
         wait_for_pid(f"orchestrator router --listen .* --run {run}")
-        line = subprocess.run(["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True,
-                              capture_output=True).stdout
+        line = subprocess.run(
+            ["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True, capture_output=True
+        ).stdout
         endpoint = next(w for w in line.split() if w.startswith(("tcp/", "tls/")))
         wait_for_pid(f"agents follower --id 3 --run {run}")
         creds = [str(out / "secrets"), rogue_role] if rogue_role else []
-        rogue = subprocess.Popen([sys.executable, "tests/_rogue.py", run, endpoint, "30", *creds], cwd=REPO,
-                                 stdout=subprocess.PIPE, text=True)
+        rogue = subprocess.Popen(
+            [sys.executable, "tests/_rogue.py", run, endpoint, "30", *creds],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         assert rogue.stdout is not None and rogue.stdout.readline().startswith("connected")
         text, _ = proc.communicate(timeout=180)
     finally:
@@ -209,7 +243,8 @@ def test_a_secure_run_ignores_a_rogue_holding_agent_2s_credential(tmp_path: Path
     assert json.loads((out / "metrics.json").read_text())["security"] == "mtls+usrpwd+acl"
     assert recording.read_metadata(out / "run.mcap")["recording"]["security"] == "mtls+usrpwd+acl"
     assert sorted(p.stat().st_mode & 0o777 for p in (out / "secrets").iterdir()) == [0o600] * len(
-        list((out / "secrets").iterdir()))
+        list((out / "secrets").iterdir())
+    )
 
 
 def test_an_insecure_run_rejects_garbage_and_forged_messages_by_its_own_checks(tmp_path: Path) -> None:

@@ -30,8 +30,19 @@ pytestmark = pytest.mark.slow
 
 def test_paper_lockstep_equals_reference_bit_for_bit(tmp_path: Path) -> None:
     out = tmp_path / "paper"
-    res = up("--topology", "paper", "--agents", "3", "--duration", "2.5", "--run", "t-paper", "--out", str(out),
-             "--no-figures")
+    res = up(
+        "--topology",
+        "paper",
+        "--agents",
+        "3",
+        "--duration",
+        "2.5",
+        "--run",
+        "t-paper",
+        "--out",
+        str(out),
+        "--no-figures",
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-paper")
     swarm = Trajectory.from_csv(out / "trajectories.csv")
@@ -55,8 +66,21 @@ def test_paper_lockstep_equals_reference_bit_for_bit(tmp_path: Path) -> None:
 
 def test_full_mesh_of_peers_equals_reference(tmp_path: Path) -> None:
     out = tmp_path / "mesh"
-    res = up("--network", "mesh", "--duration", "1.7", "--delay", "5ms", "--loss", "0.05", "--run", "t-mesh",
-             "--out", str(out), "--no-figures")
+    res = up(
+        "--network",
+        "mesh",
+        "--duration",
+        "1.7",
+        "--delay",
+        "5ms",
+        "--loss",
+        "0.05",
+        "--run",
+        "t-mesh",
+        "--out",
+        str(out),
+        "--no-figures",
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-mesh")
     assert_same(Trajectory.from_csv(out / "trajectories.csv"), reference_of(out))
@@ -87,8 +111,23 @@ def test_generated_topology_switching_every_step_equals_reference(tmp_path: Path
 
 def test_delay_jitter_and_loss_equal_reference_with_same_link_model(tmp_path: Path) -> None:
     out = tmp_path / "impaired"
-    res = up("--duration", "2.0", "--delay", "20ms", "--jitter", "5ms", "--loss", "0.1", "--seed", "7",
-             "--run", "t-impaired", "--out", str(out), "--no-figures")
+    res = up(
+        "--duration",
+        "2.0",
+        "--delay",
+        "20ms",
+        "--jitter",
+        "5ms",
+        "--loss",
+        "0.1",
+        "--seed",
+        "7",
+        "--run",
+        "t-impaired",
+        "--out",
+        str(out),
+        "--no-figures",
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-impaired")
     swarm = Trajectory.from_csv(out / "trajectories.csv")
@@ -152,8 +191,7 @@ def test_recording_holds_every_published_sample(tmp_path: Path) -> None:
         assert [s.step for s in states[i]] == list(range(1000)), f"agent {i}: steps missing"
         assert sum(t.count for t in tele[i]) == 1000
     names = {m.message_name for m in recording.iter_messages(path)}
-    assert {"StateSample", "Telemetry", "AgentStatus", "Event", "Grant", "Topology", "NetworkUpdate",
-            "Stop"} <= names
+    assert {"StateSample", "Telemetry", "AgentStatus", "Event", "Grant", "Topology", "NetworkUpdate", "Stop"} <= names
     assert not any(m.malformed for m in recording.iter_messages(path))
     assert b"[controller]" in recording.read_attachments(path)["scenario.toml"]
 
@@ -161,8 +199,19 @@ def test_recording_holds_every_published_sample(tmp_path: Path) -> None:
 def test_realtime_clock_runs_and_reports_deadline_misses(tmp_path: Path) -> None:
     out = tmp_path / "rt"
     # --max-late 1: this test is about the clock running, whatever the load (the validity is tested below).
-    res = up("--clock", "realtime", "--duration", "1.0", "--max-late", "1", "--run", "t-rt", "--out", str(out),
-             "--no-figures")
+    res = up(
+        "--clock",
+        "realtime",
+        "--duration",
+        "1.0",
+        "--max-late",
+        "1",
+        "--run",
+        "t-rt",
+        "--out",
+        str(out),
+        "--no-figures",
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     no_orphans("t-rt")
     doc = json.loads((out / "metrics.json").read_text())
@@ -177,8 +226,9 @@ def test_realtime_clock_runs_and_reports_deadline_misses(tmp_path: Path) -> None
 def test_a_realtime_run_that_misses_its_deadlines_is_invalid(tmp_path: Path) -> None:
     """20x real time at h = 1 ms (a 50 us period): nearly every step is late, whatever the machine."""
     out = tmp_path / "late"
-    res = up("--clock", "realtime", "--rtf", "20", "--duration", "1.0", "--run", "t-late", "--out", str(out),
-             "--no-figures")
+    res = up(
+        "--clock", "realtime", "--rtf", "20", "--duration", "1.0", "--run", "t-late", "--out", str(out), "--no-figures"
+    )
     assert res.returncode == 4, res.stdout + res.stderr
     no_orphans("t-late")
     assert "INVALID RESULT" in res.stdout and "--max-late" in res.stderr

@@ -69,8 +69,11 @@ def test_plots_exist_and_their_data_is_the_csv(grid_dir):
         ctrl, loss = curve.label.replace(", loss", "").split()
         assert list(curve.x) == [0.0, 10.0]
         for n, d in enumerate(curve.x):
-            vals = [float(r["steady_state_error"]) for r in rows
-                    if r["controller"] == ctrl and float(r["loss"]) == float(loss) and float(r["delay_ms"]) == d]
+            vals = [
+                float(r["steady_state_error"])
+                for r in rows
+                if r["controller"] == ctrl and float(r["loss"]) == float(loss) and float(r["delay_ms"]) == d
+            ]
             assert curve.median[n] == pytest.approx(np.median(vals))
             assert (curve.lo[n], curve.hi[n]) == (min(vals), max(vals))
             assert curve.n[n] == len(vals)
@@ -126,8 +129,9 @@ def test_parallel_workers_give_the_same_rows(tmp_path, grid_dir):
     inline = {row_key(r): r for r in read(grid_dir / "sweep.csv")}
     for r in read(out / "sweep.csv"):
         ref = inline[row_key(r)]
-        assert {k: v for k, v in r.items() if k != "wall_time_s"} == {k: v for k, v in ref.items()
-                                                                      if k != "wall_time_s"}
+        assert {k: v for k, v in r.items() if k != "wall_time_s"} == {
+            k: v for k, v in ref.items() if k != "wall_time_s"
+        }
 
 
 def test_pt30_selects_the_double_integrator_variant():
@@ -153,8 +157,19 @@ def test_axis_parsing():
 
 def test_result_file_round_trip(tmp_path):
     f = ResultFile(tmp_path / "r.csv")
-    f.append({"controller": "smc", "delay_ms": "5", "jitter_ms": "0", "loss": "0", "seed": "1", "consensus": True,
-              "settling_time": None, "growth_rate": float("-inf"), "rms": 0.125})
+    f.append(
+        {
+            "controller": "smc",
+            "delay_ms": "5",
+            "jitter_ms": "0",
+            "loss": "0",
+            "seed": "1",
+            "consensus": True,
+            "settling_time": None,
+            "growth_rate": float("-inf"),
+            "rms": 0.125,
+        }
+    )
     (row,) = ResultFile(tmp_path / "r.csv").rows
     assert (row["consensus"], row["settling_time"], row["growth_rate"], row["rms"]) == ("true", "", "-inf", "0.125")
 
@@ -185,10 +200,32 @@ def test_bisection_outside_the_range():
 
 def test_jitter_is_an_axis_and_makes_seeds_matter(tmp_path):
     out = tmp_path / "j"
-    assert sweep.main(["--duration", "0.2", "--delay", "5ms", "--jitter", "0,3ms", "--seeds", "2", "--controller",
-                       "smc", "--out", str(out), "--jobs", "1", "--no-plots"]) == 0
+    assert (
+        sweep.main(
+            [
+                "--duration",
+                "0.2",
+                "--delay",
+                "5ms",
+                "--jitter",
+                "0,3ms",
+                "--seeds",
+                "2",
+                "--controller",
+                "smc",
+                "--out",
+                str(out),
+                "--jobs",
+                "1",
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
     rows = read(out / "sweep.csv")
     assert sorted((r["jitter_ms"], r["seed"]) for r in rows) == [("0", "1"), ("3", "1"), ("3", "2")]
     assert len(sweep_plots.metric_plot(rows, "iae").curves) == 2  # one curve per jitter level
-    assert {c.label for c in sweep_plots.metric_plot(rows, "iae").curves} == {"smc, loss 0, jitter 0 ms",
-                                                                             "smc, loss 0, jitter 3 ms"}
+    assert {c.label for c in sweep_plots.metric_plot(rows, "iae").curves} == {
+        "smc, loss 0, jitter 0 ms",
+        "smc, loss 0, jitter 3 ms",
+    }

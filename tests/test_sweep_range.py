@@ -44,8 +44,14 @@ def range_dir(small_radio: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
 def test_range_axis_parsing() -> None:
     assert sweep_grid.ranges("2:4:0.5") == pytest.approx([2.0, 2.5, 3.0, 3.5, 4.0])
     assert sweep_grid.ranges("3.2m, 2.5,2:3:1") == pytest.approx([2.0, 2.5, 3.0, 3.2])
-    for bad, message in (("0", "must be > 0"), ("-1", ">= 0"), ("x", "not a distance in metres"),
-                         ("1:2", "START:STOP:STEP"), ("3:2:0.5", "STOP is smaller"), ("", "no values")):
+    for bad, message in (
+        ("0", "must be > 0"),
+        ("-1", ">= 0"),
+        ("x", "not a distance in metres"),
+        ("1:2", "START:STOP:STEP"),
+        ("3:2:0.5", "STOP is smaller"),
+        ("", "no values"),
+    ):
         with pytest.raises(ScenarioError, match=message):
             sweep_grid.ranges(bad)
 
@@ -78,8 +84,9 @@ def test_range_plots_have_the_range_on_the_x_axis(range_dir: Path) -> None:
     assert list(curve.x) == [1.0, 3.2] and list(curve.median) == [pytest.approx(0.5), 0.0]
 
 
-def test_the_report_shows_the_range_and_the_time_without_spanning_tree(range_dir: Path, tmp_path: Path,
-                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_report_shows_the_range_and_the_time_without_spanning_tree(
+    range_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert report.main([str(range_dir), "--out", str(tmp_path / "plots")]) == 0
     text = capsys.readouterr().out
     assert "range m" in text and "no tree s" in text
@@ -100,8 +107,7 @@ def test_resuming_a_range_sweep_and_adding_delays(small_radio: Path, tmp_path: P
     assert sweep.main([*args, "--delay", "0,10ms", "--critical"]) == 0  # both axes: 2 more runs, + probes
     rows = read(out / "sweep.csv")
     assert (out / "sweep.csv").read_text().startswith(first)
-    assert sorted((r["range_m"], r["delay_ms"]) for r in rows) == [("1", "0"), ("1", "10"), ("3.2", "0"),
-                                                                   ("3.2", "10")]
+    assert sorted((r["range_m"], r["delay_ms"]) for r in rows) == [("1", "0"), ("1", "10"), ("3.2", "0"), ("3.2", "10")]
     assert sweep_plots.plot_axes(rows) == ["delay", "range"]
     plots = out / "plots"
     assert (plots / "iae_vs_delay.png").exists() and (plots / "iae_vs_range.png").exists()
@@ -121,14 +127,32 @@ def test_an_earlier_versions_csv_loads_and_is_rewritten_with_the_new_columns(tmp
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=old, lineterminator="\n")
         writer.writeheader()
-        writer.writerow({**dict.fromkeys(old, ""), "controller": "smc", "delay_ms": "5", "jitter_ms": "0",
-                         "loss": "0", "seed": "1", "status": "ok", "iae": "0.5"})
+        writer.writerow(
+            {
+                **dict.fromkeys(old, ""),
+                "controller": "smc",
+                "delay_ms": "5",
+                "jitter_ms": "0",
+                "loss": "0",
+                "seed": "1",
+                "status": "ok",
+                "iae": "0.5",
+            }
+        )
     store = ResultFile(path)
     (row,) = store.rows
     assert row["range_m"] == row["without_spanning_tree_s"] == "" and row["iae"] == "0.5"
     assert row_key(row) == Point("smc", 0.005, 0.0, 0.0, 1).key  # a run without radio links: done already
-    store.append({"controller": "smc", "delay_ms": "10", "jitter_ms": "0", "loss": "0", "seed": "1",
-                  "without_spanning_tree_s": 0.0})
+    store.append(
+        {
+            "controller": "smc",
+            "delay_ms": "10",
+            "jitter_ms": "0",
+            "loss": "0",
+            "seed": "1",
+            "without_spanning_tree_s": 0.0,
+        }
+    )
     rows = read(path)
     assert tuple(rows[0]) == COLUMNS and [r["delay_ms"] for r in rows] == ["5", "10"]
     assert rows[0]["iae"] == "0.5" and rows[1]["without_spanning_tree_s"] == "0.0"

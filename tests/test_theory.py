@@ -69,8 +69,20 @@ def test_growth_rate_separates_the_two_sides_of_the_bound(study):
 def test_critical_delay_found_by_bisection_matches_tau_star(tmp_path, study):
     """sweep --critical bisects the uniform delay between 50 and 150 ms in 2 parallel workers."""
     out = tmp_path / "study"
-    code = sweep.main(["--scenario", str(STUDY), "--delay", "50ms,150ms", "--critical", "--jobs", "2",
-                       "--out", str(out), "--no-plots"])
+    code = sweep.main(
+        [
+            "--scenario",
+            str(STUDY),
+            "--delay",
+            "50ms,150ms",
+            "--critical",
+            "--jobs",
+            "2",
+            "--out",
+            str(out),
+            "--no-plots",
+        ]
+    )
     assert code == 0
     doc = json.loads((out / "critical.json").read_text())
     assert doc["criterion"] == "decay" and doc["uniform_delay"] is True

@@ -130,9 +130,7 @@ def test_pose_of_integrators():
 
 
 def test_pose_single_integrator_has_no_speed_or_heading():
-    tr = Trajectory.allocate(
-        0.1, 3, [0, 1], dict.fromkeys((0, 1), "integrator"), {1: [1.0, 1.0]}, {0: 2, 1: 2}, 2, 2
-    )
+    tr = Trajectory.allocate(0.1, 3, [0, 1], dict.fromkeys((0, 1), "integrator"), {1: [1.0, 1.0]}, {0: 2, 1: 2}, 2, 2)
     tr.z[0][:] = [[0.0, 0.0]] * 3
     tr.z[1][:] = [[1.5, 0.5]] * 3
     assert np.isnan(tr.pose(1)[:, 2:]).all()

@@ -42,8 +42,20 @@ def rows_per_entity(path):
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    done = up("--variant", "formation", "--duration", "0.5", "--delay", "5ms", "--loss", "0.1", "--out", str(out),
-              "--no-figures", timeout=180)
+    done = up(
+        "--variant",
+        "formation",
+        "--duration",
+        "0.5",
+        "--delay",
+        "5ms",
+        "--loss",
+        "0.1",
+        "--out",
+        str(out),
+        "--no-figures",
+        timeout=180,
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     return out
 
@@ -97,9 +109,18 @@ def test_the_rrd_values_are_the_recordings(run_dir, converted):
 
 def test_the_rrd_carries_the_blueprint(converted):
     names = blueprint_names(converted)
-    assert {"Errors", "Sliding variables & inputs", "Network", "Communication graph G_sigma", "Events",
-            "e_x near the +-0.02 band", "X position error e_x (m)", "topology index sigma(t)", "Profile",
-            "waiting for neighbours (% of wall time)"} <= names
+    assert {
+        "Errors",
+        "Sliding variables & inputs",
+        "Network",
+        "Communication graph G_sigma",
+        "Events",
+        "e_x near the +-0.02 band",
+        "X position error e_x (m)",
+        "topology index sigma(t)",
+        "Profile",
+        "waiting for neighbours (% of wall time)",
+    } <= names
     assert any(n.startswith("Map") for n in names)
 
 
@@ -113,8 +134,12 @@ def test_view_prints_how_to_open_the_file(run_dir, capsys, tmp_path):
 def test_rerun_reads_our_mcap_by_itself(run_dir, tmp_path):
     """`rerun mcap convert`: one entity per Zenoh key, our protobuf decoded into Arrow structs."""
     out = tmp_path / "native.rrd"
-    done = subprocess.run([*view.rerun_executable(), "mcap", "convert", str(run_dir / "run.mcap"), "-o", str(out)],
-                          capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [*view.rerun_executable(), "mcap", "convert", str(run_dir / "run.mcap"), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 0, done.stderr
     rows, comps = rows_per_entity(out)
     states = [e for e in rows if re.fullmatch(r"/swarm/[^/]+/state/\d", e)]
@@ -128,9 +153,25 @@ def test_rerun_reads_our_mcap_by_itself(run_dir, tmp_path):
 
 def test_serve_binds_localhost_and_stops_on_ctrl_c(converted):
     web, grpc = free_port(), free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "view", str(converted.with_suffix(".mcap")),
-                             "--serve", "--port", str(web), "--grpc-port", str(grpc)], cwd=REPO, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "view",
+            str(converted.with_suffix(".mcap")),
+            "--serve",
+            "--port",
+            str(web),
+            "--grpc-port",
+            str(grpc),
+        ],
+        cwd=REPO,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -206,8 +247,10 @@ def _rechunk(src: Path, dst: Path, chunk_size: int) -> None:
             if schema is not None and schema.id not in schemas:
                 schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
             if channel.id not in channels:
-                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
-                                                               schemas[channel.schema_id], channel.metadata)
-            writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time,
-                               message.sequence)
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas[channel.schema_id], channel.metadata
+                )
+            writer.add_message(
+                channels[channel.id], message.log_time, message.data, message.publish_time, message.sequence
+            )
         writer.finish()

@@ -76,8 +76,14 @@ class WmrLag(Fmi2Slave):
     def _derivatives(self, x: State) -> State:
         _, _, v, phi, a, w = x
         k = 1.0 / self.tau
-        return (v * math.cos(phi) + self.d1, v * math.sin(phi) + self.d2, a + self.d3, w + self.d4,
-                (self.ua - a) * k, (self.uw - w) * k)
+        return (
+            v * math.cos(phi) + self.d1,
+            v * math.sin(phi) + self.d2,
+            a + self.d3,
+            w + self.d4,
+            (self.ua - a) * k,
+            (self.uw - w) * k,
+        )
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         n = max(1, math.ceil(step_size / self.max_step - 1e-9))
@@ -89,8 +95,10 @@ class WmrLag(Fmi2Slave):
             k2 = f(_axpy(x, 0.5 * dt, k1))
             k3 = f(_axpy(x, 0.5 * dt, k2))
             k4 = f(_axpy(x, dt, k3))
-            x = tuple(xi + dt / 6.0 * (p + 2.0 * q + 2.0 * r + s)  # type: ignore[assignment]
-                      for xi, p, q, r, s in zip(x, k1, k2, k3, k4, strict=True))
+            x = tuple(
+                xi + dt / 6.0 * (p + 2.0 * q + 2.0 * r + s)  # type: ignore[assignment]
+                for xi, p, q, r, s in zip(x, k1, k2, k3, k4, strict=True)
+            )
         self.px, self.py, self.v, self.phi, self.a, self.w = x
         return True
 

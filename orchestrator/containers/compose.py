@@ -66,6 +66,7 @@ class ComposeError(ValueError):
 
 # ---- YAML ---------------------------------------------------------------------------------------------
 
+
 class _ComposeDumper(yaml.SafeDumper):
     """PyYAML's safe dumper; a list of scalars (a command, a port list) on one line, and every
     value written out where it is used (no anchors)."""
@@ -90,6 +91,7 @@ def to_yaml(doc: Mapping[str, Any]) -> str:
 
 # ---- netem -------------------------------------------------------------------------------------------
 
+
 def check_netem(netem: Mapping[str, Any] | None, where: str = "netem.") -> dict[str, Any]:
     """Validate a netem table (``delay``/``jitter`` like ``20ms``, ``loss`` like ``1%``, ``agents``).
 
@@ -98,11 +100,12 @@ def check_netem(netem: Mapping[str, Any] | None, where: str = "netem.") -> dict[
     if not netem:
         return {}
     if not isinstance(netem, Mapping):
-        raise ComposeError(f"{where.rstrip('.-')}: must be a table like {{delay = \"20ms\"}}, got {netem!r}")
+        raise ComposeError(f'{where.rstrip(".-")}: must be a table like {{delay = "20ms"}}, got {netem!r}')
     unknown = set(netem) - {*_NETEM_KEYS, "agents"}
     if unknown:
-        raise ComposeError(f"{where.rstrip('.-')}: unknown keys {sorted(unknown)}; "
-                           "allowed: delay, jitter, loss, agents")
+        raise ComposeError(
+            f"{where.rstrip('.-')}: unknown keys {sorted(unknown)}; allowed: delay, jitter, loss, agents"
+        )
     out: dict[str, Any] = {}
     for key in ("delay", "jitter"):
         if netem.get(key) not in (None, ""):
@@ -126,6 +129,7 @@ def check_netem(netem: Mapping[str, Any] | None, where: str = "netem.") -> dict[
 
 
 # ---- the compose document ---------------------------------------------------------------------------
+
 
 def _env_default(name: str, default: str) -> str:
     """``${NAME:-default}``: compose takes the value from the environment of ``up`` if set."""
@@ -200,8 +204,10 @@ def generate(
     in_router = children.router_recording("/data/run.mcap", scenario, security) if recorder == "router" else []
     router: dict[str, Any] = {
         **common,
-        "command": ["python", *children.router(f"{scheme}/0.0.0.0:{router_port}", run, "--exit-after-stop", "15",
-                                               *in_router)],
+        "command": [
+            "python",
+            *children.router(f"{scheme}/0.0.0.0:{router_port}", run, "--exit-after-stop", "15", *in_router),
+        ],
         "environment": {"MALLOC_ARENA_MAX": children.MALLOC_ARENAS},
         **(recording if in_router else {}),
     }
@@ -220,28 +226,54 @@ def generate(
     # only the recording matches; at once when the router records), so the recording holds every
     # agent from its first message.
     # No healthchecks: they would `docker exec` into the containers every second of the run.
-    services["orchestrator"] = secured({
-        **common,
-        "command": ["python", "-m", "orchestrator", "up", "--join", "--no-record", "--record", "/data/run.mcap",
-                    "--run", run, "--scenario", scenario, "--connect", endpoint, "--clock", clock,
-                    "--out", "/data", *([] if secrets_dir else ["--insecure"])],
-        "volumes": [scenario_mount, data_mount],
-        # `compose up --abort-on-container-exit` stops every container once the first one exits (an agent,
-        # at the run's stop): the orchestrator still waits for the recording and writes its outputs
-        # (docker/entrypoint.sh, SWARM_TERM_GRACE), the other agents still end by themselves.
-        "environment": {**router_env, "SWARM_TERM_GRACE": str(stop_grace_s - 5)},
-        "depends_on": ["router"],
-        "stop_grace_period": f"{stop_grace_s}s",
-    }, "orchestrator")
-    if not in_router:
-        services["recorder"] = secured({
+    services["orchestrator"] = secured(
+        {
             **common,
-            "command": ["python", *children.recorder(run, zenoh_flags([endpoint]), "/data/run.mcap", scenario,
-                                                     security)],
-            **recording,
-            "environment": {**router_env, **recording_env},
+            "command": [
+                "python",
+                "-m",
+                "orchestrator",
+                "up",
+                "--join",
+                "--no-record",
+                "--record",
+                "/data/run.mcap",
+                "--run",
+                run,
+                "--scenario",
+                scenario,
+                "--connect",
+                endpoint,
+                "--clock",
+                clock,
+                "--out",
+                "/data",
+                *([] if secrets_dir else ["--insecure"]),
+            ],
+            "volumes": [scenario_mount, data_mount],
+            # `compose up --abort-on-container-exit` stops every container once the first one exits (an agent,
+            # at the run's stop): the orchestrator still waits for the recording and writes its outputs
+            # (docker/entrypoint.sh, SWARM_TERM_GRACE), the other agents still end by themselves.
+            "environment": {**router_env, "SWARM_TERM_GRACE": str(stop_grace_s - 5)},
             "depends_on": ["router"],
-        }, "recorder")
+            "stop_grace_period": f"{stop_grace_s}s",
+        },
+        "orchestrator",
+    )
+    if not in_router:
+        services["recorder"] = secured(
+            {
+                **common,
+                "command": [
+                    "python",
+                    *children.recorder(run, zenoh_flags([endpoint]), "/data/run.mcap", scenario, security),
+                ],
+                **recording,
+                "environment": {**router_env, **recording_env},
+                "depends_on": ["router"],
+            },
+            "recorder",
+        )
     wait_env = {"SWARM_WAIT_FOR": f"swarm/{run}/event/compose-probe", "SWARM_WAIT_CONNECT": endpoint}
 
     for agent in range(n_followers + 1):
@@ -257,17 +289,20 @@ def generate(
                 env[f"NETEM_{key.upper()}"] = var(f"NETEM_{key.upper()}", default)
         if variables:
             env["NETEM_MODE"] = var("NETEM_MODE", "auto")
-        services[name] = secured({
-            **common,
-            "command": ["python", *children.agent(role, agent, run, scenario, zenoh_flags([endpoint]), clock)],
-            "volumes": [scenario_mount],
-            "environment": env,
-            # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.priority;
-            # Docker's cgroups allow no SCHED_FIFO here, so the loop runs at nice -10).
-            "cap_add": ["NET_ADMIN", "SYS_NICE"],
-            "depends_on": ["router"] if in_router else ["router", "recorder"],
-            "stop_grace_period": "10s",
-        }, f"agent-{agent}")
+        services[name] = secured(
+            {
+                **common,
+                "command": ["python", *children.agent(role, agent, run, scenario, zenoh_flags([endpoint]), clock)],
+                "volumes": [scenario_mount],
+                "environment": env,
+                # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.priority;
+                # Docker's cgroups allow no SCHED_FIFO here, so the loop runs at nice -10).
+                "cap_add": ["NET_ADMIN", "SYS_NICE"],
+                "depends_on": ["router"] if in_router else ["router", "recorder"],
+                "stop_grace_period": "10s",
+            },
+            f"agent-{agent}",
+        )
 
     header = [
         f"# A swarm run in containers: Zenoh router{' (recording the run)' if in_router else ', recorder'}, leader, "
@@ -291,11 +326,17 @@ def generate(
             f"# SWARM_ROUTER={scheme}/HOST:7447 to use a router elsewhere (multi-host; with --no-deps).",
         ]
     if secrets_dir:
-        header += ["#", "# Security: mutual TLS + user/password + access control (default deny); each container",
-                   f"# mounts its own role's credentials from {secrets_dir}/<role> (made by the generator)."]
+        header += [
+            "#",
+            "# Security: mutual TLS + user/password + access control (default deny); each container",
+            f"# mounts its own role's credentials from {secrets_dir}/<role> (made by the generator).",
+        ]
     else:
-        header += ["#", "# Security: NONE (generated with --insecure): anyone who reaches the router may join,",
-                   "# publish and command the swarm."]
+        header += [
+            "#",
+            "# Security: NONE (generated with --insecure): anyone who reaches the router may join,",
+            "# publish and command the swarm.",
+        ]
     doc = {
         "services": services,
         "networks": {"swarm": {"driver": "bridge"}},
@@ -311,6 +352,7 @@ def paper_compose() -> str:
 
 # ---- command line -----------------------------------------------------------------------------------
 
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m orchestrator compose",
@@ -323,25 +365,47 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--out", required=True, help="the compose file to write (the scenario goes next to it)")
     c.add_argument("--run", default=None, help="run id (default: <scenario name>)")
     c.add_argument("--image", default="swarm", help="image of every service (default swarm)")
-    c.add_argument("--data", default=None,
-                   help="host folder mounted at /data for the outputs (default runs/<run> next to the file)")
-    c.add_argument("--recorder", choices=["router", "process"], default="router",
-                   help="who records the run: the router's own process (default, as in up) or a container of its own")
-    c.add_argument("--clock", choices=["realtime", "lockstep"], default="lockstep",
-                   help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
-                        "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)")
-    c.add_argument("--publish-router", default=None, metavar="[IP:]PORT",
-                   help="publish the router's port on the host, for agents on other hosts")
-    c.add_argument("--insecure", action="store_true",
-                   help="no credentials: plain TCP, no authentication, no access control (experiments only)")
-    c.add_argument("--no-variables", action="store_true",
-                   help="write plain values instead of ${VAR:-default} environment references")
+    c.add_argument(
+        "--data",
+        default=None,
+        help="host folder mounted at /data for the outputs (default runs/<run> next to the file)",
+    )
+    c.add_argument(
+        "--recorder",
+        choices=["router", "process"],
+        default="router",
+        help="who records the run: the router's own process (default, as in up) or a container of its own",
+    )
+    c.add_argument(
+        "--clock",
+        choices=["realtime", "lockstep"],
+        default="lockstep",
+        help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
+        "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)",
+    )
+    c.add_argument(
+        "--publish-router",
+        default=None,
+        metavar="[IP:]PORT",
+        help="publish the router's port on the host, for agents on other hosts",
+    )
+    c.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no credentials: plain TCP, no authentication, no access control (experiments only)",
+    )
+    c.add_argument(
+        "--no-variables",
+        action="store_true",
+        help="write plain values instead of ${VAR:-default} environment references",
+    )
     n = p.add_argument_group("real network impairment (tc netem in each agent container, NET_ADMIN)")
     n.add_argument("--netem-delay", default=None, help="e.g. 20ms")
     n.add_argument("--netem-jitter", default=None, help="e.g. 5ms (needs --netem-delay)")
     n.add_argument("--netem-loss", default=None, help="e.g. 1%%")
-    n.add_argument("--netem-agents", default=None, metavar="IDS",
-                   help="comma-separated agent ids to impair (default: every agent)")
+    n.add_argument(
+        "--netem-agents", default=None, metavar="IDS", help="comma-separated agent ids to impair (default: every agent)"
+    )
     return p
 
 
@@ -384,10 +448,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         data = Path(args.data) if args.data else folder / "runs" / run_id
         secrets = folder / f"{out.stem}.secrets"
         text = generate(
-            _relative(scenario_file, folder), len(scenario.agents) - 1, args.topology or "paper", run_id,
-            args.image, _relative(data, folder), netem or None, clock=args.clock,
-            publish_router=args.publish_router, variables=not args.no_variables,
-            secrets_dir=None if args.insecure else _relative(secrets, folder), recorder=args.recorder,
+            _relative(scenario_file, folder),
+            len(scenario.agents) - 1,
+            args.topology or "paper",
+            run_id,
+            args.image,
+            _relative(data, folder),
+            netem or None,
+            clock=args.clock,
+            publish_router=args.publish_router,
+            variables=not args.no_variables,
+            secrets_dir=None if args.insecure else _relative(secrets, folder),
+            recorder=args.recorder,
         )
     except (ScenarioError, ComposeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -404,8 +476,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"run:      {tool} -f {out} up --exit-code-from orchestrator")
     print(f"clean up: {tool} -f {out} down -v --remove-orphans")
     print(f"outputs:  {data}/run.mcap, metrics.json, trajectories.csv")
-    print("security: " + ("NONE (--insecure)" if args.insecure else
-                          f"fresh credentials in {secrets}/<role> (mutual TLS, passwords, access rules)"))
+    print(
+        "security: "
+        + (
+            "NONE (--insecure)"
+            if args.insecure
+            else f"fresh credentials in {secrets}/<role> (mutual TLS, passwords, access rules)"
+        )
+    )
     return 0
 
 

@@ -59,8 +59,14 @@ def _taker(append: Callable[[Item], None], with_source: bool) -> Callable[[zenoh
 class Intake:
     """The subscriber (and, for ``fifo``, its drain thread) from :meth:`declare` to :meth:`undeclare`."""
 
-    def __init__(self, session: zenoh.Session, run: str, append: Callable[[Item], None], intake: str = "fifo",
-                 with_source: bool = False) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        run: str,
+        append: Callable[[Item], None],
+        intake: str = "fifo",
+        with_source: bool = False,
+    ) -> None:
         if intake not in INTAKES:
             raise ValueError(f"intake must be 'callback' or 'fifo', not {intake!r}")
         self._session = session
@@ -77,8 +83,9 @@ class Intake:
             self._subscriber = self._session.declare_subscriber(key, self._take)
             return
         self._subscriber = self._session.declare_subscriber(key, zenoh.handlers.FifoChannel(FIFO_CAPACITY))
-        self._drain = threading.Thread(target=self._drain_loop, args=(self._subscriber.handler,),
-                                       name=f"recorder-rx-{self._run}", daemon=True)
+        self._drain = threading.Thread(
+            target=self._drain_loop, args=(self._subscriber.handler,), name=f"recorder-rx-{self._run}", daemon=True
+        )
         self._drain.start()
 
     def undeclare(self) -> None:

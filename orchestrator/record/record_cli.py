@@ -33,17 +33,30 @@ def _parser() -> argparse.ArgumentParser:
         f"SIGTERM, or {STOP_QUIET_S} s after the last sample once a Stop has arrived on ctl/stop.",
     )
     p.add_argument("--run", required=True, help="run id (the <run> of swarm/<run>/**)")
-    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
-                   help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447 (repeatable)",
+    )
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="endpoint to listen on")
     p.add_argument("--mode", default="client", choices=("client", "peer"), help="Zenoh mode (default client)")
     p.add_argument("--out", required=True, type=Path, help="the MCAP file to write (PATH.part until finished)")
     p.add_argument("--scenario", type=Path, help="scenario TOML, attached as scenario.toml")
-    p.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
-                   help="extra entry of the 'recording' metadata record (repeatable)")
+    p.add_argument(
+        "--meta",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra entry of the 'recording' metadata record (repeatable)",
+    )
     credentials.add_argument(p)
-    p.add_argument("--check-sources", action="store_true",
-                   help="record state and control samples not from their role's session apart (see the docs)")
+    p.add_argument(
+        "--check-sources",
+        action="store_true",
+        help="record state and control samples not from their role's session apart (see the docs)",
+    )
     p.add_argument("--quiet-s", type=float, default=STOP_QUIET_S, help="quiet time after a Stop (s)")
     p.add_argument("--max-s", type=float, default=0.0, help="stop after this many seconds (0: no limit)")
     return p

@@ -160,9 +160,16 @@ class Recorder:
             self._closing.set()
             if self._thread is not None:
                 self._thread.join()
-            stats = RecorderStats(path=self.path, run=self.run, received=self.counts(), malformed=self.malformed(),
-                                  start_ns=self._start_ns, stop_ns=time.time_ns(), max_backlog=self._max_backlog,
-                                  error=self.error)
+            stats = RecorderStats(
+                path=self.path,
+                run=self.run,
+                received=self.counts(),
+                malformed=self.malformed(),
+                start_ns=self._start_ns,
+                stop_ns=time.time_ns(),
+                max_backlog=self._max_backlog,
+                error=self.error,
+            )
             if self._file.is_open:
                 self._file.finish(stats)
                 stats = dataclasses.replace(stats, error=self.error)  # finishing may fail too

@@ -329,8 +329,10 @@ def per_agent_states(path: str | Path) -> dict[int, list[pb.StateSample]]:
     """Every recorded state per agent id (from its key), one single-step StateSample per step
     (lookahead batches are split, see :func:`swarm.wire.split_states`), sorted by step (stable)."""
     out = _by_agent(path, "state", None)
-    return {agent: sorted((one for msg in msgs for one in wire.split_states(msg)), key=lambda s: s.step)
-            for agent, msgs in out.items()}
+    return {
+        agent: sorted((one for msg in msgs for one in wire.split_states(msg)), key=lambda s: s.step)
+        for agent, msgs in out.items()
+    }
 
 
 def telemetry(path: str | Path) -> dict[int, list[pb.Telemetry]]:

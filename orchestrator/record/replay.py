@@ -107,9 +107,9 @@ def from_recording(path: str | Path, scenario: Scenario, kills: Mapping[int, Seq
             for name, values in (("u", msg.u), ("s", msg.s), ("v", msg.v), ("gain", msg.gain)):
                 arr = np.asarray(values, dtype=float)
                 if arr.size >= c * m:
-                    getattr(traj, name)[agent][k0:k0 + c, :m] = arr[: c * m].reshape(c, m)[:, :width]
+                    getattr(traj, name)[agent][k0 : k0 + c, :m] = arr[: c * m].reshape(c, m)[:, :width]
             if agent == 0 and len(msg.sigma) >= c:
-                traj.sigma[k0:k0 + c] = np.asarray(msg.sigma[:c], dtype=np.int64)
+                traj.sigma[k0 : k0 + c] = np.asarray(msg.sigma[:c], dtype=np.int64)
             tel_steps[agent] += c
             batches.setdefault(agent, []).append((k0, int(msg.deadline_misses)))
             rejected[agent] = max(rejected[agent], int(msg.malformed))
@@ -119,8 +119,7 @@ def from_recording(path: str | Path, scenario: Scenario, kills: Mapping[int, Seq
             if msg.HasField("profile") and (agent not in profiles or msg.profile.steps >= profiles[agent].steps):
                 profiles[agent] = msg.profile
     misses = {a: process_misses(b, (kills or {}).get(a, ())) for a, b in batches.items()}
-    return Replay(traj, states, tel_steps, malformed, misses, links, counts.per_agent(list(states)), rejected,
-                  profiles)
+    return Replay(traj, states, tel_steps, malformed, misses, links, counts.per_agent(list(states)), rejected, profiles)
 
 
 def network_from_recording(path: str | Path, scenario: Scenario) -> NetworkSpec:

@@ -17,8 +17,14 @@ from swarm import wire
 
 PROJECT = "swarm-emulator"
 # The recording's `versions` metadata: label -> distribution, then `schema`; "not installed" if missing.
-RECORDING = (("zenoh", "eclipse-zenoh"), ("fmpy", "fmpy"), ("numpy", "numpy"), ("mcap", "mcap"),
-             ("protobuf", "protobuf"), (PROJECT, PROJECT))
+RECORDING = (
+    ("zenoh", "eclipse-zenoh"),
+    ("fmpy", "fmpy"),
+    ("numpy", "numpy"),
+    ("mcap", "mcap"),
+    ("protobuf", "protobuf"),
+    (PROJECT, PROJECT),
+)
 NOT_INSTALLED = "not installed"
 # metrics.json's `versions`: distribution names; None (JSON null) if missing.
 METRICS = (PROJECT, "numpy", "scipy", "matplotlib", "fmpy", "eclipse-zenoh", "protobuf", "mcap")

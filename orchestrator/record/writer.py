@@ -80,8 +80,15 @@ RESERVED_METADATA = frozenset({"run", "versions", "recorder_stats"})
 MALFORMED_FOREIGN = "foreign key"
 MALFORMED_DELETE = "delete sample"
 MALFORMED_SOURCE = "foreign session"
-_MEDIA_TYPES = {"toml": "application/toml", "json": "application/json", "txt": "text/plain", "csv": "text/csv",
-                "yaml": "application/yaml", "yml": "application/yaml", "xml": "application/xml"}
+_MEDIA_TYPES = {
+    "toml": "application/toml",
+    "json": "application/json",
+    "txt": "text/plain",
+    "csv": "text/csv",
+    "yaml": "application/yaml",
+    "yml": "application/yaml",
+    "xml": "application/xml",
+}
 
 
 @dataclass(frozen=True)
@@ -127,8 +134,18 @@ class RecorderStats:
 class _Key:
     """Per-key bookkeeping: its channels, counts and the session its samples must come from."""
 
-    __slots__ = ("key", "cls", "is_state", "channel", "bad_channel", "received", "malformed", "seq", "source",
-                 "foreign_channel")
+    __slots__ = (
+        "key",
+        "cls",
+        "is_state",
+        "channel",
+        "bad_channel",
+        "received",
+        "malformed",
+        "seq",
+        "source",
+        "foreign_channel",
+    )
 
     def __init__(self, key: str, cls: type[PbMessage] | None) -> None:
         self.key = key
@@ -203,8 +220,9 @@ class RecordingWriter:
         with self._keys_lock:
             return {k: info.malformed for k, info in self._keys.items() if info.malformed}
 
-    def _write_start_records(self, writer: Writer, start_ns: int, attachments: dict[str, bytes],
-                             metadata: dict[str, dict[str, str]]) -> None:
+    def _write_start_records(
+        self, writer: Writer, start_ns: int, attachments: dict[str, bytes], metadata: dict[str, dict[str, str]]
+    ) -> None:
         start = datetime.fromtimestamp(start_ns / 1e9, tz=UTC)
         writer.add_metadata(
             "run",

@@ -43,9 +43,15 @@ from orchestrator.run import helics_swarm, procfs, reference, scenario_flags, so
 from swarm.scenario import Scenario
 from swarm.trajectory import Trajectory
 
-SHARE_GROUPS = (("compute", ("controller", "plant")), ("enc+pub", ("encode", "publish")), ("decode", ("decode",)),
-                ("wait nbr", ("wait_neighbours",)), ("wait grant", ("wait_grant",)),
-                ("rest", ("control", "telemetry", "other")), ("sleep", ("sleep",)))
+SHARE_GROUPS = (
+    ("compute", ("controller", "plant")),
+    ("enc+pub", ("encode", "publish")),
+    ("decode", ("decode",)),
+    ("wait nbr", ("wait_neighbours",)),
+    ("wait grant", ("wait_grant",)),
+    ("rest", ("control", "telemetry", "other")),
+    ("sleep", ("sleep",)),
+)
 
 
 @dataclass
@@ -101,8 +107,20 @@ def measure(case: Case, workdir: Path) -> Result:
         return _measure_helics(case, sc, ref_rate, ref_cpu, ref, workdir)
     run_id = f"bench-{case.label}-{int(time.time() * 1000) % 10**8}".replace(" ", "-")
     out = workdir / run_id
-    cmd = [sys.executable, "-m", "orchestrator", "up", *case.flags, "--duration", str(case.duration), "--run", run_id,
-           "--out", str(out), "--no-figures"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "orchestrator",
+        "up",
+        *case.flags,
+        "--duration",
+        str(case.duration),
+        "--run",
+        run_id,
+        "--out",
+        str(out),
+        "--no-figures",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     peak: dict[str, float] = {"agent": 0.0, "recorder": 0.0, "router": 0.0}
     pss = 0.0
@@ -121,27 +139,55 @@ def measure(case: Case, workdir: Path) -> Result:
     if proc.returncode != 0 and doc.get("clock") != "realtime":
         raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {text[-800:]}")
     rec, pub = sum(doc["recorded_states"].values()), sum(doc["published_states"].values())
-    return Result(case, len(sc.agents), sc.n_steps, ref_rate, ref_cpu, float(doc["steps_per_s"]),
-                  float(doc["cpu_per_step_us"] or 0.0), peak, pss, f"{rec}/{pub}", *_profile_figures(doc, sc))
+    return Result(
+        case,
+        len(sc.agents),
+        sc.n_steps,
+        ref_rate,
+        ref_cpu,
+        float(doc["steps_per_s"]),
+        float(doc["cpu_per_step_us"] or 0.0),
+        peak,
+        pss,
+        f"{rec}/{pub}",
+        *_profile_figures(doc, sc),
+    )
 
 
-def _measure_helics(case: Case, sc: Scenario, ref_rate: float, ref_cpu: float, ref: Trajectory,
-                    workdir: Path) -> Result:
+def _measure_helics(
+    case: Case, sc: Scenario, ref_rate: float, ref_cpu: float, ref: Trajectory, workdir: Path
+) -> Result:
     """The HELICS federation of the case's scenario, its trajectory checked against the reference's."""
     res = helics_swarm.run(sc, workdir / f"helics-{int(time.time() * 1000) % 10**8}", core=case.helics_core)
     same = all(np.array_equal(z, ref.z[a][: sc.n_steps]) for a, z in res.z.items())
     if not same:
         raise RuntimeError(f"{case.label}: the HELICS federation's trajectory differs from the reference's")
-    return Result(case, len(sc.agents), sc.n_steps, ref_rate, ref_cpu, res.steps_per_s, res.cpu_us,
-                  {"agent": 0.0, "recorder": 0.0, "router": 0.0}, 0.0, "not recorded (= reference)", {}, 0.0, None, 0.0)
+    return Result(
+        case,
+        len(sc.agents),
+        sc.n_steps,
+        ref_rate,
+        ref_cpu,
+        res.steps_per_s,
+        res.cpu_us,
+        {"agent": 0.0, "recorder": 0.0, "router": 0.0},
+        0.0,
+        "not recorded (= reference)",
+        {},
+        0.0,
+        None,
+        0.0,
+    )
 
 
 def _profile_figures(doc: dict[str, Any], sc: Scenario) -> tuple[dict[str, float], float, float | None, float]:
     """Mean follower shares (grouped), mean loop wall / run wall, max late %, mean agent CPU µs/step."""
     profiles = doc.get("profile") or {}
     followers = [p for a, p in profiles.items() if a != "0"] or list(profiles.values())
-    shares = {group: sum(sum(p["share_pct"][name] for name in names) for p in followers) / max(1, len(followers))
-              for group, names in SHARE_GROUPS}
+    shares = {
+        group: sum(sum(p["share_pct"][name] for name in names) for p in followers) / max(1, len(followers))
+        for group, names in SHARE_GROUPS
+    }
     wall = float(doc["wall_time_s"] or 0.0)
     loop = sum(p["wall_s"] for p in profiles.values()) / max(1, len(profiles))
     misses = doc.get("deadline_misses") or {}
@@ -165,30 +211,76 @@ def format_results(results: list[Result]) -> str:
         base = by_label.get(r.case.compare_with)
         vs = f"{r.swarm_steps_per_s / base.swarm_steps_per_s:.2f}x {base.case.label}" if base else ""
         late = f"{r.late_pct_max:.1f} %" if r.late_pct_max is not None else ""
-        speed.append([r.case.label, str(r.agents), str(r.steps), f"{r.ref_steps_per_s:,.0f}",
-                      f"{r.swarm_steps_per_s:,.0f}", f"{r.ratio:.2f}", vs, f"{r.ref_cpu_us:,.0f}",
-                      f"{r.swarm_cpu_us:,.0f}", late, r.recorded])
+        speed.append(
+            [
+                r.case.label,
+                str(r.agents),
+                str(r.steps),
+                f"{r.ref_steps_per_s:,.0f}",
+                f"{r.swarm_steps_per_s:,.0f}",
+                f"{r.ratio:.2f}",
+                vs,
+                f"{r.ref_cpu_us:,.0f}",
+                f"{r.swarm_cpu_us:,.0f}",
+                late,
+                r.recorded,
+            ]
+        )
     ours = [r for r in results if r.case.runner == "up"]  # HELICS federates have no profile, their RSS no sample
-    memory = [[r.case.label, f"{r.rss_mb['agent']:.0f}", f"{r.pss_agent_mb:.0f}", f"{r.rss_mb['router']:.0f}",
-               f"{r.rss_mb['recorder']:.0f}" if r.rss_mb["recorder"] else "in router"] for r in ours]
-    profile = [[r.case.label, *(f"{r.shares[g]:.1f}" for g, _ in SHARE_GROUPS), f"{100 * r.loop_over_run:.1f}",
-                f"{r.profile_cpu_us:,.0f}"] for r in ours]
-    return "\n\n".join([
-        _table(("case", "agents", "steps", "ref steps/s", "swarm steps/s", "swarm/ref", "vs", "ref CPU µs/step",
-                "swarm CPU µs/step", "late (worst agent)", "states recorded"), speed),
-        _table(("case", "agent RSS MB (peak)", "agent PSS MB", "router RSS MB", "recorder RSS MB"), memory),
-        "where the followers' time went (% of their loop wall time, mean over followers):\n" + _table(
-            ("case", *(g for g, _ in SHARE_GROUPS), "loop wall / run wall %", "agent CPU µs/step"), profile),
-    ])
+    memory = [
+        [
+            r.case.label,
+            f"{r.rss_mb['agent']:.0f}",
+            f"{r.pss_agent_mb:.0f}",
+            f"{r.rss_mb['router']:.0f}",
+            f"{r.rss_mb['recorder']:.0f}" if r.rss_mb["recorder"] else "in router",
+        ]
+        for r in ours
+    ]
+    profile = [
+        [
+            r.case.label,
+            *(f"{r.shares[g]:.1f}" for g, _ in SHARE_GROUPS),
+            f"{100 * r.loop_over_run:.1f}",
+            f"{r.profile_cpu_us:,.0f}",
+        ]
+        for r in ours
+    ]
+    return "\n\n".join(
+        [
+            _table(
+                (
+                    "case",
+                    "agents",
+                    "steps",
+                    "ref steps/s",
+                    "swarm steps/s",
+                    "swarm/ref",
+                    "vs",
+                    "ref CPU µs/step",
+                    "swarm CPU µs/step",
+                    "late (worst agent)",
+                    "states recorded",
+                ),
+                speed,
+            ),
+            _table(("case", "agent RSS MB (peak)", "agent PSS MB", "router RSS MB", "recorder RSS MB"), memory),
+            "where the followers' time went (% of their loop wall time, mean over followers):\n"
+            + _table(("case", *(g for g, _ in SHARE_GROUPS), "loop wall / run wall %", "agent CPU µs/step"), profile),
+        ]
+    )
 
 
-def default_cases(duration: float, realtime_duration: float, ring: int,
-                  helics_cores: Sequence[str] = ("tcpss",)) -> list[Case]:
+def default_cases(
+    duration: float, realtime_duration: float, ring: int, helics_cores: Sequence[str] = ("tcpss",)
+) -> list[Case]:
     paper = ["--topology", "paper"]
     return [
         Case("paper", paper, duration),
-        *(Case(f"paper helics-{core}", paper, duration, "paper", runner="helics", helics_core=core)
-          for core in helics_cores),
+        *(
+            Case(f"paper helics-{core}", paper, duration, "paper", runner="helics", helics_core=core)
+            for core in helics_cores
+        ),
         Case("paper recorder-process", [*paper, "--recorder", "process"], duration, "paper"),
         Case("paper mesh", [*paper, "--network", "mesh"], duration, "paper"),
         Case("paper delay-20ms", [*paper, "--delay", "20ms"], duration, "paper"),
@@ -199,21 +291,38 @@ def default_cases(duration: float, realtime_duration: float, ring: int,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator bench", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--duration", type=float, default=3.0, help="simulated seconds of the lockstep cases (h = 1 ms)")
     p.add_argument("--realtime-duration", type=float, default=10.0, help="simulated seconds of the realtime case")
     p.add_argument("--ring", type=int, default=30, help="followers of the ring case (default 30)")
-    p.add_argument("--helics-core", action="append", default=[], metavar="CORE",
-                   help="HELICS core(s) of the paper-helics case (repeatable; default tcpss; also tcp, zmq)")
-    p.add_argument("--only", action="append", default=[],
-                   help="run only the cases whose label contains this text (repeatable)")
-    p.add_argument("--soak", type=float, default=0.0, metavar="SECONDS",
-                   help="instead: a realtime soak of SECONDS (ring, h = 10 ms): RSS growth and lost samples")
+    p.add_argument(
+        "--helics-core",
+        action="append",
+        default=[],
+        metavar="CORE",
+        help="HELICS core(s) of the paper-helics case (repeatable; default tcpss; also tcp, zmq)",
+    )
+    p.add_argument(
+        "--only", action="append", default=[], help="run only the cases whose label contains this text (repeatable)"
+    )
+    p.add_argument(
+        "--soak",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="instead: a realtime soak of SECONDS (ring, h = 10 ms): RSS growth and lost samples",
+    )
     p.add_argument("--soak-agents", type=int, default=10, help="followers of the soak (default 10)")
     p.add_argument("--soak-growth", type=float, default=0.10, help="largest RSS growth the soak accepts (0.10)")
-    p.add_argument("--soak-up", action="append", default=[], metavar="FLAG",
-                   help="with --soak: a flag for up (repeatable, e.g. --soak-up=--recorder --soak-up=process)")
+    p.add_argument(
+        "--soak-up",
+        action="append",
+        default=[],
+        metavar="FLAG",
+        help="with --soak: a flag for up (repeatable, e.g. --soak-up=--recorder --soak-up=process)",
+    )
     args = p.parse_args(argv)
     if args.soak > 0:
         return soak.soak(args.soak, args.soak_agents, args.soak_growth, args.soak_up)

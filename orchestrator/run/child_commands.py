@@ -30,13 +30,40 @@ def router_recording(out: str, scenario: str, meta: str) -> list[str]:
 
 def recorder(run: str, net: Sequence[str], out: str, scenario: str, meta: str, *extra: str) -> list[str]:
     """The recorder of ``run`` into ``out``, checking that samples come from the run's roles."""
-    return ["-m", "orchestrator", "record", "--run", run, *net, "--out", out, "--scenario", scenario,
-            "--check-sources", "--meta", f"security={meta}", *extra]
+    return [
+        "-m",
+        "orchestrator",
+        "record",
+        "--run",
+        run,
+        *net,
+        "--out",
+        out,
+        "--scenario",
+        scenario,
+        "--check-sources",
+        "--meta",
+        f"security={meta}",
+        *extra,
+    ]
 
 
 def agent(role: str, agent_id: int, run: str, scenario: str, net: Sequence[str], clock: str, *extra: str) -> list[str]:
-    return ["-m", "agents", role, "--id", str(agent_id), "--run", run, "--scenario", scenario, *net,
-            "--clock", clock, *extra]
+    return [
+        "-m",
+        "agents",
+        role,
+        "--id",
+        str(agent_id),
+        "--run",
+        run,
+        "--scenario",
+        scenario,
+        *net,
+        "--clock",
+        clock,
+        *extra,
+    ]
 
 
 def late_start(start_step: int, initial: Sequence[float] | None) -> list[str]:
@@ -49,8 +76,7 @@ def late_start(start_step: int, initial: Sequence[float] | None) -> list[str]:
 
 
 def live_view(run: str, connect: str, scenario: str, *extra: str) -> list[str]:
-    return ["-m", "orchestrator.view.live_view", "--run", run, *zenoh_flags([connect]), "--scenario", scenario,
-            *extra]
+    return ["-m", "orchestrator.view.live_view", "--run", run, *zenoh_flags([connect]), "--scenario", scenario, *extra]
 
 
 MALLOC_ARENAS = "2"

@@ -75,9 +75,12 @@ def run_lockstep(c: Conductor, on_progress: Callable[[int], None] | None = None,
         hold = min(planner.next_stop(hold), (hold // window + 1) * window, n)
         c.grant(hold, lookahead=c.lookahead)
         computing = c.faults.computing(hold - 1)
-        c.wait_for(f"every agent to reach step {hold}",
-                   lambda hold=hold, computing=computing: all(
-                       c.agents[i].reached >= hold for i in computing - c.faults.absent))
+        c.wait_for(
+            f"every agent to reach step {hold}",
+            lambda hold=hold, computing=computing: all(
+                c.agents[i].reached >= hold for i in computing - c.faults.absent
+            ),
+        )
         c.progress_step = max(c.progress_step, hold)
         if on_progress:
             on_progress(hold)
@@ -108,9 +111,11 @@ def run_realtime(c: Conductor, on_progress: Callable[[int], None] | None = None,
     c.regrant()
     while _pace(c, pace, on_progress):
         pass
-    c.wait_for("every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
-               lambda: all(st.done for i, st in c.agents.items() if i not in c.faults.absent),
-               timeout=max(c.hang_timeout, 5.0))
+    c.wait_for(
+        "every agent to finish",  # but the ones lost on the way (on_agent_loss = "continue")
+        lambda: all(st.done for i, st in c.agents.items() if i not in c.faults.absent),
+        timeout=max(c.hang_timeout, 5.0),
+    )
 
 
 def _pace(c: Conductor, pace: Pacing, on_progress: Callable[[int], None] | None) -> bool:
@@ -133,9 +138,12 @@ def _pace(c: Conductor, pace: Pacing, on_progress: Callable[[int], None] | None)
         return True
     if hold >= n and not pace.due and now >= clock.time_of(n):
         return False
-    wake = min(clock.command_at(change) if change is not None else math.inf,
-               clock.decide_at(hold) if hold < n else clock.time_of(n),
-               clock.time_of(pace.due[0][0]) if pace.due else math.inf, now + 0.05)
+    wake = min(
+        clock.command_at(change) if change is not None else math.inf,
+        clock.decide_at(hold) if hold < n else clock.time_of(n),
+        clock.time_of(pace.due[0][0]) if pace.due else math.inf,
+        now + 0.05,
+    )
     time.sleep(max(0.0, wake - time.time()))
     return True
 

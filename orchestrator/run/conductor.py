@@ -63,8 +63,14 @@ class AgentState:
 class Conductor:
     """Drives one run's agents over Zenoh."""
 
-    def __init__(self, session: zenoh.Session, scenario: Scenario, run: str,
-                 check: Callable[[], None] | None = None, hang_timeout: float = 5.0) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        scenario: Scenario,
+        run: str,
+        check: Callable[[], None] | None = None,
+        hang_timeout: float = 5.0,
+    ) -> None:
         self.session = session
         self.scenario = scenario
         self.run = run
@@ -87,8 +93,10 @@ class Conductor:
         self._requests: queue.SimpleQueue[pb.NetworkUpdate] = queue.SimpleQueue()
         self._changed = threading.Condition()
         block = zenoh.CongestionControl.BLOCK
-        self._pubs = {what: session.declare_publisher(keys.ctl(run, what), congestion_control=block)
-                      for what in ("grant", "topology", "network", "stop", "fault")}
+        self._pubs = {
+            what: session.declare_publisher(keys.ctl(run, what), congestion_control=block)
+            for what in ("grant", "topology", "network", "stop", "fault")
+        }
         self._pub_event = session.declare_publisher(keys.event(run, "orchestrator"), congestion_control=block)
         self._sent = 0
         self._unreached: list[int] = []  # followers the graph in force leaves unreached (Assumption 6)
@@ -139,8 +147,9 @@ class Conductor:
             st.computed = max(st.computed, int(msg.first_step + msg.count))
             if self.scenario.clock == "realtime" and msg.z:
                 st.z = tuple(msg.z)
-            self.progress_step = min((s.computed for i, s in self.agents.items() if i not in self.faults.absent),
-                                     default=self.progress_step)
+            self.progress_step = min(
+                (s.computed for i, s in self.agents.items() if i not in self.faults.absent), default=self.progress_step
+            )
             self._changed.notify_all()
 
     def _on_impair(self, sample: zenoh.Sample) -> None:
@@ -187,8 +196,11 @@ class Conductor:
         return self.faults.tolerates_loss(agent)
 
     def _gone(self) -> list[int]:
-        return [i for i, st in self.agents.items()
-                if st.was_alive and not st.alive and not st.done and i not in self.faults.absent]
+        return [
+            i
+            for i, st in self.agents.items()
+            if st.was_alive and not st.alive and not st.done and i not in self.faults.absent
+        ]
 
     def _faults(self) -> RunFault | None:
         errors = {i: _named(i, st.error) for i, st in self.agents.items() if st.error}
@@ -196,8 +208,11 @@ class Conductor:
             return RunFault("; ".join(errors.values()), list(errors))
         gone = self._gone()
         if gone and self.scenario.on_agent_loss != "continue":
-            return RunFault(", ".join(f"agent {i} ({'leader' if i == 0 else 'follower'})" for i in gone)
-                            + " stopped responding (its liveliness token is gone)", gone)
+            return RunFault(
+                ", ".join(f"agent {i} ({'leader' if i == 0 else 'follower'})" for i in gone)
+                + " stopped responding (its liveliness token is gone)",
+                gone,
+            )
         return None
 
     def _progress(self) -> tuple[int, ...]:
@@ -229,8 +244,7 @@ class Conductor:
             if progress != last_progress:
                 last_progress, stalled_since = progress, time.monotonic()
             elif time.monotonic() - stalled_since > limit:
-                raise RunFault(f"no progress for {limit:g} s while waiting for {what}: "
-                               f"{self._laggards(what)}")
+                raise RunFault(f"no progress for {limit:g} s while waiting for {what}: {self._laggards(what)}")
 
     def _laggards(self, what: str) -> str:
         states = ", ".join(
@@ -241,13 +255,16 @@ class Conductor:
         return states
 
     def wait_ready(self, timeout: float) -> None:
-        self.wait_for("every agent to be ready",
-                      lambda: all(st.ready and st.alive for st in self.agents.values()), timeout)
+        self.wait_for(
+            "every agent to be ready", lambda: all(st.ready and st.alive for st in self.agents.values()), timeout
+        )
         mine = self.scenario.fingerprint()
         other = {i: st.scenario for i, st in self.agents.items() if st.scenario != mine}
         if other:
-            raise RunFault(f"agents {sorted(other)} run a different scenario than this orchestrator "
-                           f"(fingerprints {other}, mine {mine}): start them with the same scenario file")
+            raise RunFault(
+                f"agents {sorted(other)} run a different scenario than this orchestrator "
+                f"(fingerprints {other}, mine {mine}): start them with the same scenario file"
+            )
 
     # --- telling --------------------------------------------------------------------------------
 
@@ -268,16 +285,33 @@ class Conductor:
     def announce_topology(self, rewire: rewiring.Rewire, hold: int) -> None:
         graph = rewire.graph
         edges = [pb.Edge(dst=i, src=j, weight=w) for i, j, w in graph.edges()]
-        self._put("topology", pb.Topology(sender=ORCH, step=rewire.step, time=rewire.step * self.scenario.h,
-                                          epoch=rewire.epoch, graph_index=rewire.sigma, graph_name=graph.name,
-                                          hold_step=hold, edges=edges))
-        self.event("switch", rewire.step, f"epoch {rewire.epoch}: graph {graph.name} (sigma={rewire.sigma}) "
-                   f"from step {rewire.step}, announced at step {hold}")
+        self._put(
+            "topology",
+            pb.Topology(
+                sender=ORCH,
+                step=rewire.step,
+                time=rewire.step * self.scenario.h,
+                epoch=rewire.epoch,
+                graph_index=rewire.sigma,
+                graph_name=graph.name,
+                hold_step=hold,
+                edges=edges,
+            ),
+        )
+        self.event(
+            "switch",
+            rewire.step,
+            f"epoch {rewire.epoch}: graph {graph.name} (sigma={rewire.sigma}) "
+            f"from step {rewire.step}, announced at step {hold}",
+        )
         unreached, before = rewire.unreached(), self._unreached
         if unreached != before:
-            text = (f"no spanning tree rooted at the leader from step {rewire.step} (Assumption 6): "
-                    f"followers {unreached} unreachable" if unreached
-                    else f"spanning tree rooted at the leader again from step {rewire.step} (Assumption 6)")
+            text = (
+                f"no spanning tree rooted at the leader from step {rewire.step} (Assumption 6): "
+                f"followers {unreached} unreachable"
+                if unreached
+                else f"spanning tree rooted at the leader again from step {rewire.step} (Assumption 6)"
+            )
             self.event("assumption-6", rewire.step, text, unreached)  # agents: the followers cut off (none: regained)
         self._unreached = unreached
 
@@ -313,19 +347,33 @@ class Conductor:
         self.event("network", step, f"{what} from step {step}: default {net.params_at(0, 1, step).describe()}")
 
     def grant(self, until: int, start_wall: float = 0.0, lookahead: int = 0) -> None:
-        self._put("grant", pb.Grant(sender=ORCH, until_step=until, time=until * self.scenario.h,
-                                    start_wall=start_wall, lookahead=lookahead))
+        self._put(
+            "grant",
+            pb.Grant(
+                sender=ORCH, until_step=until, time=until * self.scenario.h, start_wall=start_wall, lookahead=lookahead
+            ),
+        )
 
     def stop(self, reason: str, error: bool) -> None:
-        self._put("stop", pb.Stop(sender=ORCH, step=self.progress_step, time=self.progress_step * self.scenario.h,
-                                  reason=reason, error=error))
+        self._put(
+            "stop",
+            pb.Stop(
+                sender=ORCH,
+                step=self.progress_step,
+                time=self.progress_step * self.scenario.h,
+                reason=reason,
+                error=error,
+            ),
+        )
 
     # --- wiring and the realtime grant (the clocks: orchestrator.run.clocks) ----------------------
 
     def _wire(self, rewire: rewiring.Rewire, hold: int) -> None:
         self.announce_topology(rewire, hold)
-        self.wait_for(f"every agent to wire epoch {rewire.epoch}",
-                      lambda: all(self.agents[i].wired_epoch >= rewire.epoch for i in self.faults.present()))
+        self.wait_for(
+            f"every agent to wire epoch {rewire.epoch}",
+            lambda: all(self.agents[i].wired_epoch >= rewire.epoch for i in self.faults.present()),
+        )
 
     def start(self) -> None:
         """Announce the impairments and the first graph (epoch 1) and wait until it is wired."""

@@ -41,13 +41,19 @@ def request(args: argparse.Namespace) -> pb.FaultCommand:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator fault", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator fault", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     live_request.add_arguments(p)
     p.add_argument("--agent", type=int, required=True, help="the agent id (0 is the leader)")
     p.add_argument("--kind", choices=faults.KINDS, default=None, help="what happens to it")
-    p.add_argument("--until", type=float, default=None, metavar="SECONDS",
-                   help="simulated time at which it comes back (default: it stays out)")
+    p.add_argument(
+        "--until",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="simulated time at which it comes back (default: it stays out)",
+    )
     p.add_argument("--recover", action="store_true", help="bring back an agent that is out, at the next window")
     args = p.parse_args(argv)
     try:
@@ -58,6 +64,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     code = live_request.send(args, "fault-request", msg.SerializeToString())
     if code == 0:
         until = f" until t = {args.until:g} s" if args.until is not None else ""
-        print(f"requested for run {args.run}: agent {args.agent} {msg.kind}{until} (at the next window boundary; "
-              "realtime: ~250 ms ahead)")
+        print(
+            f"requested for run {args.run}: agent {args.agent} {msg.kind}{until} (at the next window boundary; "
+            "realtime: ~250 ms ahead)"
+        )
     return code

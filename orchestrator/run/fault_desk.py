@@ -143,8 +143,14 @@ class FaultDesk:
         self.lost[agent] = None
         step = self.c.progress_step
         self._tell(LOST, agent, step)
-        self._record("out", step, agent, LOST, f"agent {agent} lost (its liveliness token is gone): the run goes on "
-                     "without it (run.on_agent_loss = \"continue\"); out of the graph from the next hold")
+        self._record(
+            "out",
+            step,
+            agent,
+            LOST,
+            f"agent {agent} lost (its liveliness token is gone): the run goes on "
+            'without it (run.on_agent_loss = "continue"); out of the graph from the next hold',
+        )
 
     # --- at a hold --------------------------------------------------------------------------------
 
@@ -209,8 +215,9 @@ class FaultDesk:
 
     def next_change(self, after: int) -> int | None:
         """The first step after ``after`` at which a fault begins or ends, if any."""
-        return min((s for s in faults.breakpoints(self.c.planner.faults, self.c.planner.n_steps) if s > after),
-                   default=None)
+        return min(
+            (s for s in faults.breakpoints(self.c.planner.faults, self.c.planner.n_steps) if s > after), default=None
+        )
 
     def announce(self, k: int) -> None:
         """Realtime, ahead of ``k`` (before its hold is decided): tell the agents what they do at
@@ -296,8 +303,12 @@ class FaultDesk:
             if _restarts(ev) and i not in self.lost and not self._can_come_back(ev.fault):
                 self.c.planner.keep_out(i, k)
                 self._late.setdefault(i, k)
-                self.c.event("late", k, f"agent {i}: its process is not ready to come back at step {k}; it stays out "
-                             "until it is", [i])
+                self.c.event(
+                    "late",
+                    k,
+                    f"agent {i}: its process is not ready to come back at step {k}; it stays out until it is",
+                    [i],
+                )
 
     def returns(self, k: int) -> None:
         """Every new process READY now gets the run's grant; a kept-out one comes back at ``k``."""
@@ -319,13 +330,21 @@ class FaultDesk:
     # --- telling and recording ------------------------------------------------------------------------
 
     def _tell(self, kind: str, agent: int, step: int, until: int = 0) -> None:
-        self.c.put("fault", pb.FaultCommand(sender=keys.ORCHESTRATOR_ID, step=step, time=step * self.c.scenario.h,
-                                            agent=agent, kind=kind, until_step=until))
+        self.c.put(
+            "fault",
+            pb.FaultCommand(
+                sender=keys.ORCHESTRATOR_ID,
+                step=step,
+                time=step * self.c.scenario.h,
+                agent=agent,
+                kind=kind,
+                until_step=until,
+            ),
+        )
 
     def _record(self, event: str, step: int, agent: int, kind: str, text: str) -> None:
         self.c.event(event, step, text, [agent])
-        self.events.append({"event": event, "agent": agent, "kind": kind, "step": step,
-                            "t": step * self.c.scenario.h})
+        self.events.append({"event": event, "agent": agent, "kind": kind, "step": step, "t": step * self.c.scenario.h})
 
     def close(self) -> None:
         self._sub.undeclare()

@@ -27,8 +27,11 @@ def realised(conductor: Conductor, traj: Trajectory) -> dict[str, Any]:
             done = np.flatnonzero(np.isfinite(traj.z[f.agent]).all(axis=1))
             f = replace(f, start=int(done[-1]) + 1 if done.size else 0)
         out.append(f)
-    return {"on_agent_loss": sc.on_agent_loss, "out": faults.out_intervals(out, len(sc.agents), sc.h, sc.n_steps),
-            "events": desk.events}
+    return {
+        "on_agent_loss": sc.on_agent_loss,
+        "out": faults.out_intervals(out, len(sc.agents), sc.h, sc.n_steps),
+        "events": desk.events,
+    }
 
 
 def kills(events: Sequence[Mapping[str, Any]]) -> dict[int, list[int]]:
@@ -43,5 +46,7 @@ def kills(events: Sequence[Mapping[str, Any]]) -> dict[int, list[int]]:
 def check_runnable(scenario: Scenario, join: bool) -> None:
     """Refuse (ValueError) faults this run cannot apply: a crash or a join of agents not ours (``join``)."""
     if join and any(f.kind in ("crash", faults.JOIN) for f in scenario.faults):
-        raise ValueError(f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
-                         "join needs agents started by up")
+        raise ValueError(
+            f"{scenario.source}: faults: up --join cannot start or kill agent processes; a crash or a "
+            "join needs agents started by up"
+        )

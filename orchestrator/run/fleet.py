@@ -24,8 +24,9 @@ class Fleet:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         late = {f.agent for f in scenario.faults if f.kind == JOIN}
-        self.robots: dict[int, Robot] = {a.id: Robot(scenario, a.id, open_plant(a))
-                                         for a in scenario.agents if a.id not in late}
+        self.robots: dict[int, Robot] = {
+            a.id: Robot(scenario, a.id, open_plant(a)) for a in scenario.agents if a.id not in late
+        }
         self.out: dict[int, Fault] = {f.agent: f for f in scenario.faults if f.kind == JOIN}
         self._held: dict[int, tuple[float, ...]] = {}  # a crashed robot's last state
 

@@ -87,8 +87,9 @@ class Machine:
 
     @classmethod
     def current(cls) -> Machine:
-        return cls(_mem_available(), *_limit(resource.RLIMIT_NOFILE), _limit(resource.RLIMIT_NPROC)[0],
-                   _ephemeral_ports())
+        return cls(
+            _mem_available(), *_limit(resource.RLIMIT_NOFILE), _limit(resource.RLIMIT_NPROC)[0], _ephemeral_ports()
+        )
 
 
 def _limit(which: int) -> tuple[int | None, int | None]:
@@ -112,7 +113,7 @@ def _ephemeral_ports() -> int | None:
 
 
 def _gib(n: int) -> str:
-    return f"{n / 1024 ** 3:.1f} GiB"
+    return f"{n / 1024**3:.1f} GiB"
 
 
 def problems(launch: Launch, machine: Machine) -> list[str]:
@@ -120,24 +121,34 @@ def problems(launch: Launch, machine: Machine) -> list[str]:
     out = []
     mem = launch.memory()
     if machine.mem_available is not None and mem > machine.mem_available:
-        out.append(f"{launch.agents} agent processes need about {_gib(mem)} of memory ({AGENT_RSS // MIB} MiB "
-                   f"each, plus the router and the recorder) but {_gib(machine.mem_available)} is available "
-                   "(MemAvailable in /proc/meminfo)")
+        out.append(
+            f"{launch.agents} agent processes need about {_gib(mem)} of memory ({AGENT_RSS // MIB} MiB "
+            f"each, plus the router and the recorder) but {_gib(machine.mem_available)} is available "
+            "(MemAvailable in /proc/meminfo)"
+        )
     fds = launch.descriptors()
     if machine.nofile_hard is not None and fds > machine.nofile_hard:
-        out.append(f"{launch.run_agents} agents need about {fds} file descriptors in one process but the limit "
-                   f"is {machine.nofile_hard} (RLIMIT_NOFILE, `ulimit -n`)")
+        out.append(
+            f"{launch.run_agents} agents need about {fds} file descriptors in one process but the limit "
+            f"is {machine.nofile_hard} (RLIMIT_NOFILE, `ulimit -n`)"
+        )
     threads = launch.processes * THREADS_PER_PROCESS
     if machine.threads is not None and threads > machine.threads:
-        out.append(f"{launch.processes} processes need about {threads} threads but the limit is {machine.threads} "
-                   "(RLIMIT_NPROC, `ulimit -u`)")
+        out.append(
+            f"{launch.processes} processes need about {threads} threads but the limit is {machine.threads} "
+            "(RLIMIT_NPROC, `ulimit -u`)"
+        )
     conns = launch.connections()
     if machine.ephemeral_ports is not None and conns > machine.ephemeral_ports:
-        out.append(f"{launch.run_agents} agents need about {conns} TCP connections on loopback but the ephemeral "
-                   f"port range has {machine.ephemeral_ports} ports (/proc/sys/net/ipv4/ip_local_port_range)")
+        out.append(
+            f"{launch.run_agents} agents need about {conns} TCP connections on loopback but the ephemeral "
+            f"port range has {machine.ephemeral_ports} ports (/proc/sys/net/ipv4/ip_local_port_range)"
+        )
     if launch.mesh and launch.run_agents + 2 > LISTEN_PORT_WINDOW // 2:
-        out.append(f"a mesh of {launch.run_agents} agents needs {launch.run_agents + 2} listen ports but at most "
-                   f"{LISTEN_PORT_WINDOW // 2} are drawn below the ephemeral range (use the router network)")
+        out.append(
+            f"a mesh of {launch.run_agents} agents needs {launch.run_agents + 2} listen ports but at most "
+            f"{LISTEN_PORT_WINDOW // 2} are drawn below the ephemeral range (use the router network)"
+        )
     return out
 
 

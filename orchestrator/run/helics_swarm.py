@@ -53,8 +53,10 @@ class HelicsResult:
 def check_comparable(scenario: Scenario) -> None:
     """Refuse (ValueError) a scenario whose run the federation would not reproduce."""
     if scenario.radio is not None or scenario.faults or not scenario.network.is_ideal():
-        raise ValueError(f"{scenario.source}: the HELICS federation runs ideal links and a fixed schedule only "
-                         "(no delay, loss, radio links or faults)")
+        raise ValueError(
+            f"{scenario.source}: the HELICS federation runs ideal links and a fixed schedule only "
+            "(no delay, loss, radio links or faults)"
+        )
 
 
 def _helics() -> ModuleType:
@@ -123,8 +125,21 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
     try:
         cpu0 = time.process_time()
         for agent in range(n_agents):
-            cmd = [sys.executable, "-m", "orchestrator.run.helics_swarm", "--scenario", str(scenario_file),
-                   "--agent", str(agent), "--broker", address, "--core", core, "--out", str(workdir / f"{agent}.npz")]
+            cmd = [
+                sys.executable,
+                "-m",
+                "orchestrator.run.helics_swarm",
+                "--scenario",
+                str(scenario_file),
+                "--agent",
+                str(agent),
+                "--broker",
+                address,
+                "--core",
+                core,
+                "--out",
+                str(workdir / f"{agent}.npz"),
+            ]
             procs.append(subprocess.Popen(cmd, env={**os.environ, "PYTHONUNBUFFERED": "1"}))
         deadline = time.monotonic() + timeout
         for agent, p in enumerate(procs):
@@ -148,8 +163,11 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
 
 def main(argv: Sequence[str] | None = None) -> int:
     """A federate process: ``python -m orchestrator.run.helics_swarm --scenario F --agent I --broker ADDR ...``."""
-    p = argparse.ArgumentParser(prog="python -m orchestrator.run.helics_swarm", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator.run.helics_swarm",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--scenario", type=Path, required=True)
     p.add_argument("--agent", type=int, required=True)
     p.add_argument("--broker", required=True, help="the broker's address, e.g. tcp://127.0.0.1:23500")

@@ -36,8 +36,9 @@ def request(args: argparse.Namespace) -> pb.NetworkUpdate:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator impair", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator impair", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     live_request.add_arguments(p)
     for flag in ("--delay", "--jitter", "--loss", "--burst", "--self-delay"):
         p.add_argument(flag, default=None)
@@ -50,6 +51,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     code = live_request.send(args, "impair", msg.SerializeToString())
     if code == 0:
-        print(f"requested for run {args.run}: default {wire.link_params(msg.links[0]).describe()}"
-              + "".join(f"; link {lk.src}->{lk.dst} {wire.link_params(lk).describe()}" for lk in msg.links[1:]))
+        print(
+            f"requested for run {args.run}: default {wire.link_params(msg.links[0]).describe()}"
+            + "".join(f"; link {lk.src}->{lk.dst} {wire.link_params(lk).describe()}" for lk in msg.links[1:])
+        )
     return code

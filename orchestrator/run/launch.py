@@ -123,4 +123,3 @@ class Processes:
             if cpu is not None:
                 out[name] = cpu
         return out
-

@@ -65,9 +65,13 @@ def realtime_check(misses: Mapping[int, int], steps: Mapping[int, int], max_late
         return None
     worst = over[0]
     others = f", agents {', '.join(map(str, sorted(over[1:])))} too" if over[1:] else ""
-    return Outcome("invalid", f"realtime deadlines missed: agent {worst} was late on {misses.get(worst, 0)} of "
-                              f"{steps[worst]} steps ({late[worst]:.1%}){others}; the limit is --max-late "
-                              f"{max_late:g}", tuple(sorted(over)))
+    return Outcome(
+        "invalid",
+        f"realtime deadlines missed: agent {worst} was late on {misses.get(worst, 0)} of "
+        f"{steps[worst]} steps ({late[worst]:.1%}){others}; the limit is --max-late "
+        f"{max_late:g}",
+        tuple(sorted(over)),
+    )
 
 
 def existing(paths: Sequence[Path]) -> list[str]:

@@ -43,5 +43,6 @@ def check_file(path: Path, flag: str) -> None:
     try:
         check_folder(path.parent, flag)
     except OutputPathError as exc:
-        raise OutputPathError(f"{flag} {path}: cannot write its folder {path.parent}: "
-                              f"{str(exc).rsplit(': ', 1)[-1]}") from None
+        raise OutputPathError(
+            f"{flag} {path}: cannot write its folder {path.parent}: {str(exc).rsplit(': ', 1)[-1]}"
+        ) from None

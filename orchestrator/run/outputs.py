@@ -33,9 +33,7 @@ from swarm.trajectory import Trajectory, meta_path_for
 RESERVED_KEYS = frozenset({"trajectory"})
 
 
-def metrics_document(
-    traj: Trajectory, summary: Mapping[str, Any], extra: Mapping[str, Any]
-) -> dict[str, Any]:
+def metrics_document(traj: Trajectory, summary: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
     """The object written to ``metrics.json``; ``extra`` may repeat a summary key (e.g. ``h``) only
     with the same value."""
     differ = {k for k in set(extra) & set(summary) if metrics.to_jsonable(extra[k]) != summary[k]}

@@ -81,8 +81,9 @@ def run(scenario: Scenario, lead: int | None = None) -> ReferenceResult:
     return ReferenceResult(traj, time.perf_counter() - started, planner, decisions)
 
 
-def _switch(inboxes: dict[int, Inbox], pending: list[rewiring.Rewire], k: int,
-            current: rewiring.Rewire) -> rewiring.Rewire:
+def _switch(
+    inboxes: dict[int, Inbox], pending: list[rewiring.Rewire], k: int, current: rewiring.Rewire
+) -> rewiring.Rewire:
     """Put in force every pending rewire due by step ``k``; the one in force after."""
     while pending and pending[0].step <= k:
         current = pending.pop(0)
@@ -91,8 +92,9 @@ def _switch(inboxes: dict[int, Inbox], pending: list[rewiring.Rewire], k: int,
     return current
 
 
-def _announce(inboxes: dict[int, Inbox], held: rewiring.Held, network: NetworkSpec,
-              planner: rewiring.Planner) -> NetworkSpec:
+def _announce(
+    inboxes: dict[int, Inbox], held: rewiring.Held, network: NetworkSpec, planner: rewiring.Planner
+) -> NetworkSpec:
     """The impairments decided at a hold, put in force on every link as the agents do with the
     orchestrator's ``NetworkUpdate`` (every link's parameters at that step)."""
     for change in held.changes:

@@ -35,8 +35,10 @@ def send(args: argparse.Namespace, what: str, payload: bytes) -> int:
     try:
         session = zenoh.open(cfg)
     except zenoh.ZError as exc:
-        print(f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
-              file=sys.stderr)
+        print(
+            f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
+            file=sys.stderr,
+        )
         return 3
     with session:
         pub = session.declare_publisher(keys.ctl(args.run, what), congestion_control=zenoh.CongestionControl.BLOCK)

@@ -71,17 +71,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m orchestrator router", description=__doc__)
     p.add_argument("--listen", action="append", default=[], help="endpoint(s), default tcp/0.0.0.0:7447")
     p.add_argument("--run", default="", help="the run this router serves (a label for logs and process lists)")
-    p.add_argument("--exit-after-stop", type=float, default=0.0, metavar="S",
-                   help="with --run: exit S seconds after the run's stop message or after its orchestrator is "
-                        "gone (so that `docker compose up` ends by itself); 0 = run until a signal")
-    p.add_argument("--record", type=Path, default=None, metavar="PATH",
-                   help="with --run: record swarm/<run>/** into this MCAP file from inside the router (state and "
-                        "control samples not from their role's session are recorded apart, see the recorder)")
+    p.add_argument(
+        "--exit-after-stop",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --run: exit S seconds after the run's stop message or after its orchestrator is "
+        "gone (so that `docker compose up` ends by itself); 0 = run until a signal",
+    )
+    p.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="with --run: record swarm/<run>/** into this MCAP file from inside the router (state and "
+        "control samples not from their role's session are recorded apart, see the recorder)",
+    )
     p.add_argument("--scenario", type=Path, default=None, help="with --record: scenario TOML to attach")
-    p.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
-                   help="with --record: extra entry of the recording's 'recording' metadata record (repeatable)")
-    p.add_argument("--quiet-s", type=float, default=STOP_QUIET_S,
-                   help="with --record: finish the recording this long after the last sample once a Stop came")
+    p.add_argument(
+        "--meta",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="with --record: extra entry of the recording's 'recording' metadata record (repeatable)",
+    )
+    p.add_argument(
+        "--quiet-s",
+        type=float,
+        default=STOP_QUIET_S,
+        help="with --record: finish the recording this long after the last sample once a Stop came",
+    )
     credentials.add_argument(p)
     args = p.parse_args(argv)
     if args.record is not None and not args.run:
@@ -114,9 +133,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         watch: OrchestratorWatch | None = None
         try:
             if args.record is not None:
-                recorder = Recorder(session, args.run, args.record, attachments=attachments,
-                                    metadata={"recording": {"host": "router", **meta}},
-                                    sources=expected_sources(args.run, cred))
+                recorder = Recorder(
+                    session,
+                    args.run,
+                    args.record,
+                    attachments=attachments,
+                    metadata={"recording": {"host": "router", **meta}},
+                    sources=expected_sources(args.run, cred),
+                )
                 recorder.start()
             if args.run and (args.exit_after_stop > 0 or recorder is not None):
                 # A run whose orchestrator is gone is over as if it had sent Stop.
@@ -135,10 +159,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 elif over is not None and recorder is not None:
                     print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
                     recorder = None
-                if args.exit_after_stop > 0 and stopped_at and \
-                        time.monotonic() - stopped_at[0] >= args.exit_after_stop:
-                    print(f"run {args.run} stopped (or its orchestrator is gone) {args.exit_after_stop:g} s ago: "
-                          "exiting", flush=True)
+                if args.exit_after_stop > 0 and stopped_at and time.monotonic() - stopped_at[0] >= args.exit_after_stop:
+                    print(
+                        f"run {args.run} stopped (or its orchestrator is gone) {args.exit_after_stop:g} s ago: exiting",
+                        flush=True,
+                    )
                     break
         finally:
             if recorder is not None:

@@ -67,18 +67,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--duration", type=float, default=None, help="simulated seconds")
     g.add_argument("--h", type=float, default=None, help="step [s]")
     g.add_argument("--seed", type=int, default=None)
-    g.add_argument("--controller", default=None,
-                   help="smc, smc-sat, pt30, linear, an installed name, module:Class or path/to/file.py:Class "
-                        "(a relative path: to the working directory)")
+    g.add_argument(
+        "--controller",
+        default=None,
+        help="smc, smc-sat, pt30, linear, an installed name, module:Class or path/to/file.py:Class "
+        "(a relative path: to the working directory)",
+    )
     n = p.add_argument_group("impairments (emulated, per directed link)")
     n.add_argument("--delay", default=None, help="constant delay on every link, e.g. 20ms")
     n.add_argument("--jitter", default=None, help="uniform extra delay 0..J, e.g. 5ms")
     n.add_argument("--loss", default=None, help="Bernoulli loss probability, e.g. 0.1 or 10%%")
-    n.add_argument("--burst", default=None, metavar="P_GB,P_BG",
-                   help="Gilbert-Elliott loss: good->bad and bad->good probabilities (loss 1 in bad)")
+    n.add_argument(
+        "--burst",
+        default=None,
+        metavar="P_GB,P_BG",
+        help="Gilbert-Elliott loss: good->bad and bad->good probabilities (loss 1 in bad)",
+    )
     n.add_argument("--self-delay", default=None, help="delay on each agent's own state measurement")
-    n.add_argument("--link", action="append", default=[], metavar="SRC:DST:DELAY[:LOSS]",
-                   help="per-link override, e.g. 0:1:50ms:0.2 (repeatable)")
+    n.add_argument(
+        "--link",
+        action="append",
+        default=[],
+        metavar="SRC:DST:DELAY[:LOSS]",
+        help="per-link override, e.g. 0:1:50ms:0.2 (repeatable)",
+    )
 
 
 def network_overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -102,8 +114,11 @@ def network_overrides(args: argparse.Namespace) -> dict[str, Any]:
         parts = text.split(":")
         if len(parts) not in (3, 4) or not all(p.strip().isdigit() for p in parts[:2]):
             raise ScenarioError(f"--link: {text!r} must be SRC:DST:DELAY[:LOSS], e.g. 0:1:50ms:0.2")
-        link: dict[str, Any] = {"from": int(parts[0]), "to": int(parts[1]),
-                                "delay": parse_seconds(parts[2], "--link delay")}
+        link: dict[str, Any] = {
+            "from": int(parts[0]),
+            "to": int(parts[1]),
+            "delay": parse_seconds(parts[2], "--link delay"),
+        }
         if len(parts) == 4:
             link["loss"] = parse_fraction(parts[3], "--link loss")
         links.append(link)
@@ -127,17 +142,21 @@ def base_table(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         if args.agents is not None and args.agents != len(data.get("followers", [])):
             raise ScenarioError(f"--agents {args.agents}: {path.name} has {len(data.get('followers', []))} followers")
         # the file's own relative paths (controller file, plant FMUs) are relative to its folder
-        return scenario_paths.anchor(scenario_mod.apply_variants(data, args.variant, path.name),
-                                     path.resolve().parent), source
+        return scenario_paths.anchor(
+            scenario_mod.apply_variants(data, args.variant, path.name), path.resolve().parent
+        ), source
     paper = tomllib.loads(paper_path().read_text())
     if topology == "paper":
         if args.agents is not None and args.agents != 3:
-            raise ScenarioError(f"--agents {args.agents}: the paper topology has exactly 3 followers; "
-                                "use --topology line|ring|star|random for other sizes")
+            raise ScenarioError(
+                f"--agents {args.agents}: the paper topology has exactly 3 followers; "
+                "use --topology line|ring|star|random for other sizes"
+            )
         return scenario_mod.apply_variants(paper, args.variant, "paper.toml"), str(paper_path())
     n = args.agents if args.agents is not None else 3
-    table = scenario_mod.apply_variants(paper, [v for v in args.variant if v not in ("formation", "pt30")],
-                                        "paper.toml")
+    table = scenario_mod.apply_variants(
+        paper, [v for v in args.variant if v not in ("formation", "pt30")], "paper.toml"
+    )
     try:
         data = generated(table, topology, n, seed=int(args.seed or table["run"].get("seed", 0)))
     except ValueError as exc:
@@ -146,8 +165,14 @@ def base_table(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
 
 # The flag behind each key of network_overrides(), for error messages.
-_NETWORK_FLAGS = {"delay": "delay", "jitter": "jitter", "loss": "loss", "self_delay": "self_delay",
-                  "burst": "burst", "links": "link"}
+_NETWORK_FLAGS = {
+    "delay": "delay",
+    "jitter": "jitter",
+    "loss": "loss",
+    "self_delay": "self_delay",
+    "burst": "burst",
+    "links": "link",
+}
 
 
 def resolve(args: argparse.Namespace) -> Scenario:
@@ -158,27 +183,36 @@ def resolve(args: argparse.Namespace) -> Scenario:
     network = network_overrides(args)
     try:
         return scenario_mod.from_dict(
-            scenario_mod.with_overrides(data, run=run, controller=args.controller, network=network), source)
+            scenario_mod.with_overrides(data, run=run, controller=args.controller, network=network), source
+        )
     except ScenarioError as exc:
         raise _blame_flags(exc, data, source, _flags(args, run, network)) from None
 
 
 def _flags(args: argparse.Namespace, run: dict[str, Any], network: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     """Each override given, as (``--flag value`` as typed, its with_overrides arguments)."""
-    out = [(f"--{key} {value:g}" if isinstance(value, float) else f"--{key} {value}", {"run": {key: value}})
-           for key, value in run.items() if value is not None]
+    out = [
+        (f"--{key} {value:g}" if isinstance(value, float) else f"--{key} {value}", {"run": {key: value}})
+        for key, value in run.items()
+        if value is not None
+    ]
     if args.controller is not None:
         out.append((f"--controller {args.controller}", {"controller": args.controller}))
     for key, value in network.items():
         flag = _NETWORK_FLAGS[key]
         typed = getattr(args, flag)
-        out.append((f"--{flag.replace('_', '-')} {' '.join(typed) if isinstance(typed, list) else typed}",
-                    {"network": {key: value}}))
+        out.append(
+            (
+                f"--{flag.replace('_', '-')} {' '.join(typed) if isinstance(typed, list) else typed}",
+                {"network": {key: value}},
+            )
+        )
     return out
 
 
-def _blame_flags(exc: ScenarioError, data: dict[str, Any], source: str,
-                 flags: list[tuple[str, dict[str, Any]]]) -> ScenarioError:
+def _blame_flags(
+    exc: ScenarioError, data: dict[str, Any], source: str, flags: list[tuple[str, dict[str, Any]]]
+) -> ScenarioError:
     """The error of ``exc`` named by the override flag(s) that cause it (the file's own error as is)."""
     if not flags:
         return exc

@@ -28,13 +28,20 @@ INSECURE = "INSECURE: no authentication, no access control (--insecure)"
 
 
 def add_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    p.add_argument("--insecure", action="store_true",
-                   help="no credentials, no TLS, no access control: anyone who reaches the network may join, "
-                        "publish and command (for experiments only)")
-    p.add_argument("--credentials", default=None, metavar="DIR",
-                   help="use this credentials folder (made by `python -m orchestrator credentials` or `compose`; "
-                        f"default ${agent_credentials.ENV}) instead of fresh ones in OUT/secrets; needed with "
-                        "--connect or --join")
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no credentials, no TLS, no access control: anyone who reaches the network may join, "
+        "publish and command (for experiments only)",
+    )
+    p.add_argument(
+        "--credentials",
+        default=None,
+        metavar="DIR",
+        help="use this credentials folder (made by `python -m orchestrator credentials` or `compose`; "
+        f"default ${agent_credentials.ENV}) instead of fresh ones in OUT/secrets; needed with "
+        "--connect or --join",
+    )
 
 
 @dataclass(frozen=True)
@@ -73,16 +80,20 @@ def prepare(args: argparse.Namespace, run: str, out: Path, n_agents: int) -> Run
         agent_credentials.Credential.load(folder, "orchestrator")  # a one-line error if it is not one
         return RunSecurity(folder, mesh)
     if args.connect or args.join:
-        raise ValueError("--connect/--join: the processes already running hold a run's credentials; give the "
-                         "same folder with --credentials DIR (or run everything with --insecure)")
+        raise ValueError(
+            "--connect/--join: the processes already running hold a run's credentials; give the "
+            "same folder with --credentials DIR (or run everything with --insecure)"
+        )
     return RunSecurity(credentials.generate(out / "secrets", run, n_agents), mesh)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m orchestrator credentials --run ID --agents N --out DIR``."""
-    p = argparse.ArgumentParser(prog="python -m orchestrator credentials",
-                                description="Make a run's credentials (a CA, a certificate, key and password per "
-                                            "role, the router's access rules) for processes started by hand.")
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator credentials",
+        description="Make a run's credentials (a CA, a certificate, key and password per "
+        "role, the router's access rules) for processes started by hand.",
+    )
     p.add_argument("--run", required=True, help="the run id")
     p.add_argument("--agents", type=int, required=True, help="followers (the leader is added, as in up)")
     p.add_argument("--out", required=True, help="the folder to write (mode 0700, files 0600)")
@@ -95,6 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote the credentials of run {args.run} (agents 0..{args.agents}) to {folder}; give every process "
-          f"--credentials {folder} and connect to tls/HOST:PORT")
+    print(
+        f"wrote the credentials of run {args.run} (agents 0..{args.agents}) to {folder}; give every process "
+        f"--credentials {folder} and connect to tls/HOST:PORT"
+    )
     return 0

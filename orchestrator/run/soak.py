@@ -40,9 +40,28 @@ def soak(seconds: float, followers: int, max_growth: float, extra: Sequence[str]
     settle = min(60.0, seconds / 6)
     with tempfile.TemporaryDirectory(prefix="swarm-soak-") as tmp:
         out = Path(tmp) / run_id
-        cmd = [sys.executable, "-m", "orchestrator", "up", "--topology", "ring", "--agents", str(followers),
-               "--h", "0.01", "--duration", str(seconds), "--clock", "realtime", "--run", run_id, "--out", str(out),
-               "--no-figures", *extra]
+        cmd = [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "up",
+            "--topology",
+            "ring",
+            "--agents",
+            str(followers),
+            "--h",
+            "0.01",
+            "--duration",
+            str(seconds),
+            "--clock",
+            "realtime",
+            "--run",
+            run_id,
+            "--out",
+            str(out),
+            "--no-figures",
+            *extra,
+        ]
         print(f"soak: {' '.join(cmd[1:])}", file=sys.stderr, flush=True)
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         traces: dict[str, Trace] = {}
@@ -71,10 +90,14 @@ def soak(seconds: float, followers: int, max_growth: float, extra: Sequence[str]
         rows.append(f"| {name} | {first:.1f} | {last:.1f} | {peak:.1f} | {growth:+.1f} % |")
     pub, rec = sum(doc["published_states"].values()), sum(doc["recorded_states"].values())
     late = max(doc["deadline_misses"].values()) / doc["n_steps"] if doc.get("deadline_misses") else 0.0
-    print(f"soak: {seconds:g} s realtime, ring of {followers} followers, h = 10 ms; RSS after {settle:g} s, "
-          "at the end, peak (MB):")
+    print(
+        f"soak: {seconds:g} s realtime, ring of {followers} followers, h = 10 ms; RSS after {settle:g} s, "
+        "at the end, peak (MB):"
+    )
     print("| process | RSS at settle | RSS at end | peak | growth |\n|---|---|---|---|---|\n" + "\n".join(rows))
-    print(f"states: {rec} recorded of {pub} published; worst agent late on {100 * late:.2f} % of steps; "
-          f"outcome {doc.get('outcome')}{': ' + doc['outcome_reason'] if doc.get('outcome_reason') else ''}; "
-          f"worst RSS growth {worst:+.1f} %")
+    print(
+        f"states: {rec} recorded of {pub} published; worst agent late on {100 * late:.2f} % of steps; "
+        f"outcome {doc.get('outcome')}{': ' + doc['outcome_reason'] if doc.get('outcome_reason') else ''}; "
+        f"worst RSS growth {worst:+.1f} %"
+    )
     return 0 if worst <= 100.0 * max_growth and rec == pub else 1

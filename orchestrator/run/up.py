@@ -48,8 +48,11 @@ from swarm import acl, keys
 from swarm.scenario import Scenario, ScenarioError
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
-AGENT_ENV = {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")} if os.environ.get(
-    "SWARM_AGENT_ZENOH_RUNTIME") else {}
+AGENT_ENV = (
+    {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")}
+    if os.environ.get("SWARM_AGENT_ZENOH_RUNTIME")
+    else {}
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -57,31 +60,55 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r = p.add_argument_group("run")
     r.add_argument("--clock", choices=["lockstep", "realtime"], default=None, help="default: the scenario's")
     r.add_argument("--rtf", type=float, default=None, help="real-time factor of the realtime clock")
-    r.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
-                   help="realtime clock: the agents' control loops run at SCHED_FIFO priority N where permitted "
-                        f"(root or CAP_SYS_NICE), else at nice -N (default {DEFAULT_RT_PRIORITY}; 0 = off)")
-    r.add_argument("--max-late", type=float, default=DEFAULT_MAX_LATE, metavar="FRACTION",
-                   help="realtime: the largest share of late steps of any agent for the run to count as a result "
-                        f"(default {DEFAULT_MAX_LATE:g}; above it the run is invalid, exit code 4)")
+    r.add_argument(
+        "--rt-priority",
+        type=int,
+        default=DEFAULT_RT_PRIORITY,
+        metavar="N",
+        help="realtime clock: the agents' control loops run at SCHED_FIFO priority N where permitted "
+        f"(root or CAP_SYS_NICE), else at nice -N (default {DEFAULT_RT_PRIORITY}; 0 = off)",
+    )
+    r.add_argument(
+        "--max-late",
+        type=float,
+        default=DEFAULT_MAX_LATE,
+        metavar="FRACTION",
+        help="realtime: the largest share of late steps of any agent for the run to count as a result "
+        f"(default {DEFAULT_MAX_LATE:g}; above it the run is invalid, exit code 4)",
+    )
     r.add_argument("--run", default=None, help="run id (default: <scenario>-<random>)")
     r.add_argument("--out", default=None, help="output folder (default runs/<run>)")
     r.add_argument("--record", default=None, help="MCAP path (default <out>/run.mcap)")
     r.add_argument("--no-record", action="store_true", help="do not start a recorder (an external one records)")
-    r.add_argument("--recorder", choices=["router", "process"], default="router",
-                   help="where the run's own recorder lives with the run's own router: inside the router's "
-                        "process (default, no socket hop) or in a process of its own")
+    r.add_argument(
+        "--recorder",
+        choices=["router", "process"],
+        default="router",
+        help="where the run's own recorder lives with the run's own router: inside the router's "
+        "process (default, no socket hop) or in a process of its own",
+    )
     r.add_argument("--connect", default=None, help="use this Zenoh router instead of starting one")
-    r.add_argument("--network", choices=["router", "mesh"], default="router",
-                   help="router: every process is a client of the run's router (default); mesh: a full mesh of "
-                        "peers without a router")
+    r.add_argument(
+        "--network",
+        choices=["router", "mesh"],
+        default="router",
+        help="router: every process is a client of the run's router (default); mesh: a full mesh of "
+        "peers without a router",
+    )
     r.add_argument("--join", action="store_true", help="do not launch agents: join those already running")
     r.add_argument("--ready-timeout", type=float, default=60.0, help="seconds to wait for every agent")
     r.add_argument("--hang-timeout", type=float, default=5.0, help="seconds without progress that are a fault")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    r.add_argument("--force", action="store_true",
-                   help="launch even when the resource guards (memory, file descriptors, threads, ports) refuse")
-    r.add_argument("--view", action="store_true",
-                   help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)")
+    r.add_argument(
+        "--force",
+        action="store_true",
+        help="launch even when the resource guards (memory, file descriptors, threads, ports) refuse",
+    )
+    r.add_argument(
+        "--view",
+        action="store_true",
+        help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)",
+    )
     security.add_arguments(p.add_argument_group("security (default: fresh per-run credentials in OUT/secrets)"))
 
 
@@ -107,8 +134,9 @@ class SwarmRun:
         self.out = Path(args.out or Path("runs") / self.run_id)
         # With --no-record an external recorder (e.g. a container) writes --record PATH.
         self.own_recorder = not args.no_record
-        self.record: Path | None = Path(args.record) if args.record else (
-            self.out / "run.mcap" if self.own_recorder else None)
+        self.record: Path | None = (
+            Path(args.record) if args.record else (self.out / "run.mcap" if self.own_recorder else None)
+        )
         self.procs = Processes(self.out / "logs")
         self.session: zenoh.Session | None = None
         self.conductor: Conductor | None = None
@@ -139,8 +167,10 @@ class SwarmRun:
                 if agent.isdigit() and self.conductor is not None and self.conductor.tolerates_loss(int(agent)):
                     self.conductor.faults.lose(int(agent))  # on_agent_loss = "continue": taken out (no-op if planned)
                     continue
-                raise RunFault(f"{child.name} exited with code {child.proc.returncode}: {tail}",
-                               [int(agent)] if agent.isdigit() else [])
+                raise RunFault(
+                    f"{child.name} exited with code {child.proc.returncode}: {tail}",
+                    [int(agent)] if agent.isdigit() else [],
+                )
 
     def _check_router_recording(self) -> None:
         """A recorder inside the router that cannot write says so in the router's log: a fault."""
@@ -179,40 +209,62 @@ class SwarmRun:
                 # The recorder lives in the router's process: it sees every routed sample by local
                 # delivery (no socket hop, one process fewer; measured with `bench`).
                 in_router = self.own_recorder and self.args.recorder == "router"
-                record = children.router_recording(str(self.record), str(resolved),
-                                                   self.security.metadata()) if in_router else []
+                record = (
+                    children.router_recording(str(self.record), str(resolved), self.security.metadata())
+                    if in_router
+                    else []
+                )
                 if record:
                     assert self.record is not None
                     self.record.parent.mkdir(parents=True, exist_ok=True)
                     self.recorder_in_router = True
-                router = self.procs.start("router", children.router(endpoint, self.run_id, *record,
-                                                                     *self.security.flags()), env=children.router_env())
+                router = self.procs.start(
+                    "router",
+                    children.router(endpoint, self.run_id, *record, *self.security.flags()),
+                    env=children.router_env(),
+                )
                 _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
             self.session = zenoh.open(self._config("client", connect=[endpoint]))
             recorder_net = zenoh_flags([endpoint])
 
             def agent_net(i: int) -> list[str]:
                 return zenoh_flags([endpoint])
+
         self.endpoint = endpoint
         self._agent_net, self._resolved = agent_net, resolved
         creds = " ".join(self.security.flags())
-        print(f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
-              flush=True)
+        print(
+            f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
+            flush=True,
+        )
         # The roles that are not our children (containers, other hosts) end when this token is gone.
         self.token = self.session.liveliness().declare_token(keys.orchestrator_alive(self.run_id))
-        print(f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
-              f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`", flush=True)
-        self.conductor = Conductor(self.session, sc, self.run_id, check=self._check_children,
-                                   hang_timeout=self.args.hang_timeout)
+        print(
+            f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
+            f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`",
+            flush=True,
+        )
+        self.conductor = Conductor(
+            self.session, sc, self.run_id, check=self._check_children, hang_timeout=self.args.hang_timeout
+        )
         if not self.args.join:
             self.conductor.faults.processes = self
         if self.recorder_in_router:
             self._wait_recorder(15.0)
         elif self.record is not None and self.own_recorder:
             self.record.parent.mkdir(parents=True, exist_ok=True)
-            self.procs.start("recorder", children.recorder(self.run_id, recorder_net, str(self.record), str(resolved),
-                                                           self.security.metadata(), *self.security.flags()),
-                             env=children.router_env())
+            self.procs.start(
+                "recorder",
+                children.recorder(
+                    self.run_id,
+                    recorder_net,
+                    str(self.record),
+                    str(resolved),
+                    self.security.metadata(),
+                    *self.security.flags(),
+                ),
+                env=children.router_env(),
+            )
             self._wait_recorder(15.0)
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
@@ -228,10 +280,22 @@ class SwarmRun:
         agent = self.scenario.agents[agent_id]
         name = f"agent{agent_id}"
         restarts = sum(1 for n in self.procs.children if n.split(".")[0] == name)
-        self.procs.start(name if not restarts else f"{name}.{restarts}", children.agent(
-            agent.role, agent_id, self.run_id, str(self._resolved), self._agent_net(agent_id), self.clock,
-            "--rt-priority", str(self.args.rt_priority), *children.late_start(start_step, initial),
-            *self.security.flags()), env=AGENT_ENV)
+        self.procs.start(
+            name if not restarts else f"{name}.{restarts}",
+            children.agent(
+                agent.role,
+                agent_id,
+                self.run_id,
+                str(self._resolved),
+                self._agent_net(agent_id),
+                self.clock,
+                "--rt-priority",
+                str(self.args.rt_priority),
+                *children.late_start(start_step, initial),
+                *self.security.flags(),
+            ),
+            env=AGENT_ENV,
+        )
 
     def kill_agent(self, agent_id: int) -> None:
         """A crash: SIGKILL the running process of one robot (its exit is expected, not a fault)."""
@@ -240,8 +304,9 @@ class SwarmRun:
                 self.expected_exit.add(name)
                 self.procs.kill(name)
 
-    def _config(self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
-                gossip: bool | None = None) -> zenoh.Config:
+    def _config(
+        self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (), gossip: bool | None = None
+    ) -> zenoh.Config:
         """The orchestrator's own session: its role's credential (if any) and fixed session id."""
         folder = str(self.security.folder) if self.security.folder else None
         return session_mod.for_role(acl.ORCHESTRATOR, self.run_id, folder, mode, connect, listen, gossip)[0]
@@ -254,10 +319,14 @@ class SwarmRun:
             sink = ["--spawn"]
         else:
             sink = ["--save", str(self.out / "live.rrd")]
-            print(f"no display: the live view streams into {self.out / 'live.rrd'}; open it with "
-                  f"`rerun {self.out / 'live.rrd'}`", flush=True)
-        view = self.procs.start("live-view", children.live_view(self.run_id, endpoint, str(scenario_file), *sink,
-                                                                *self.security.flags()))
+            print(
+                f"no display: the live view streams into {self.out / 'live.rrd'}; open it with "
+                f"`rerun {self.out / 'live.rrd'}`",
+                flush=True,
+            )
+        view = self.procs.start(
+            "live-view", children.live_view(self.run_id, endpoint, str(scenario_file), *sink, *self.security.flags())
+        )
         _wait_for_line(view.log, "ready", 30.0, lambda: view.proc.poll() is None)
 
     def _wait_recorder(self, timeout: float) -> None:
@@ -307,8 +376,9 @@ class SwarmRun:
             # The router finishes the recording on the Stop (SIGTERM makes it finish at once).
             router = self.procs.children["router"]
             with contextlib.suppress(RunFault):
-                _wait_for_line(router.log, "recording finished", 1.5 if error else 5.0,
-                               lambda: router.proc.poll() is None)
+                _wait_for_line(
+                    router.log, "recording finished", 1.5 if error else 5.0, lambda: router.proc.poll() is None
+                )
         if self.conductor is not None:
             self.conductor.close()
         if self.session is not None:
@@ -321,8 +391,14 @@ def _guard(run: SwarmRun) -> None:
     """Refuse (GuardError) a launch this machine cannot hold, unless --force."""
     args, n = run.args, len(run.scenario.agents)
     mesh = args.network == "mesh" and args.connect is None
-    launch = guards.Launch(agents=0 if args.join else n, run_agents=n, router=args.connect is None and not mesh,
-                           recorder=run.own_recorder, view=args.view, mesh=mesh)
+    launch = guards.Launch(
+        agents=0 if args.join else n,
+        run_agents=n,
+        router=args.connect is None and not mesh,
+        recorder=run.own_recorder,
+        view=args.view,
+        mesh=mesh,
+    )
     for problem in guards.check(launch, force=args.force):
         print(f"warning: --force: {problem}", file=sys.stderr)
 
@@ -335,8 +411,9 @@ def _wait_finished(path: Path, timeout: float) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator up", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator up", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     add_arguments(p)
     args = p.parse_args(argv)
     signals.stop_on_signals()
@@ -361,8 +438,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     outcome = Outcome("ok")
     progress = RunProgress(scenario, enabled=sys.stderr.isatty())
     try:
-        print(f"run {run.run_id}: {scenario.name}, {len(scenario.agents)} agents, {scenario.clock}, "
-              f"{scenario.duration:g} s at h = {scenario.h:g} s; output in {run.out}", flush=True)
+        print(
+            f"run {run.run_id}: {scenario.name}, {len(scenario.agents)} agents, {scenario.clock}, "
+            f"{scenario.duration:g} s at h = {scenario.h:g} s; output in {run.out}",
+            flush=True,
+        )
         run.start()
         with progress:
             wall = run.conduct(progress)

@@ -53,30 +53,39 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
     # telemetry reports (the last batch is lost when it is killed) and at least what was recorded.
     published = {i: max(steps, replay.states[i]) for i, steps in replay.telemetry_steps.items()}
     extra = {
-        "run": run.run_id, "scenario": sc.name, "clock": run.clock, "seed": sc.seed, "h": sc.h,
-        "controller": sc.controller.kind, "network": {"default": sc.network.default.describe(),
-                                                      "self_delay": sc.network.self_delay},
+        "run": run.run_id,
+        "scenario": sc.name,
+        "clock": run.clock,
+        "seed": sc.seed,
+        "h": sc.h,
+        "controller": sc.controller.kind,
+        "network": {"default": sc.network.default.describe(), "self_delay": sc.network.self_delay},
         **outcome.as_json(),
-        "wall_time_s": wall, "real_time_factor": (sc.duration / wall) if wall else None,
+        "wall_time_s": wall,
+        "real_time_factor": (sc.duration / wall) if wall else None,
         "steps_per_s": (n / wall) if wall else None,
         # CPU of every process of the run while it ran (own children from /proc, launch excluded).
         "cpu_s": run.cpu or None,
         "cpu_per_step_us": (1e6 * sum(run.cpu.values()) / n) if run.cpu and wall else None,
         "profile": {str(a): profile_report.summary(p) for a, p in sorted(replay.profiles.items())},
-        "recorded_states": replay.states, "published_states": published,
+        "recorded_states": replay.states,
+        "published_states": published,
         "received_states": replay.received,
-        "deadline_misses": replay.deadline_misses, "max_late": run.args.max_late if run.clock == "realtime" else None,
+        "deadline_misses": replay.deadline_misses,
+        "max_late": run.args.max_late if run.clock == "realtime" else None,
         "malformed_recorded": in_recording + sum(replay.rejected.values()),
         "malformed": {"in_recording": in_recording, "rejected_by_agents": replay.rejected},
-        "recording": str(run.record), "security": run.security.metadata(),
+        "recording": str(run.record),
+        "security": run.security.metadata(),
         "rejected": rejections.as_json(rejected),
         "lead_steps": run.conductor.lead if run.conductor else None,
         "live_network_changes": [c.step for c in run.conductor.live_changes] if run.conductor else [],
         "topology": rewiring.topology_report(run.conductor.planner, sc.h) if run.conductor else None,
         "faults": fault_report.realised(run.conductor, replay.trajectory) if run.conductor else None,
     }
-    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures,
-                                banner=outcome.banner())
+    written = write_run_outputs(
+        run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures, banner=outcome.banner()
+    )
     if not run.args.no_figures:  # radio range, link quality, agents out
         for path in radio_figures.write_for_recording(run.record, sc, replay.trajectory, run.out / "figures"):
             written[path.stem] = path

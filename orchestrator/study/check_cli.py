@@ -17,8 +17,9 @@ from swarm.scenario import ScenarioError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator check", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator check", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     scenario_flags.add_arguments(p)
     args = p.parse_args(argv)
     try:
@@ -27,9 +28,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if scenario.radio is not None:
-        print(f"error: {scenario.source}: [network.radio]: the paper's conditions are checked per graph of a "
-              "fixed set; a radio scenario's graphs depend on the run (see metrics.json 'topology' for the "
-              "time Assumption 6 failed)", file=sys.stderr)
+        print(
+            f"error: {scenario.source}: [network.radio]: the paper's conditions are checked per graph of a "
+            "fixed set; a radio scenario's graphs depend on the run (see metrics.json 'topology' for the "
+            "time Assumption 6 failed)",
+            file=sys.stderr,
+        )
         return 2
     findings = conditions.check(scenario)
     print(conditions.format_report(findings))

@@ -82,8 +82,15 @@ def _update(s: Search, results: Mapping[int, bool], tol: int, max_doublings: int
         s.outcome = "found"
 
 
-def search(groups: Sequence[Group], lo: int, hi: int, evaluate: Evaluate, workers: int = 1, tol: int = 1,
-           max_doublings: int = 3) -> list[Search]:
+def search(
+    groups: Sequence[Group],
+    lo: int,
+    hi: int,
+    evaluate: Evaluate,
+    workers: int = 1,
+    tol: int = 1,
+    max_doublings: int = 3,
+) -> list[Search]:
     """Bisect (k-sect, with ``workers`` probes in flight) every group; see the module docstring."""
     if hi <= lo:
         raise ValueError(f"the delay range must have hi > lo (got {lo}..{hi} steps)")

@@ -39,8 +39,9 @@ from swarm.scenario import Scenario, ScenarioError
 
 
 def label(scenario: Scenario) -> str:
-    return {"smc": "SMCP", "smc-sat": "SMCP (boundary layer)", "pt30": "[30]"}.get(scenario.controller.kind,
-                                                                                 scenario.controller.kind)
+    return {"smc": "SMCP", "smc-sat": "SMCP (boundary layer)", "pt30": "[30]"}.get(
+        scenario.controller.kind, scenario.controller.kind
+    )
 
 
 def report_recording(path: Path, out: Path | None, scenario_file: str | None, compare: bool) -> int:
@@ -57,13 +58,16 @@ def report_recording(path: Path, out: Path | None, scenario_file: str | None, co
     if compare and scenario.controller.kind != comparison.KIND:
         other = comparison.counterpart(scenario)
         result = reference.run(other)
-        print(f"comparison: ref. [30] on the same scenario ({other.name}), run with the in-process reference runner "
-              f"in {result.wall_time:.1f} s")
+        print(
+            f"comparison: ref. [30] on the same scenario ({other.name}), run with the in-process reference runner "
+            f"in {result.wall_time:.1f} s"
+        )
         other_table = metrics.format_table(metrics.summarize(result.trajectory))
         print(other_table)
         (out / "metrics_pt30.txt").write_text(other_table, encoding="utf-8")
-        written += figures.write_comparison(traj, f"{label(scenario)} (recorded)", result.trajectory,
-                                            "[30] (reference runner)", out)
+        written += figures.write_comparison(
+            traj, f"{label(scenario)} (recorded)", result.trajectory, "[30] (reference runner)", out
+        )
     elif compare:
         print("comparison skipped: the recording already runs ref. [30] (pt30)")
     print(f"{len(written)} figures in {out}: {', '.join(p.name for p in written)}")
@@ -90,8 +94,9 @@ def report_sweep(directory: Path, out: Path | None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator report", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("source", help="a recording (run.mcap) or a sweep directory")
     p.add_argument("--out", default=None, help="where to write the figures")
     p.add_argument("--scenario", default=None, help="scenario file, if the recording has no scenario attachment")

@@ -69,31 +69,53 @@ GRID_HELP = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m orchestrator sweep", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     scenario_flags.add_arguments(p)
     for action in p._actions:  # the shared flags become grid axes here
         if action.dest in GRID_HELP:
             action.help = GRID_HELP[action.dest]
     g = p.add_argument_group("sweep")
-    g.add_argument("--range", default=None, dest="radio_range", metavar="METRES",
-                   help="radio ranges of a scenario with [network.radio], metres: e.g. 2:4:0.5 or 2.5,3.2 "
-                        "(default: the scenario's)")
+    g.add_argument(
+        "--range",
+        default=None,
+        dest="radio_range",
+        metavar="METRES",
+        help="radio ranges of a scenario with [network.radio], metres: e.g. 2:4:0.5 or 2.5,3.2 "
+        "(default: the scenario's)",
+    )
     g.add_argument("--seeds", type=int, default=1, help="seeds per grid point (default 1)")
     g.add_argument("--out", default=None, help="results directory (sweep.csv, plots); resumable")
     g.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of cores)")
-    g.add_argument("--uniform-delay", action=argparse.BooleanOptionalAction, default=None,
-                   help="own-measurement delay = link delay (default: the scenario's [study] uniform_delay)")
-    g.add_argument("--band", type=float, default=metrics.DEFAULT_BANDS["position"],
-                   help="position band of practical consensus and of the settling time, m (default 0.05)")
+    g.add_argument(
+        "--uniform-delay",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="own-measurement delay = link delay (default: the scenario's [study] uniform_delay)",
+    )
+    g.add_argument(
+        "--band",
+        type=float,
+        default=metrics.DEFAULT_BANDS["position"],
+        help="position band of practical consensus and of the settling time, m (default 0.05)",
+    )
     g.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     c = p.add_argument_group("critical delay")
     c.add_argument("--critical", action="store_true", help="find the critical delay by bisection")
     c.add_argument("--tol", default="1ms", help="bisection tolerance (default 1ms, at least one step)")
-    c.add_argument("--max-doublings", type=int, default=2,
-                   help="times the range is doubled while consensus still holds at its top (default 2)")
-    c.add_argument("--criterion", choices=["band", "decay"], default=None,
-                   help="consensus = errors in the band (default) or a decaying envelope (theory)")
+    c.add_argument(
+        "--max-doublings",
+        type=int,
+        default=2,
+        help="times the range is doubled while consensus still holds at its top (default 2)",
+    )
+    c.add_argument(
+        "--criterion",
+        choices=["band", "decay"],
+        default=None,
+        help="consensus = errors in the band (default) or a decaying envelope (theory)",
+    )
     return p
 
 
@@ -128,9 +150,15 @@ class Runner:
         if not tasks:
             return rows
         started = time.perf_counter()
-        columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                   TextColumn("{task.fields[rate]:.2f} runs/s"), TimeElapsedColumn(), TextColumn("eta"),
-                   TimeRemainingColumn())
+        columns = (
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]:.2f} runs/s"),
+            TimeElapsedColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+        )
         with Progress(*columns, console=Console(stderr=True), disable=not self.progress, transient=False) as bar:
             tid = bar.add_task(label, total=len(tasks), rate=0.0)
 
@@ -193,10 +221,19 @@ class Study:
     def settings(self) -> dict[str, Any]:
         """What every row shares (sweep.json)."""
         a = self.args
-        return {"scenario": self.probe.name, "source": self.probe.source, "topology": a.topology, "agents": a.agents,
-                "variants": list(a.variant), "h": self.h, "duration": self.probe.duration, "burst": a.burst,
-                "self_delay": "= delay" if self.uniform else self.probe.network.self_delay, "links": list(a.link),
-                "band": a.band}
+        return {
+            "scenario": self.probe.name,
+            "source": self.probe.source,
+            "topology": a.topology,
+            "agents": a.agents,
+            "variants": list(a.variant),
+            "h": self.h,
+            "duration": self.probe.duration,
+            "burst": a.burst,
+            "self_delay": "= delay" if self.uniform else self.probe.network.self_delay,
+            "links": list(a.link),
+            "band": a.band,
+        }
 
     def task(self, point: Point, study: str = "grid") -> Task | None:
         """The task of ``point``; None for a repeated seed of a point without random impairments."""
@@ -212,8 +249,9 @@ class Study:
         return [t for t in out if t is not None]
 
     def grid(self) -> list[Task]:
-        return self.tasks(sweep_grid.grid_points(self.ctrls, self.delays, self.jitters, self.losses, self.seeds,
-                                                 self.ranges))
+        return self.tasks(
+            sweep_grid.grid_points(self.ctrls, self.delays, self.jitters, self.losses, self.seeds, self.ranges)
+        )
 
     def consensus(self, row: Mapping[str, str]) -> bool:
         return bool(as_bool(row.get("decaying" if self.criterion == "decay" else "consensus")))
@@ -234,15 +272,18 @@ def run_critical(study: Study, runner: Runner, store: ResultFile) -> list[critic
     groups = [(c, ls, j, r) for c in study.ctrls for r in study.ranges for ls in study.losses for j in study.jitters]
 
     def evaluate(asked: list[tuple[critical.Group, int]]) -> dict[tuple[critical.Group, int], bool]:
-        wanted = {(g, d): study.tasks([Point(g[0], d * h, g[2], g[1], s, g[3]) for s in study.seeds], "critical")
-                  for g, d in asked}
+        wanted = {
+            (g, d): study.tasks([Point(g[0], d * h, g[2], g[1], s, g[3]) for s in study.seeds], "critical")
+            for g, d in asked
+        }
         todo = _pending([t for ts in wanted.values() for t in ts], store)
         runner.run(todo, store, f"critical delay ({len(asked)} probes)")
         by_key = {row_key(r): r for r in store.rows}
         return {gd: all(study.consensus(by_key[t.point.key]) for t in ts) for gd, ts in wanted.items()}
 
-    return critical.search(groups, lo, hi, evaluate, workers=runner.jobs, tol=tol,
-                           max_doublings=study.args.max_doublings)
+    return critical.search(
+        groups, lo, hi, evaluate, workers=runner.jobs, tol=tol, max_doublings=study.args.max_doublings
+    )
 
 
 def critical_document(study: Study, searches: Sequence[critical.Search]) -> dict[str, Any]:
@@ -256,18 +297,32 @@ def critical_document(study: Study, searches: Sequence[critical.Search]) -> dict
     for s in searches:
         ctrl, loss, jitter, radio_range = s.group
         est = s.estimate(h)
-        rec: dict[str, Any] = {"controller": ctrl, "loss": loss, "jitter_ms": jitter * 1e3, "range_m": radio_range,
-                               "outcome": s.outcome,
-                               "last_consensus_ms": s.lo * h * 1e3, "first_lost_ms": s.hi * h * 1e3,
-                               "critical_ms": None if est is None else est * 1e3, "non_monotone": s.non_monotone}
+        rec: dict[str, Any] = {
+            "controller": ctrl,
+            "loss": loss,
+            "jitter_ms": jitter * 1e3,
+            "range_m": radio_range,
+            "outcome": s.outcome,
+            "last_consensus_ms": s.lo * h * 1e3,
+            "first_lost_ms": s.hi * h * 1e3,
+            "critical_ms": None if est is None else est * 1e3,
+            "non_monotone": s.non_monotone,
+        }
         if pred is not None and study.uniform:
-            rec.update(tau_star_ms=pred.tau_star * 1e3, tau_discrete_ms=[x * 1e3 for x in pred.tau_discrete],
-                       lambda_max=pred.lambda_max, relative_error=critical.relative_error(est, pred.tau_star))
+            rec.update(
+                tau_star_ms=pred.tau_star * 1e3,
+                tau_discrete_ms=[x * 1e3 for x in pred.tau_discrete],
+                lambda_max=pred.lambda_max,
+                relative_error=critical.relative_error(est, pred.tau_star),
+            )
         groups.append(rec)
     doc: dict[str, Any] = {"criterion": study.criterion, "uniform_delay": study.uniform, "h": h, "groups": groups}
     if pred is not None:
-        doc["theory"] = {"tau_star_ms": pred.tau_star * 1e3, "lambda_max": pred.lambda_max,
-                         "eigenvalues": [float(v) for v in pred.eigenvalues]}
+        doc["theory"] = {
+            "tau_star_ms": pred.tau_star * 1e3,
+            "lambda_max": pred.lambda_max,
+            "eigenvalues": [float(v) for v in pred.eigenvalues],
+        }
     return doc
 
 
@@ -292,8 +347,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     jobs = args.jobs or default_jobs()
     todo = _pending(grid, store)
-    print(f"sweep {study.probe.name}: {len(grid)} runs ({len(grid) - len(todo)} already in {out / 'sweep.csv'})"
-          if out else f"sweep {study.probe.name}: {len(grid)} runs", flush=True)
+    print(
+        f"sweep {study.probe.name}: {len(grid)} runs ({len(grid) - len(todo)} already in {out / 'sweep.csv'})"
+        if out
+        else f"sweep {study.probe.name}: {len(grid)} runs",
+        flush=True,
+    )
     runner = Runner(jobs, progress=sys.stderr.isatty())
     code = 0
     try:
@@ -311,8 +370,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             written = sweep_plots.write_plots(rows, out / "plots", doc)
             print(f"files: {out / 'sweep.csv'}, {len(written)} plots in {out / 'plots'}", flush=True)
         if runner.runs:
-            print(f"{runner.runs} runs in {runner.seconds:.1f} s on {jobs} workers = "
-                  f"{runner.runs / max(runner.seconds, 1e-9):.2f} runs/s", file=sys.stderr)
+            print(
+                f"{runner.runs} runs in {runner.seconds:.1f} s on {jobs} workers = "
+                f"{runner.runs / max(runner.seconds, 1e-9):.2f} runs/s",
+                file=sys.stderr,
+            )
     except KeyboardInterrupt:
         print(f"interrupted: {len(store.rows)} rows kept; the same command resumes", file=sys.stderr)
         code = 130

@@ -47,8 +47,14 @@ class Point:
     @property
     def key(self) -> tuple[str, str, str, str, str, str]:
         """Identity of the run in the CSV (values as written there)."""
-        return (self.controller, fmt_ms(self.delay), fmt_ms(self.jitter), fmt_float(self.loss), str(self.seed),
-                fmt_range(self.range))
+        return (
+            self.controller,
+            fmt_ms(self.delay),
+            fmt_ms(self.jitter),
+            fmt_float(self.loss),
+            str(self.seed),
+            fmt_range(self.range),
+        )
 
     @property
     def group(self) -> tuple[str, float, float, float | None]:
@@ -145,8 +151,10 @@ def radio_range(scenario: Scenario, swept: bool) -> float | None:
     links is an error naming the flag."""
     if scenario.radio is None:
         if swept:
-            raise ScenarioError(f"--range: {scenario.source} has no [network.radio] (radio links) whose range "
-                                "could be swept; use a radio scenario, e.g. --scenario scenarios/radio.toml")
+            raise ScenarioError(
+                f"--range: {scenario.source} has no [network.radio] (radio links) whose range "
+                "could be swept; use a radio scenario, e.g. --scenario scenarios/radio.toml"
+            )
         return None
     return scenario.radio.range
 
@@ -225,9 +233,21 @@ def seeds_for(base_seed: int, n: int) -> list[int]:
     return [base_seed + k for k in range(max(1, n))]
 
 
-def grid_points(ctrls: Sequence[str], delay_values: Iterable[float], jitter_values: Iterable[float],
-                loss_values: Iterable[float], seeds: Sequence[int],
-                range_values: Sequence[float | None] = (None,)) -> list[Point]:
+def grid_points(
+    ctrls: Sequence[str],
+    delay_values: Iterable[float],
+    jitter_values: Iterable[float],
+    loss_values: Iterable[float],
+    seeds: Sequence[int],
+    range_values: Sequence[float | None] = (None,),
+) -> list[Point]:
     """Every (controller, range, delay, jitter, loss, seed), delay innermost after the seed."""
-    return [Point(c, d, j, ls, s, r) for c in ctrls for r in range_values for ls in loss_values
-            for j in jitter_values for d in delay_values for s in seeds]
+    return [
+        Point(c, d, j, ls, s, r)
+        for c in ctrls
+        for r in range_values
+        for ls in loss_values
+        for j in jitter_values
+        for d in delay_values
+        for s in seeds
+    ]

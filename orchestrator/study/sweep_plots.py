@@ -144,8 +144,12 @@ def critical_markers(keys: Sequence[CurveKey], critical: Mapping[str, Any] | Non
     several_ranges = len({k[3] for k in keys}) > 1
     for n, (ctrl, loss, jitter, range_m) in enumerate(keys):
         for g in critical.get("groups", []):
-            same = (g["controller"] == ctrl and float(g["loss"]) == float(loss)
-                    and abs(float(g["jitter_ms"]) - float(jitter)) < 1e-9 and _same_range(g, range_m))
+            same = (
+                g["controller"] == ctrl
+                and float(g["loss"]) == float(loss)
+                and abs(float(g["jitter_ms"]) - float(jitter)) < 1e-9
+                and _same_range(g, range_m)
+            )
             if same and g.get("critical_ms") is not None:
                 where = f", range {float(range_m):g} m" if several_ranges and range_m else ""
                 out.append(Marker(f"critical {ctrl}, loss {float(loss):g}{where}", float(g["critical_ms"]), n))
@@ -155,8 +159,9 @@ def critical_markers(keys: Sequence[CurveKey], critical: Mapping[str, Any] | Non
     return out
 
 
-def metric_plot(rows: Sequence[Mapping[str, str]], metric: str,
-                critical: Mapping[str, Any] | None = None, axis: str = "delay") -> MetricPlot:
+def metric_plot(
+    rows: Sequence[Mapping[str, str]], metric: str, critical: Mapping[str, Any] | None = None, axis: str = "delay"
+) -> MetricPlot:
     """Median and min..max over seeds of ``metric`` against ``axis`` (delay or range), one curve per group."""
     column = AXES[axis][0]
     rows = [r for r in rows if r.get(column, "") != ""]  # no range: a run without radio links
@@ -178,8 +183,7 @@ def metric_plot(rows: Sequence[Mapping[str, str]], metric: str,
         label = curve_label(key, several_jitters, several_others, axis)
         curves.append(Curve(label, d, med, lo, hi, np.array([len(v) for v in vals])))
     markers = critical_markers(list(groups), critical) if axis == "delay" else []
-    return MetricPlot(metric, METRICS.get(metric, metric), curves, log=metric in LOG_SCALE, markers=markers,
-                      axis=axis)
+    return MetricPlot(metric, METRICS.get(metric, metric), curves, log=metric in LOG_SCALE, markers=markers, axis=axis)
 
 
 def _draw(ax: object, plot: MetricPlot) -> None:
@@ -230,8 +234,9 @@ def plotted_metrics(rows: Sequence[Mapping[str, str]]) -> list[str]:
     return [m for m in METRICS if radio or m not in RADIO_METRICS]
 
 
-def write_plots(rows: Sequence[Mapping[str, str]], out_dir: Path, critical: Mapping[str, Any] | None = None,
-                dpi: int = DPI) -> list[Path]:
+def write_plots(
+    rows: Sequence[Mapping[str, str]], out_dir: Path, critical: Mapping[str, Any] | None = None, dpi: int = DPI
+) -> list[Path]:
     """Every metric's PNG against each x-axis of :func:`plot_axes`, and the overview against the
     first (critical delays marked, if given); returns the files written."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -269,17 +274,31 @@ def summary_rows(rows: Sequence[Mapping[str, str]]) -> list[list[str]]:
         key = (r["controller"], r["loss"], r["jitter_ms"], r.get("range_m") or "", float(r["delay_ms"]))
         groups.setdefault(key, []).append(r)
     out = []
-    order = sorted(groups.items(), key=lambda kv: (kv[0][0], float(kv[0][1]), float(kv[0][2]),
-                                                   float(kv[0][3] or "-inf"), kv[0][4]))
+    order = sorted(
+        groups.items(), key=lambda kv: (kv[0][0], float(kv[0][1]), float(kv[0][2]), float(kv[0][3] or "-inf"), kv[0][4])
+    )
     for (ctrl, loss, jitter, range_m, delay), members in order:
         ok = [r for r in members if r.get("status") == "ok"]
         reached = sum(1 for r in members if as_bool(r.get("consensus")))
         decays = sum(1 for r in members if as_bool(r.get("decaying")))
-        cells = [ctrl, f"{float(loss):g}", f"{float(jitter):g}", *([f"{float(range_m):g}" if range_m else "-"]
-                                                                    if radio else []),
-                 f"{delay:g}", f"{reached}/{len(members)}", f"{decays}/{len(members)}"]
-        for metric in ("settling_time", "steady_state_error", "rms", "iae", "max_abs_s", "chattering",
-                       *(["without_spanning_tree_s"] if radio else [])):
+        cells = [
+            ctrl,
+            f"{float(loss):g}",
+            f"{float(jitter):g}",
+            *([f"{float(range_m):g}" if range_m else "-"] if radio else []),
+            f"{delay:g}",
+            f"{reached}/{len(members)}",
+            f"{decays}/{len(members)}",
+        ]
+        for metric in (
+            "settling_time",
+            "steady_state_error",
+            "rms",
+            "iae",
+            "max_abs_s",
+            "chattering",
+            *(["without_spanning_tree_s"] if radio else []),
+        ):
             cells.append(_fmt(_median([as_float(r.get(metric)) for r in ok])))
         cells.append(str(len(members) - len(ok)) if len(ok) < len(members) else "")
         out.append(cells)
@@ -292,8 +311,21 @@ def _fmt(v: float | None) -> str:
     return f"{v:.3g}" if abs(v) < 1e-2 or abs(v) >= 1e3 else f"{v:.3f}"
 
 
-HEADERS = ("controller", "loss", "jitter ms", "delay ms", "consensus", "decaying", "t_settle s", "steady |e| m",
-           "RMS m", "IAE m s", "max|S|", "chatter", "errors")
+HEADERS = (
+    "controller",
+    "loss",
+    "jitter ms",
+    "delay ms",
+    "consensus",
+    "decaying",
+    "t_settle s",
+    "steady |e| m",
+    "RMS m",
+    "IAE m s",
+    "max|S|",
+    "chatter",
+    "errors",
+)
 RADIO_HEADERS = (*HEADERS[:3], "range m", *HEADERS[3:-1], "no tree s", HEADERS[-1])
 
 
@@ -309,9 +341,11 @@ def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
     from rich.table import Table
 
     bands = sorted({r.get("band", "") for r in rows})
-    table = Table(title=f"sweep: medians over seeds (consensus: runs in the {'/'.join(bands)} m band for >= 1 s; "
-                  "decaying: runs whose error envelope decays)",
-                  box=box.ASCII2)
+    table = Table(
+        title=f"sweep: medians over seeds (consensus: runs in the {'/'.join(bands)} m band for >= 1 s; "
+        "decaying: runs whose error envelope decays)",
+        box=box.ASCII2,
+    )
     for n, h in enumerate(summary_headers(rows)):
         table.add_column(h, justify="left" if n == 0 else "right")
     for cells in summary_rows(rows):
@@ -328,24 +362,34 @@ def format_critical(doc: Mapping[str, Any]) -> str:
     theory = doc.get("theory")
     for g in doc.get("groups", []):
         if g["outcome"] == "found":
-            text = (f"{g['critical_ms']:.2f} ms (consensus at {g['last_consensus_ms']:g} ms, "
-                    f"lost at {g['first_lost_ms']:g} ms)")
+            text = (
+                f"{g['critical_ms']:.2f} ms (consensus at {g['last_consensus_ms']:g} ms, "
+                f"lost at {g['first_lost_ms']:g} ms)"
+            )
         elif g["outcome"] == "below_range":
             text = f"consensus already lost at {g['last_consensus_ms']:g} ms"
         else:
             text = f"consensus holds up to {g['first_lost_ms']:g} ms at least"
         where = "" if g.get("range_m") is None else f" range {g['range_m']:g} m"
-        lines.append(f"  {g['controller']:8s} loss {g['loss']:<5g} jitter {g['jitter_ms']:<4g} ms{where}: {text}"
-                     + ("  (non-monotone)" if g.get("non_monotone") else ""))
+        lines.append(
+            f"  {g['controller']:8s} loss {g['loss']:<5g} jitter {g['jitter_ms']:<4g} ms{where}: {text}"
+            + ("  (non-monotone)" if g.get("non_monotone") else "")
+        )
         if "tau_star_ms" in g:
             rel = g.get("relative_error")
-            lines.append(f"    theory: tau* = pi / (2 lambda_max(g L1)) = pi / (2 * {g['lambda_max']:g}) = "
-                         f"{g['tau_star_ms']:.2f} ms (Olfati-Saber & Murray 2004)"
-                         + ("" if rel is None else f"; found / predicted - 1 = {100 * rel:+.2f} %"))
+            lines.append(
+                f"    theory: tau* = pi / (2 lambda_max(g L1)) = pi / (2 * {g['lambda_max']:g}) = "
+                f"{g['tau_star_ms']:.2f} ms (Olfati-Saber & Murray 2004)"
+                + ("" if rel is None else f"; found / predicted - 1 = {100 * rel:+.2f} %")
+            )
             lo_ms, hi_ms = g["tau_discrete_ms"]
-            lines.append(f"    on the h = {1e3 * doc['h']:g} ms grid (Levin & May): stable up to {lo_ms:g} ms, "
-                         f"unstable from {hi_ms:g} ms")
+            lines.append(
+                f"    on the h = {1e3 * doc['h']:g} ms grid (Levin & May): stable up to {lo_ms:g} ms, "
+                f"unstable from {hi_ms:g} ms"
+            )
         elif theory is not None:
-            lines.append(f"    theory: with the delay on the neighbour links only, first-order consensus is "
-                         f"delay-independent; tau* = {theory['tau_star_ms']:.2f} ms is the uniform-delay bound")
+            lines.append(
+                f"    theory: with the delay on the neighbour links only, first-order consensus is "
+                f"delay-independent; tau* = {theory['tau_star_ms']:.2f} ms is the uniform-delay bound"
+            )
     return "\n".join(lines)

@@ -55,11 +55,17 @@ def run_task(task: Task) -> dict[str, Any]:
     p = task.point
     net = task.table.get("network", {})
     row: dict[str, Any] = {
-        "scenario": task.table.get("run", {}).get("name", ""), "controller": p.controller,
-        "delay_ms": fmt_ms(p.delay), "jitter_ms": fmt_ms(p.jitter), "loss": fmt_float(p.loss),
+        "scenario": task.table.get("run", {}).get("name", ""),
+        "controller": p.controller,
+        "delay_ms": fmt_ms(p.delay),
+        "jitter_ms": fmt_ms(p.jitter),
+        "loss": fmt_float(p.loss),
         "range_m": fmt_range(p.range),
-        "self_delay_ms": fmt_ms(float(net.get("self_delay", 0.0))), "seed": str(p.seed),
-        "h": task.table["run"].get("h"), "duration": task.table["run"].get("duration"), "band": task.band,
+        "self_delay_ms": fmt_ms(float(net.get("self_delay", 0.0))),
+        "seed": str(p.seed),
+        "h": task.table["run"].get("h"),
+        "duration": task.table["run"].get("duration"),
+        "band": task.band,
     }
     started = time.perf_counter()
     try:

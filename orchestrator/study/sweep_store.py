@@ -55,9 +55,31 @@ from pathlib import Path
 from typing import Any
 
 COLUMNS = (
-    "scenario", "controller", "delay_ms", "jitter_ms", "loss", "range_m", "self_delay_ms", "seed", "h", "duration",
-    "band", "status", "consensus", "decaying", "growth_rate", "settling_time", "steady_state_error", "rms", "iae",
-    "max_abs_s", "chattering", "final_error", "without_spanning_tree_s", "wall_time_s", "error",
+    "scenario",
+    "controller",
+    "delay_ms",
+    "jitter_ms",
+    "loss",
+    "range_m",
+    "self_delay_ms",
+    "seed",
+    "h",
+    "duration",
+    "band",
+    "status",
+    "consensus",
+    "decaying",
+    "growth_rate",
+    "settling_time",
+    "steady_state_error",
+    "rms",
+    "iae",
+    "max_abs_s",
+    "chattering",
+    "final_error",
+    "without_spanning_tree_s",
+    "wall_time_s",
+    "error",
 )
 ADDED = ("range_m", "without_spanning_tree_s")  # columns an earlier version did not write
 KEY_COLUMNS = ("controller", "delay_ms", "jitter_ms", "loss", "seed", "range_m")
@@ -104,8 +126,9 @@ class ResultFile:
         found = tuple(reader.fieldnames or ())
         self._legacy = found == tuple(c for c in COLUMNS if c not in ADDED)
         if found != COLUMNS and not self._legacy:
-            raise StoreError(f"{self.path}: its columns {reader.fieldnames} are not those of this version; "
-                             "use another --out")
+            raise StoreError(
+                f"{self.path}: its columns {reader.fieldnames} are not those of this version; use another --out"
+            )
         self.rows = [{c: r.get(c) or "" for c in COLUMNS} for r in reader]
 
     def done(self) -> set[tuple[str, ...]]:
@@ -127,7 +150,6 @@ class ResultFile:
             writer.writerow(cells)
             f.flush()
             os.fsync(f.fileno())
-
 
     def _rewrite(self) -> None:
         """Write every row with the current header (temporary file + rename)."""

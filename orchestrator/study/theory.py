@@ -150,7 +150,7 @@ def error_growth_rate(traj: Trajectory, window: float = 0.25) -> float:
     w = max(1, int(round(window * n)))
     if n < 4 or 2 * w > n:
         return math.nan
-    last, before = env[n - w:], env[n - 2 * w:n - w]
+    last, before = env[n - w :], env[n - 2 * w : n - w]
     if not (np.isfinite(last).all() and np.isfinite(before).all()):
         return math.inf
     m2, m1 = float(last.max()), float(before.max())

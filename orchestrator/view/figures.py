@@ -148,9 +148,7 @@ def stride_indices(n: int, max_points: int = MAX_POINTS) -> np.ndarray:
     return np.unique(np.concatenate([np.arange(0, n, math.ceil(n / max_points)), [n - 1]]))
 
 
-def series(
-    label: str, t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS, style: str = "-"
-) -> Series:
+def series(label: str, t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS, style: str = "-") -> Series:
     """A :class:`Series` of ``y(t)`` decimated with :func:`envelope_indices`."""
     idx = envelope_indices(y, max_points)
     return Series(label=label, t=t[idx], y=y[idx], index=idx, style=style)
@@ -164,9 +162,7 @@ def agent_label(i: int) -> str:
     return "leader" if i == 0 else f"i = {i}"
 
 
-def _error_panels(
-    traj: Trajectory, columns: Sequence[tuple[int, str]], bands: tuple[float, ...]
-) -> list[Panel]:
+def _error_panels(traj: Trajectory, columns: Sequence[tuple[int, str]], bands: tuple[float, ...]) -> list[Panel]:
     panels = []
     errs = {i: traj.errors(i) for i in traj.followers}
     for col, ylabel in columns:
@@ -371,9 +367,7 @@ def render(data: FigureData | PlaneData, path: str | Path, dpi: int = DPI) -> Pa
     return path
 
 
-def _write_all(
-    items: Sequence[FigureData | PlaneData], out_dir: str | Path, prefix: str, dpi: int
-) -> list[Path]:
+def _write_all(items: Sequence[FigureData | PlaneData], out_dir: str | Path, prefix: str, dpi: int) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     return [render(d, out / f"{prefix}{d.name}.png", dpi=dpi) for d in items if d.has_data()]

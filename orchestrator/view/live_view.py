@@ -54,8 +54,15 @@ STATES_PER_AGENT = 32  # ring capacity per follower (the leader's: 4x): the newe
 class LiveView:
     """The view's state between ticks: pending samples, trails, what was logged."""
 
-    def __init__(self, scenario: Scenario, rec: rr.RecordingStream, rate: float, series_rate: float,
-                 trail: float, ring: int = STATES_PER_AGENT) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        rec: rr.RecordingStream,
+        rate: float,
+        series_rate: float,
+        trail: float,
+        ring: int = STATES_PER_AGENT,
+    ) -> None:
         self.sc = scenario
         self.rec = rec
         self.h = scenario.h
@@ -147,16 +154,16 @@ class LiveView:
                 self._buffer(path, np.array([row.step]), np.array([value]))
         elif isinstance(msg, pb.Topology):
             change = view_data.topology_change(msg)
-            self.topology = sorted([t for t in self.topology if t.step != change.step] + [change],
-                                   key=lambda t: t.step)
+            self.topology = sorted([t for t in self.topology if t.step != change.step] + [change], key=lambda t: t.step)
         elif isinstance(msg, pb.NetworkUpdate):
             change = view_data.network_change(msg)
             self.network.append(change)
             rerun_log.log_network(self.rec, self.h, change.step + 1, [change])
         elif isinstance(msg, pb.Stop):
             self.stopped = msg.reason or "stop"
-            rerun_log.log_events(self.rec, self.h, [view_data.EventRow(int(msg.step), int(msg.sender), "stop",
-                                                                         self.stopped)])
+            rerun_log.log_events(
+                self.rec, self.h, [view_data.EventRow(int(msg.step), int(msg.sender), "stop", self.stopped)]
+            )
 
     # --- one tick ----------------------------------------------------------------------------------
 
@@ -180,8 +187,9 @@ class LiveView:
         """Buffer the followers' sampled errors since the last tick and log one map frame."""
         lead = self.pending[0]
         for i in self.agents[1:]:
-            steps = sorted(k for k in self.pending[i] if k > self.logged[i] and k in lead
-                           and k % self.series_stride == 0)
+            steps = sorted(
+                k for k in self.pending[i] if k > self.logged[i] and k in lead and k % self.series_stride == 0
+            )
             if steps:
                 err = self._batch({0: steps, i: steps}).errors(i)
                 for col, name in enumerate(L.ERROR_NAMES):
@@ -200,13 +208,24 @@ class LiveView:
         poses = {i: traj.pose(i) for i in self.agents}
         if self.arrow == 0.0:
             self.arrow = rerun_log.arrow_length(poses)
-        history = {i: np.array(self.history[i][-self.trail_frames:]).reshape(-1, 2) for i in self.agents}
+        history = {i: np.array(self.history[i][-self.trail_frames :]).reshape(-1, 2) for i in self.agents}
         frame = np.array([step])
         edges = radio_data.edges_at(self.topology, frame)
         radio = self.sc.radio
         loss = [rerun_radio.current_losses(self.network, edges[0])] if radio is not None else None
-        rerun_log.log_frames(self.rec, self.h, frame, poses, edges, traj.offsets, self.trail_frames, self.arrow,
-                             history, link_loss=loss, radio_range=None if radio is None else radio.range)
+        rerun_log.log_frames(
+            self.rec,
+            self.h,
+            frame,
+            poses,
+            edges,
+            traj.offsets,
+            self.trail_frames,
+            self.arrow,
+            history,
+            link_loss=loss,
+            radio_range=None if radio is None else radio.range,
+        )
         for pair, value in (loss[0] if loss else {}).items():  # the Radio tab: links up, as they are
             a, b = (poses[i][0, :2] for i in pair)
             self._buffer(L.radio("distance", pair), frame, np.array([float(np.hypot(*(a - b)))]))
@@ -254,8 +273,9 @@ def open_sink(rec: rr.RecordingStream, args: argparse.Namespace, bp: Any) -> str
         return f"saving to {args.save}"
     if args.spawn:
         if not has_display():
-            raise OSError("no display here for --spawn (DISPLAY/WAYLAND_DISPLAY unset): use --save PATH.rrd "
-                          "or --viewer URL")
+            raise OSError(
+                "no display here for --spawn (DISPLAY/WAYLAND_DISPLAY unset): use --save PATH.rrd or --viewer URL"
+            )
         rec.spawn(default_blueprint=bp)
         return "spawned a viewer"
     rec.connect_grpc(args.viewer, default_blueprint=bp)
@@ -273,11 +293,17 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
     cfg, _ = session_mod.for_role(acl.LIVE_VIEW, args.run, args.credentials, connect=[args.connect])
     session = zenoh.open(cfg)
     try:
-        states = [session.declare_subscriber(keys.state(args.run, i), zenoh.handlers.RingChannel(
-            (4 if i == 0 else 1) * STATES_PER_AGENT)) for i in view.agents]
+        states = [
+            session.declare_subscriber(
+                keys.state(args.run, i), zenoh.handlers.RingChannel((4 if i == 0 else 1) * STATES_PER_AGENT)
+            )
+            for i in view.agents
+        ]
         tel = session.declare_subscriber(keys.telemetry(args.run, "*"), zenoh.handlers.RingChannel(16 * n))
-        ctl = [session.declare_subscriber(k, zenoh.handlers.RingChannel(4096))
-               for k in (keys.event(args.run), keys.ctl(args.run))]
+        ctl = [
+            session.declare_subscriber(k, zenoh.handlers.RingChannel(4096))
+            for k in (keys.event(args.run), keys.ctl(args.run))
+        ]
         view.start()
         print(f"ready: live view of run {args.run} ({where})", flush=True)
         cpu0, wall0 = time.process_time(), time.monotonic()
@@ -302,8 +328,11 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
                 next_flush = time.monotonic() + args.flush
             if view.stopped:
                 cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0
-                print(f"run {args.run} stopped ({view.stopped}): {view.frames} frames; the view used {cpu:.2f} s "
-                      f"CPU in {wall:.1f} s ({100 * cpu / max(wall, 1e-9):.0f} % of a core)", flush=True)
+                print(
+                    f"run {args.run} stopped ({view.stopped}): {view.frames} frames; the view used {cpu:.2f} s "
+                    f"CPU in {wall:.1f} s ({100 * cpu / max(wall, 1e-9):.0f} % of a core)",
+                    flush=True,
+                )
                 break
             next_tick = max(next_tick + period, time.monotonic())
             stop.wait(max(0.0, next_tick - time.monotonic()))
@@ -316,8 +345,11 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator.view.live_view", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator.view.live_view",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--run", required=True, help="the run id (swarm/<run>/...)")
     p.add_argument("--connect", required=True, help="the run's Zenoh router, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--scenario", required=True, help="the run's scenario file (up writes OUT/scenario.toml)")

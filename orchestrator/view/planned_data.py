@@ -35,8 +35,9 @@ def _edges(graph: Graph) -> tuple[tuple[int, int, float], ...]:
     return tuple(sorted((int(i), int(j), float(w)) for i, j, w in graph.edges()))
 
 
-def from_decisions(scenario: Scenario, trajectory: Trajectory,
-                   decisions: Sequence[tuple[Held, NetworkSpec]], run_id: str = "reference") -> RunData:
+def from_decisions(
+    scenario: Scenario, trajectory: Trajectory, decisions: Sequence[tuple[Held, NetworkSpec]], run_id: str = "reference"
+) -> RunData:
     """The run data of ``decisions`` (every hold's :class:`Held`, with the impairments in force after it)."""
     data = RunData(scenario, trajectory, run_id=run_id)
     n = len(scenario.agents)
@@ -44,8 +45,9 @@ def from_decisions(scenario: Scenario, trajectory: Trajectory,
     for held, net in decisions:
         if held.network_update:
             data.network.append(_network(held.step, net, n))
-        data.events += [EventRow(ev.step, ORCH, ev.kind, "", (ev.fault.agent,))
-                        for ev in held.faults if ev.fault.kind != LOST]
+        data.events += [
+            EventRow(ev.step, ORCH, ev.kind, "", (ev.fault.agent,)) for ev in held.faults if ev.fault.kind != LOST
+        ]
         for rewire in held.rewires:
             graph = rewire.graph
             data.topology.append(TopologyChange(rewire.step, rewire.sigma, graph.name, _edges(graph)))

@@ -14,9 +14,19 @@ from typing import Any
 from agents.profile import SHARES
 from swarm.proto import swarm_pb2 as pb
 
-SHORT = {"controller": "ctrl", "plant": "fmu", "encode": "enc", "publish": "pub", "decode": "dec",
-         "wait_neighbours": "wait nbr", "wait_grant": "wait grant", "control": "ctl", "telemetry": "tel",
-         "sleep": "sleep", "other": "other"}
+SHORT = {
+    "controller": "ctrl",
+    "plant": "fmu",
+    "encode": "enc",
+    "publish": "pub",
+    "decode": "dec",
+    "wait_neighbours": "wait nbr",
+    "wait_grant": "wait grant",
+    "control": "ctl",
+    "telemetry": "tel",
+    "sleep": "sleep",
+    "other": "other",
+}
 
 
 def seconds(msg: pb.Profile) -> dict[str, float]:
@@ -52,10 +62,16 @@ def format_table(profiles: Mapping[int, pb.Profile]) -> str:
     head = ["agent", *(SHORT[name] for name in used), "sum", "CPU µs/step", "csw/step", "msgs out/in"]
     body = []
     for agent, r in rows.items():
-        body.append([str(agent), *(f"{r['share_pct'][name]:.1f}" for name in used), f"{r['accounted_pct']:.1f}",
-                     f"{r['cpu_per_step_us']:,.0f}",
-                     f"{r['voluntary_switches_per_step'] + r['involuntary_switches_per_step']:.1f}",
-                     f"{r['messages_published']}/{r['messages_received']}"])
+        body.append(
+            [
+                str(agent),
+                *(f"{r['share_pct'][name]:.1f}" for name in used),
+                f"{r['accounted_pct']:.1f}",
+                f"{r['cpu_per_step_us']:,.0f}",
+                f"{r['voluntary_switches_per_step'] + r['involuntary_switches_per_step']:.1f}",
+                f"{r['messages_published']}/{r['messages_received']}",
+            ]
+        )
     widths = [max(len(h), *(len(row[c]) for row in body)) if body else len(h) for c, h in enumerate(head)]
     lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
     lines += ["  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in body]

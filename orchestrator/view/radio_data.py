@@ -89,7 +89,7 @@ def present(intervals: dict[int, list[Interval]], agents: Sequence[int], n_steps
     for a in agents:
         flag = np.ones(n_steps)
         for iv in intervals.get(a, []):
-            flag[iv.start:iv.stop] = 0.0
+            flag[iv.start : iv.stop] = 0.0
         out[a] = flag
     return out
 

@@ -72,8 +72,10 @@ class RadioPlan:
 def spans(data: RunData) -> list[Span]:
     """The shaded intervals: without a spanning tree, and each agent's time out (seconds)."""
     n, h = data.trajectory.n_steps, data.trajectory.h
-    out = [Span(*g.seconds(h), "no spanning tree (Assumption 6)", GAP_COLOR)
-           for g in radio_data.spanning_tree_gaps(data.events, n)]
+    out = [
+        Span(*g.seconds(h), "no spanning tree (Assumption 6)", GAP_COLOR)
+        for g in radio_data.spanning_tree_gaps(data.events, n)
+    ]
     for m, (_agent, ivs) in enumerate(radio_data.out_intervals(data.events, n).items()):
         out += [Span(*iv.seconds(h), iv.label, OUT_COLORS[m % len(OUT_COLORS)]) for iv in ivs]
     return out
@@ -89,8 +91,9 @@ def link_quality(data: RunData) -> FigureData:
     shaded = spans(data)
     if radio is None:  # agents out without radio links: the out intervals over the position errors
         fig = figures.position_errors(traj)
-        return FigureData("fig12_agents_out", "Position errors and the intervals agents were out",
-                          fig.panels[:1], spans=shaded)
+        return FigureData(
+            "fig12_agents_out", "Position errors and the intervals agents were out", fig.panels[:1], spans=shaded
+        )
     loss = radio_data.link_loss(data.topology, data.network)
     pairs = sorted(loss.values)
     dist = [figures.series(_pair_label(p), traj.t, radio_data.distance(data, p)) for p in pairs]
@@ -104,8 +107,10 @@ def link_quality(data: RunData) -> FigureData:
         if steps.size and steps[-1] < end:  # hold the last value to the end of the run
             steps, values = np.append(steps, end), np.append(values, values[-1])
         lines.append(Series(_pair_label(p), steps * traj.h, values, steps, step=True))
-    panels = [Panel("distance between the robots (m)", dist, levels=levels),
-              Panel("announced packet loss (link up)", lines)]
+    panels = [
+        Panel("distance between the robots (m)", dist, levels=levels),
+        Panel("announced packet loss (link up)", lines),
+    ]
     return FigureData("fig12_radio_links", "Radio links: distance and link quality", panels, spans=shaded)
 
 
@@ -124,9 +129,14 @@ def plan(data: RunData, instants: int = 4) -> RadioPlan:
         gone = tuple(a for a, ivs in out.items() if any(iv.start <= shot.k < iv.stop for iv in ivs))
         tree = not any(g.start <= shot.k < g.stop for g in gaps)
         shots.append(RadioSnapshot(shot.t, shot.k, shot.points, links, gone, tree))
-    return RadioPlan("fig11_radio_plan", "Radio range and links in force", base.paths, shots,
-                     None if radio is None else radio.range,
-                     None if radio is None or radio.hysteresis <= 0 else radio.range_off)
+    return RadioPlan(
+        "fig11_radio_plan",
+        "Radio range and links in force",
+        base.paths,
+        shots,
+        None if radio is None else radio.range,
+        None if radio is None or radio.hysteresis <= 0 else radio.range_off,
+    )
 
 
 def radio_figure_data(data: RunData) -> list[RadioPlan | FigureData]:
@@ -151,17 +161,30 @@ def _draw_snapshot(ax: Any, data: RadioPlan, shot: RadioSnapshot, norm: Normaliz
         if i in shot.out:
             ax.plot(x, y, marker="x", color="0.5", markersize=7, linestyle="none", zorder=4)
             continue
-        ax.plot(x, y, marker="*" if i == 0 else "o", color=f"C{i % 10}", markersize=9 if i == 0 else 5,
-                linestyle="none", zorder=4)
+        ax.plot(
+            x,
+            y,
+            marker="*" if i == 0 else "o",
+            color=f"C{i % 10}",
+            markersize=9 if i == 0 else 5,
+            linestyle="none",
+            zorder=4,
+        )
         if data.range is not None:
             ax.add_patch(Circle((x, y), data.range, fill=False, color=f"C{i % 10}", linewidth=0.7, alpha=0.6))
         if data.range_off is not None:
-            ax.add_patch(Circle((x, y), data.range_off, fill=False, color=f"C{i % 10}", linewidth=0.5,
-                                alpha=0.35, linestyle="--"))
+            ax.add_patch(
+                Circle(
+                    (x, y), data.range_off, fill=False, color=f"C{i % 10}", linewidth=0.5, alpha=0.35, linestyle="--"
+                )
+            )
     tree = "" if shot.spanning_tree else ", NO spanning tree"
     out = f", out: {', '.join(map(str, shot.out))}" if shot.out else ""
-    ax.set_title(f"t = {shot.t:.3g} s: {len(shot.links)} links{tree}{out}", fontsize="small",
-                 color="k" if shot.spanning_tree else GAP_COLOR)
+    ax.set_title(
+        f"t = {shot.t:.3g} s: {len(shot.links)} links{tree}{out}",
+        fontsize="small",
+        color="k" if shot.spanning_tree else GAP_COLOR,
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, linewidth=0.3)
     ax.tick_params(labelsize="x-small")
@@ -176,7 +199,7 @@ def render_plan(data: RadioPlan, path: Path, dpi: int = DPI) -> Path:
     norm = Normalize(0.0, 1.0)
     for ax, shot in zip(axes, data.snapshots, strict=False):
         _draw_snapshot(ax, data, shot, norm)
-    for ax in axes[len(data.snapshots):]:
+    for ax in axes[len(data.snapshots) :]:
         ax.set_visible(False)
     bar = fig.colorbar(_scalar_mappable(norm), ax=list(axes), fraction=0.03, pad=0.02)
     bar.set_label("announced packet loss of the link")
@@ -204,14 +227,15 @@ def write_radio_figures(data: RunData, out_dir: str | Path, prefix: str = "", dp
             continue
         out.mkdir(parents=True, exist_ok=True)
         target = out / f"{prefix}{item.name}.png"
-        written.append(render_plan(item, target, dpi) if isinstance(item, RadioPlan)
-                       else figures.render(item, target, dpi))
+        written.append(
+            render_plan(item, target, dpi) if isinstance(item, RadioPlan) else figures.render(item, target, dpi)
+        )
     return written
 
 
-
-def write_for_recording(path: str | Path, scenario: Scenario, trajectory: Trajectory, out_dir: str | Path,
-                        dpi: int = DPI) -> list[Path]:
+def write_for_recording(
+    path: str | Path, scenario: Scenario, trajectory: Trajectory, out_dir: str | Path, dpi: int = DPI
+) -> list[Path]:
     """The radio figures of a recording (``trajectory``: the one rebuilt from it); none, and
     nothing read but the events, for a run without radio links or agents out."""
     if scenario.radio is None and not any(e.kind in ("out", "back") for e in recording.events(path)):

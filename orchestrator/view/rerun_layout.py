@@ -49,15 +49,27 @@ SIM = "sim"
 STEP = "step"
 LEADER_COLOR = (240, 190, 40)
 FOLLOWER_COLORS = (
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
 )
 BAND_COLOR = (160, 160, 160)
 GAP_COLOR = (214, 39, 40)
 LINK_COLOR = (170, 170, 170, 150)
 PIN_COLOR = (240, 190, 40, 170)
-ERROR_NAMES = {"ex": "X position error e_x (m)", "ey": "Y position error e_y (m)",
-               "ev": "velocity error e_v (m/s)", "ephi": "yaw error e_phi (rad)"}
+ERROR_NAMES = {
+    "ex": "X position error e_x (m)",
+    "ey": "Y position error e_y (m)",
+    "ev": "velocity error e_v (m/s)",
+    "ephi": "yaw error e_phi (rad)",
+}
 
 
 def color(i: int) -> tuple[int, int, int]:
@@ -179,8 +191,9 @@ class ViewSpec:
 
 def _series(name: str, contents: Sequence[str], zoom: float | None = None) -> rrb.TimeSeriesView:
     axis = rrb.ScalarAxis(range=(-zoom, zoom), zoom_lock=False) if zoom else None
-    return rrb.TimeSeriesView(name=name, origin="/", contents=list(contents), axis_y=axis,
-                              plot_legend=rrb.PlotLegend(visible=True))
+    return rrb.TimeSeriesView(
+        name=name, origin="/", contents=list(contents), axis_y=axis, plot_legend=rrb.PlotLegend(visible=True)
+    )
 
 
 def _errors_tab(spec: ViewSpec) -> rrb.Grid:
@@ -210,8 +223,10 @@ def _control_tab(spec: ViewSpec) -> rrb.Grid:
 
 def _network_tab() -> rrb.Vertical:
     return rrb.Vertical(
-        _series("applied delay / jitter / own-measurement delay (ms)",
-                ["+ /network/delay_ms/**", "+ /network/jitter_ms/**", "+ /network/self_delay_ms/**"]),
+        _series(
+            "applied delay / jitter / own-measurement delay (ms)",
+            ["+ /network/delay_ms/**", "+ /network/jitter_ms/**", "+ /network/self_delay_ms/**"],
+        ),
         _series("applied loss probability", ["+ /network/loss/**"]),
         _series("measured mean sample age since wiring (ms)", ["+ /links/age_ms/**"]),
         _series("measured loss per telemetry batch", ["+ /links/loss/**"]),
@@ -222,10 +237,14 @@ def _network_tab() -> rrb.Vertical:
 def _radio_tab(spec: ViewSpec) -> rrb.Vertical:
     views = [_series("in the swarm (1) or out (0); spanning tree rooted at the leader (1)", ["+ /status/**"])]
     if spec.radio:
-        views = [_series("distance between the robots of every radio pair (m), range, range + hysteresis",
-                         ["+ /radio/distance/**", f"+ /{RADIO_RANGE}", f"+ /{RADIO_RANGE_OFF}"]),
-                 _series("announced packet loss of each radio link (1: link down)", ["+ /radio/loss/**"]),
-                 *views]
+        views = [
+            _series(
+                "distance between the robots of every radio pair (m), range, range + hysteresis",
+                ["+ /radio/distance/**", f"+ /{RADIO_RANGE}", f"+ /{RADIO_RANGE_OFF}"],
+            ),
+            _series("announced packet loss of each radio link (1: link down)", ["+ /radio/loss/**"]),
+            *views,
+        ]
     return rrb.Vertical(*views, name="Radio & agents out" if spec.out else "Radio links")
 
 
@@ -238,8 +257,11 @@ def _profile_tab() -> rrb.Grid:
         ("control plane, telemetry, other, sleep (%)", ["control", "telemetry", "other", "sleep"]),
         ("process CPU (% of one core)", ["cpu"]),
     ]
-    return rrb.Grid(*(_series(name, [f"+ /profile/{share}/**" for share in shares]) for name, shares in groups),
-                    grid_columns=2, name="Profile")
+    return rrb.Grid(
+        *(_series(name, [f"+ /profile/{share}/**" for share in shares]) for name, shares in groups),
+        grid_columns=2,
+        name="Profile",
+    )
 
 
 def blueprint(spec: ViewSpec) -> rrb.Blueprint:

@@ -53,22 +53,41 @@ def log_styles(rec: rr.RecordingStream, scenario: Scenario, spec: L.ViewSpec) ->
     for i in spec.followers:
         c = L.color(i)
         for name in L.ERROR_NAMES:
-            rec.log(L.error(name, i), rr.SeriesLines(colors=[c], names=[f"{name} {L.agent_name(i)}"], widths=[1.2],
-                                                     aggregation_policy=_AGG), static=True)
+            rec.log(
+                L.error(name, i),
+                rr.SeriesLines(colors=[c], names=[f"{name} {L.agent_name(i)}"], widths=[1.2], aggregation_policy=_AGG),
+                static=True,
+            )
         for k, input_name in enumerate(spec.input_names):
-            rec.log(L.sliding(k, i), rr.SeriesLines(colors=[c], names=[f"S_{i},{k + 1}"], aggregation_policy=_AGG),
-                    static=True)
-            rec.log(L.control_input(k, i), rr.SeriesLines(colors=[c], names=[f"{input_name} {L.agent_name(i)}"],
-                                                          aggregation_policy=_AGG), static=True)
+            rec.log(
+                L.sliding(k, i),
+                rr.SeriesLines(colors=[c], names=[f"S_{i},{k + 1}"], aggregation_policy=_AGG),
+                static=True,
+            )
+            rec.log(
+                L.control_input(k, i),
+                rr.SeriesLines(colors=[c], names=[f"{input_name} {L.agent_name(i)}"], aggregation_policy=_AGG),
+                static=True,
+            )
     for path, sign in ((L.BAND_UPPER, "+"), (L.BAND_LOWER, "-")):
-        rec.log(path, rr.SeriesLines(colors=[L.BAND_COLOR], names=[f"{sign}{spec.band:g} band"], widths=[1.0]),
-                static=True)
-    rec.log(L.SIGMA, rr.SeriesLines(colors=[(220, 220, 220)], names=["sigma"], interpolation_mode="StepAfter"),
-            static=True)
+        rec.log(
+            path, rr.SeriesLines(colors=[L.BAND_COLOR], names=[f"{sign}{spec.band:g} band"], widths=[1.0]), static=True
+        )
+    rec.log(
+        L.SIGMA, rr.SeriesLines(colors=[(220, 220, 220)], names=["sigma"], interpolation_mode="StepAfter"), static=True
+    )
     n = len(scenario.agents)
     ids = [str(i) for i in range(n)]
-    rec.log(L.GRAPH, rr.GraphNodes(node_ids=ids, labels=["0 (leader)", *ids[1:]],
-                                   colors=[L.color(i) for i in range(n)], positions=L.node_positions(n)), static=True)
+    rec.log(
+        L.GRAPH,
+        rr.GraphNodes(
+            node_ids=ids,
+            labels=["0 (leader)", *ids[1:]],
+            colors=[L.color(i) for i in range(n)],
+            positions=L.node_positions(n),
+        ),
+        static=True,
+    )
     rec.log(L.RUN_INFO, rr.TextDocument(run_description(scenario), media_type="text/markdown"), static=True)
 
 
@@ -92,8 +111,9 @@ def run_description(scenario: Scenario) -> str:
 # --- time series ---------------------------------------------------------------------------------
 
 
-def log_follower(rec: rr.RecordingStream, h: float, i: int, steps: np.ndarray, errors: np.ndarray,
-                 s: np.ndarray, u: np.ndarray) -> int:
+def log_follower(
+    rec: rr.RecordingStream, h: float, i: int, steps: np.ndarray, errors: np.ndarray, s: np.ndarray, u: np.ndarray
+) -> int:
     """Errors ``(n, 4)``, ``S_i`` and ``u_i`` ``(n, m)`` of follower ``i`` at ``steps``."""
     sent = 0
     for col, name in enumerate(L.ERROR_NAMES):
@@ -149,10 +169,19 @@ def arrow_length(poses: Mapping[int, np.ndarray]) -> float:
     return max(0.05, 0.04 * float(np.ptp(pts, axis=0).max()))
 
 
-def log_frames(rec: rr.RecordingStream, h: float, steps: np.ndarray, poses: Mapping[int, np.ndarray],
-               edges: Sequence[Sequence[Edge]], offsets: Mapping[int, np.ndarray], trail_frames: int,
-               arrow: float, history: Mapping[int, np.ndarray] | None = None,
-               link_loss: Sequence[Mapping[Pair, float]] | None = None, radio_range: float | None = None) -> int:
+def log_frames(
+    rec: rr.RecordingStream,
+    h: float,
+    steps: np.ndarray,
+    poses: Mapping[int, np.ndarray],
+    edges: Sequence[Sequence[Edge]],
+    offsets: Mapping[int, np.ndarray],
+    trail_frames: int,
+    arrow: float,
+    history: Mapping[int, np.ndarray] | None = None,
+    link_loss: Sequence[Mapping[Pair, float]] | None = None,
+    radio_range: float | None = None,
+) -> int:
     """Map frames at ``steps``; ``poses[i]`` is ``(F, 4)``: ``px, py, v, phi`` at those steps.
 
     Instance ``n`` of the robots, headings and trails is agent ``agents[n]`` (sorted ids), so the
@@ -185,7 +214,7 @@ def log_frames(rec: rr.RecordingStream, h: float, steps: np.ndarray, poses: Mapp
     per_frame = []
     for k in range(f):
         for full, base in paths:
-            seg = full[max(0, base + k - trail_frames):base + k + 1]
+            seg = full[max(0, base + k - trail_frames) : base + k + 1]
             per_frame.append(seg[np.isfinite(seg).all(axis=1)])
     trails = rr.LineStrips2D.columns(strips=per_frame).partition([n] * f)
     rr.send_columns(L.TRAILS, indexes=times, columns=trails, recording=rec)
@@ -196,8 +225,13 @@ def log_frames(rec: rr.RecordingStream, h: float, steps: np.ndarray, poses: Mapp
     return f
 
 
-def _log_links(rec: rr.RecordingStream, times: list[rr.TimeColumn], poses: Mapping[int, np.ndarray],
-               edges: Sequence[Sequence[Edge]], link_loss: Sequence[Mapping[Pair, float]] | None = None) -> None:
+def _log_links(
+    rec: rr.RecordingStream,
+    times: list[rr.TimeColumn],
+    poses: Mapping[int, np.ndarray],
+    edges: Sequence[Sequence[Edge]],
+    link_loss: Sequence[Mapping[Pair, float]] | None = None,
+) -> None:
     segments: list[np.ndarray] = []
     colors: list[tuple[int, ...]] = []
     lengths = []
@@ -208,8 +242,11 @@ def _log_links(rec: rr.RecordingStream, times: list[rr.TimeColumn], poses: Mappi
                 seg = np.array([poses[j][n, :2], poses[i][n, :2]])
                 if np.isfinite(seg).all():
                     segments.append(seg)
-                    colors.append(rerun_radio.link_color(None if link_loss is None else link_loss[n], i, j,
-                                                         L.PIN_COLOR if j == 0 else L.LINK_COLOR))
+                    colors.append(
+                        rerun_radio.link_color(
+                            None if link_loss is None else link_loss[n], i, j, L.PIN_COLOR if j == 0 else L.LINK_COLOR
+                        )
+                    )
                     count += 1
         lengths.append(count)
     if not segments:
@@ -218,8 +255,13 @@ def _log_links(rec: rr.RecordingStream, times: list[rr.TimeColumn], poses: Mappi
     rr.send_columns(L.MAP_LINKS, indexes=times, columns=cols, recording=rec)
 
 
-def _log_formation(rec: rr.RecordingStream, h: float, steps: np.ndarray, poses: Mapping[int, np.ndarray],
-                   offsets: Mapping[int, np.ndarray]) -> None:
+def _log_formation(
+    rec: rr.RecordingStream,
+    h: float,
+    steps: np.ndarray,
+    poses: Mapping[int, np.ndarray],
+    offsets: Mapping[int, np.ndarray],
+) -> None:
     """The desired positions ``z_0 + p_i`` and the shape leader -> targets -> leader."""
     followers = [i for i in sorted(offsets) if i != 0 and i in poses]
     if 0 not in poses or not followers or not any(np.any(offsets[i][:2] != 0) for i in followers):
@@ -242,8 +284,16 @@ def log_map_styles(rec: rr.RecordingStream, agents: Sequence[int]) -> None:
     """Colours, sizes and labels of the map entities (static; instance n = agent ``sorted(agents)[n]``)."""
     ids = sorted(agents)
     colors = [L.color(i) for i in ids]
-    rec.log(L.ROBOTS, rr.Points2D.from_fields(radii=[-7.0 if i == 0 else -6.0 for i in ids], colors=colors,
-                                              labels=[L.agent_name(i) for i in ids], show_labels=[True]), static=True)
+    rec.log(
+        L.ROBOTS,
+        rr.Points2D.from_fields(
+            radii=[-7.0 if i == 0 else -6.0 for i in ids],
+            colors=colors,
+            labels=[L.agent_name(i) for i in ids],
+            show_labels=[True],
+        ),
+        static=True,
+    )
     rec.log(L.HEADINGS, rr.Arrows2D.from_fields(colors=colors, radii=[-1.5]), static=True)
     rec.log(L.TRAILS, rr.LineStrips2D.from_fields(colors=[(*c, 200) for c in colors], radii=[-1.5]), static=True)
     rec.log(L.MAP_LINKS, rr.LineStrips2D.from_fields(radii=[-1.0], draw_order=[5.0]), static=True)
@@ -303,8 +353,12 @@ def loss_fraction(prev: LinkReport | None, cur: LinkReport) -> float:
     return d_lost / d_recv if d_recv > 0 else float("nan")
 
 
-def log_link_reports(rec: rr.RecordingStream, h: float, reports: Sequence[LinkReport],
-                     previous: Mapping[tuple[int, int], LinkReport] | None = None) -> dict[tuple[int, int], LinkReport]:
+def log_link_reports(
+    rec: rr.RecordingStream,
+    h: float,
+    reports: Sequence[LinkReport],
+    previous: Mapping[tuple[int, int], LinkReport] | None = None,
+) -> dict[tuple[int, int], LinkReport]:
     """Measured mean age (ms, since wiring) and loss fraction per report interval, per link.
 
     ``previous`` are the last reports already logged (the live view); returns the last ones now.
@@ -326,8 +380,12 @@ def log_link_reports(rec: rr.RecordingStream, h: float, reports: Sequence[LinkRe
     return last
 
 
-def log_profiles(rec: rr.RecordingStream, h: float, reports: Sequence[ProfileReport],
-                 previous: Mapping[int, ProfileReport] | None = None) -> dict[int, ProfileReport]:
+def log_profiles(
+    rec: rr.RecordingStream,
+    h: float,
+    reports: Sequence[ProfileReport],
+    previous: Mapping[int, ProfileReport] | None = None,
+) -> dict[int, ProfileReport]:
     """Each agent's loop profile per telemetry interval: every share in % of the interval's wall
     time, and the process's CPU in % of one core. ``previous``: the last reports already logged
     (the live view); returns the last ones now."""
@@ -357,9 +415,18 @@ def log_profiles(rec: rr.RecordingStream, h: float, reports: Sequence[ProfileRep
     return last
 
 
-_LEVELS = {"fault": "ERROR", "error": "ERROR", "switch": "INFO", "network": "INFO", "subscribe": "DEBUG",
-           "unsubscribe": "DEBUG", "out": "WARN", "back": "INFO", "late": "WARN",
-           "assumption-6": "WARN"}
+_LEVELS = {
+    "fault": "ERROR",
+    "error": "ERROR",
+    "switch": "INFO",
+    "network": "INFO",
+    "subscribe": "DEBUG",
+    "unsubscribe": "DEBUG",
+    "out": "WARN",
+    "back": "INFO",
+    "late": "WARN",
+    "assumption-6": "WARN",
+}
 
 
 def log_events(rec: rr.RecordingStream, h: float, rows: Sequence[EventRow]) -> int:
@@ -371,8 +438,12 @@ def log_events(rec: rr.RecordingStream, h: float, rows: Sequence[EventRow]) -> i
         steps = np.array([e.step for e in evs])
         text = [f"[{L.sender_name(sender)}] {e.kind}: {e.text}" for e in evs]
         level = [_LEVELS.get(e.kind, "INFO") for e in evs]
-        rr.send_columns(L.events(sender), indexes=time_columns(steps, h),
-                        columns=rr.TextLog.columns(text=text, level=level), recording=rec)
+        rr.send_columns(
+            L.events(sender),
+            indexes=time_columns(steps, h),
+            columns=rr.TextLog.columns(text=text, level=level),
+            recording=rec,
+        )
     return len(rows)
 
 
@@ -394,8 +465,18 @@ def log_run(rec: rr.RecordingStream, data: RunData, map_rate: float = 50.0, trai
     trail_frames = max(1, round(trail * map_rate))
     series = radio_data.link_loss(data.topology, data.network) if sc.radio is not None else None
     losses = None if series is None else rerun_radio.frame_losses(series, steps)
-    frames = log_frames(rec, traj.h, steps, poses, edges_at(data.topology, steps), traj.offsets, trail_frames,
-                        arrow_length(poses), link_loss=losses, radio_range=None if sc.radio is None else sc.radio.range)
+    frames = log_frames(
+        rec,
+        traj.h,
+        steps,
+        poses,
+        edges_at(data.topology, steps),
+        traj.offsets,
+        trail_frames,
+        arrow_length(poses),
+        link_loss=losses,
+        radio_range=None if sc.radio is None else sc.radio.range,
+    )
     scalars += rerun_radio.log_radio(rec, data, steps, series)
     switches = log_graph(rec, traj.h, data.topology)
     log_network(rec, traj.h, traj.n_steps, data.network)

@@ -33,19 +33,34 @@ def log_radio_styles(rec: rr.RecordingStream, agents: Sequence[int], spec: Radio
     """Static styles: the range circles, the range levels, the status series."""
     if spec is not None:
         rec.log(L.MAP_RANGE, rr.Ellipses2D.from_fields(line_radii=[-1.0], draw_order=[1.0]), static=True)
-        rec.log(L.RADIO_RANGE, rr.SeriesLines(colors=[(20, 20, 20)], names=[f"range {spec.range:g} m"],
-                                              widths=[1.5]), static=True)
-        rec.log(L.RADIO_RANGE_OFF, rr.SeriesLines(colors=[(110, 110, 110)],
-                                                  names=[f"range + hysteresis {spec.range_off:g} m"]), static=True)
-    rec.log(L.SPANNING_TREE, rr.SeriesLines(colors=[L.GAP_COLOR], names=["spanning tree"], widths=[2.0],
-                                            interpolation_mode="StepAfter"), static=True)
+        rec.log(
+            L.RADIO_RANGE,
+            rr.SeriesLines(colors=[(20, 20, 20)], names=[f"range {spec.range:g} m"], widths=[1.5]),
+            static=True,
+        )
+        rec.log(
+            L.RADIO_RANGE_OFF,
+            rr.SeriesLines(colors=[(110, 110, 110)], names=[f"range + hysteresis {spec.range_off:g} m"]),
+            static=True,
+        )
+    rec.log(
+        L.SPANNING_TREE,
+        rr.SeriesLines(colors=[L.GAP_COLOR], names=["spanning tree"], widths=[2.0], interpolation_mode="StepAfter"),
+        static=True,
+    )
     for i in agents:
-        rec.log(L.present(i), rr.SeriesLines(colors=[L.color(i)], names=[f"{L.agent_name(i)} in the swarm"],
-                                             interpolation_mode="StepAfter"), static=True)
+        rec.log(
+            L.present(i),
+            rr.SeriesLines(
+                colors=[L.color(i)], names=[f"{L.agent_name(i)} in the swarm"], interpolation_mode="StepAfter"
+            ),
+            static=True,
+        )
 
 
-def log_range(rec: rr.RecordingStream, times: list[rr.TimeColumn], xy: np.ndarray, agents: Sequence[int],
-              radio_range: float) -> None:
+def log_range(
+    rec: rr.RecordingStream, times: list[rr.TimeColumn], xy: np.ndarray, agents: Sequence[int], radio_range: float
+) -> None:
     """A circle of radius ``radio_range`` around every robot of every frame (``xy``: ``(F, N, 2)``)."""
     f, n = xy.shape[0], xy.shape[1]
     colors = [(*L.color(i), 110) for i in agents] * f
@@ -56,8 +71,7 @@ def log_range(rec: rr.RecordingStream, times: list[rr.TimeColumn], xy: np.ndarra
 
 def frame_losses(series: LinkSeries, steps: np.ndarray) -> list[dict[Pair, float]]:
     """The announced loss of every link up, at each frame step."""
-    return [{p: v for p in series.values if np.isfinite(v := radio_data.loss_at(series, p, int(k)))}
-            for k in steps]
+    return [{p: v for p in series.values if np.isfinite(v := radio_data.loss_at(series, p, int(k)))} for k in steps]
 
 
 def link_color(loss: Mapping[Pair, float] | None, i: int, j: int, default: tuple[int, ...]) -> tuple[int, ...]:
@@ -72,9 +86,11 @@ def log_graph_loss(rec: rr.RecordingStream, h: float, topology: Sequence[Topolog
     if series.steps.size == 0:
         return 0
     edges = radio_data.edges_at(topology, series.steps)
-    values = [radio_data.loss_at(series, (min(i, j), max(i, j)), int(k)) for k, frame in zip(series.steps, edges,
-                                                                                            strict=True)
-              for i, j, _w in frame]
+    values = [
+        radio_data.loss_at(series, (min(i, j), max(i, j)), int(k))
+        for k, frame in zip(series.steps, edges, strict=True)
+        for i, j, _w in frame
+    ]
     lengths = [len(frame) for frame in edges]
     cols = rr.AnyValues.columns(link_loss=np.asarray(values, dtype=np.float64)).partition(lengths)
     rr.send_columns(L.GRAPH, indexes=time_columns(series.steps, h), columns=cols, recording=rec)

@@ -46,8 +46,13 @@ def default_output(recording: Path) -> Path:
     return recording.with_suffix(".rrd")
 
 
-def convert(recording: str | Path, out: str | Path | None = None, scenario_file: str | Path | None = None,
-            map_rate: float = 50.0, trail: float = 2.0) -> Conversion:
+def convert(
+    recording: str | Path,
+    out: str | Path | None = None,
+    scenario_file: str | Path | None = None,
+    map_rate: float = 50.0,
+    trail: float = 2.0,
+) -> Conversion:
     """Read ``recording`` and write the ``.rrd`` (with the blueprint as its default)."""
     import rerun as rr  # the optional "view" extra: imported only when converting
 
@@ -62,8 +67,7 @@ def convert(recording: str | Path, out: str | Path | None = None, scenario_file:
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4(), send_properties=True)
     try:
         rrd.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(rrd, default_blueprint=blueprint(rerun_log.view_spec(data.scenario, data.trajectory,
-                                                                               data.events)))
+        rec.save(rrd, default_blueprint=blueprint(rerun_log.view_spec(data.scenario, data.trajectory, data.events)))
         counts = rerun_log.log_run(rec, data, map_rate=map_rate, trail=trail)
         rec.flush()
     finally:
@@ -99,8 +103,9 @@ def has_display() -> bool:
 
 def open_native(rrd: Path) -> subprocess.Popen[bytes]:
     """Start the native viewer on ``rrd``, detached (it outlives this command)."""
-    return subprocess.Popen([*rerun_executable(), str(rrd)], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [*rerun_executable(), str(rrd)], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
 
 
 def web_url(web_port: int, grpc_port: int) -> str:
@@ -109,8 +114,17 @@ def web_url(web_port: int, grpc_port: int) -> str:
 
 def serve(rrd: Path, web_port: int, grpc_port: int) -> int:
     """Serve the web viewer on 127.0.0.1 until Ctrl-C (or until the server exits)."""
-    cmd = [*rerun_executable(), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port),
-           "--port", str(grpc_port), str(rrd)]
+    cmd = [
+        *rerun_executable(),
+        "--serve-web",
+        "--bind",
+        "127.0.0.1",
+        "--web-viewer-port",
+        str(web_port),
+        "--port",
+        str(grpc_port),
+        str(rrd),
+    ]
     proc = subprocess.Popen(cmd, start_new_session=True)
     print(f"serving {rrd} at {web_url(web_port, grpc_port)}  (Ctrl-C to stop)", flush=True)
     try:
@@ -128,8 +142,9 @@ def serve(rrd: Path, web_port: int, grpc_port: int) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator view", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m orchestrator view", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("recording", help="an MCAP recording (run.mcap; a cut run's run.mcap.part works too)")
     p.add_argument("--out", default=None, help="the .rrd to write (default: next to the recording)")
     p.add_argument("--scenario", default=None, help="scenario file, if the recording has no scenario.toml attachment")
@@ -152,8 +167,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     c = conv.counts
-    print(f"wrote {conv.rrd} in {conv.seconds:.2f} s: {c['scalars']:,} scalars, {c['frames']} map frames, "
-          f"{c['switches']} topologies, {c['events']} events")
+    print(
+        f"wrote {conv.rrd} in {conv.seconds:.2f} s: {c['scalars']:,} scalars, {c['frames']} map frames, "
+        f"{c['switches']} topologies, {c['events']} events"
+    )
     try:
         if args.serve:
             return serve(conv.rrd, args.port, args.grpc_port)

@@ -169,19 +169,30 @@ def link_reports(msg: pb.Telemetry) -> Iterable[LinkReport]:
     """The ``LinkStat`` of a telemetry batch, reported at its last step."""
     step = int(msg.first_step) + int(msg.count) - 1
     for s in msg.links:
-        yield LinkReport(step, int(msg.sender), int(s.src), int(s.received), int(s.lost), float(s.mean_age_steps),
-                         int(s.max_age_steps))
+        yield LinkReport(
+            step,
+            int(msg.sender),
+            int(s.src),
+            int(s.received),
+            int(s.lost),
+            float(s.mean_age_steps),
+            int(s.max_age_steps),
+        )
 
 
 def profile_report(msg: pb.Telemetry) -> ProfileReport:
     """The loop profile of a telemetry batch, reported at its last step."""
     p = msg.profile
-    return ProfileReport(int(msg.first_step) + int(msg.count) - 1, int(msg.sender), float(p.wall_s),
-                         profile_seconds(p), float(p.cpu_user_s + p.cpu_system_s))
+    return ProfileReport(
+        int(msg.first_step) + int(msg.count) - 1,
+        int(msg.sender),
+        float(p.wall_s),
+        profile_seconds(p),
+        float(p.cpu_user_s + p.cpu_system_s),
+    )
 
 
-def from_recording(path: str | Path, scenario: Scenario | None = None,
-                   trajectory: Trajectory | None = None) -> RunData:
+def from_recording(path: str | Path, scenario: Scenario | None = None, trajectory: Trajectory | None = None) -> RunData:
     """Everything the view draws, read from a finished or cut recording (``trajectory``: the one
     already rebuilt from it, if the caller has it)."""
     scenario = scenario or scenario_from_recording(path)
@@ -197,8 +208,9 @@ def from_recording(path: str | Path, scenario: Scenario | None = None,
         elif isinstance(msg, pb.NetworkUpdate):
             data.network.append(network_change(msg))
         elif isinstance(msg, pb.Event):
-            data.events.append(EventRow(int(msg.step), int(msg.sender), msg.kind, msg.text,
-                                        tuple(int(a) for a in msg.agents)))
+            data.events.append(
+                EventRow(int(msg.step), int(msg.sender), msg.kind, msg.text, tuple(int(a) for a in msg.agents))
+            )
         elif isinstance(msg, pb.Telemetry):
             data.links.extend(link_reports(msg))
             if msg.HasField("profile"):

@@ -20,8 +20,12 @@ from swarm.control.smc import SaturatedSlidingModeController, SlidingModeControl
 
 CONTROLLERS: dict[str, type] = {
     cls.kind: cls
-    for cls in (SlidingModeController, SaturatedSlidingModeController, PrescribedTimeController,
-                LinearConsensusController)
+    for cls in (
+        SlidingModeController,
+        SaturatedSlidingModeController,
+        PrescribedTimeController,
+        LinearConsensusController,
+    )
 }
 
 __all__ = ["CONTROLLERS", "ControlOutput", "Controller", "Neighbour", "SelfState"]

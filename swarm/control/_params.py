@@ -43,12 +43,22 @@ def reject_unknown(params: Mapping[str, Any], allowed: Iterable[str], kind: str,
     unknown = sorted(str(k) for k in params if k not in allowed and k not in others)
     if unknown:
         where = f"{prefix}{unknown[0]}"
-        raise fail(where, f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} for kind "
-                   f"{kind!r}; known: {', '.join(allowed)}")
+        raise fail(
+            where,
+            f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} for kind "
+            f"{kind!r}; known: {', '.join(allowed)}",
+        )
 
 
-def number(params: Mapping[str, Any], name: str, default: float, *, positive: bool = False,
-           non_negative: bool = False, prefix: str = "") -> float:
+def number(
+    params: Mapping[str, Any],
+    name: str,
+    default: float,
+    *,
+    positive: bool = False,
+    non_negative: bool = False,
+    prefix: str = "",
+) -> float:
     """A finite real number (``positive``: > 0, ``non_negative``: >= 0)."""
     if name not in params:
         return default
@@ -107,8 +117,9 @@ def positive_definite(value: Any, where: str, size: int) -> np.ndarray:
         mat = np.diag(diag)
     sym_min = float(np.linalg.eigvalsh(0.5 * (mat + mat.T)).min())
     if sym_min <= 0:
-        raise fail(where, "must be positive definite (smallest eigenvalue of the symmetric part is "
-                   f"{sym_min:g})", value)
+        raise fail(
+            where, f"must be positive definite (smallest eigenvalue of the symmetric part is {sym_min:g})", value
+        )
     return mat
 
 

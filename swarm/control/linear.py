@@ -36,8 +36,9 @@ class LinearConsensusController:
     def __init__(self, params: Mapping[str, Any], plant_model: str) -> None:
         self.validate(params)
         if plant_model != "integrator":
-            raise ValueError(f"controller kind 'linear' needs an integrator plant (z' = u), got plant model "
-                             f"{plant_model!r}")
+            raise ValueError(
+                f"controller kind 'linear' needs an integrator plant (z' = u), got plant model {plant_model!r}"
+            )
         self.plant_model = plant_model
         self._gain = P.number(params, "gain", 1.0, positive=True)
 

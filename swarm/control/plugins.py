@@ -92,14 +92,18 @@ def _entry_point(name: str) -> ControllerRef:
     found = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
     if name not in found:
         installed = f"; installed ({ENTRY_POINT_GROUP}): {', '.join(sorted(found))}" if found else ""
-        raise PluginError(f"unknown controller; known: {', '.join(sorted(CONTROLLERS))}{installed}; or give "
-                          "'module:Class' or 'path/to/file.py:Class'")
+        raise PluginError(
+            f"unknown controller; known: {', '.join(sorted(CONTROLLERS))}{installed}; or give "
+            "'module:Class' or 'path/to/file.py:Class'"
+        )
     ep = found[name]
     try:
         obj = ep.load()
     except Exception as exc:
-        raise PluginError(f"entry point {name!r} ({ep.value}) of group {ENTRY_POINT_GROUP} cannot be loaded: "
-                          f"{type(exc).__name__}: {exc}") from exc
+        raise PluginError(
+            f"entry point {name!r} ({ep.value}) of group {ENTRY_POINT_GROUP} cannot be loaded: "
+            f"{type(exc).__name__}: {exc}"
+        ) from exc
     return _checked(name, obj, _module_file(sys.modules.get(getattr(obj, "__module__", ""), None)))
 
 
@@ -108,8 +112,7 @@ def _import(name: str) -> ModuleType:
         return importlib.import_module(name)
     except ModuleNotFoundError as exc:
         if exc.name is not None and (name == exc.name or name.startswith(exc.name + ".")):
-            raise PluginError(f"no module named {exc.name!r} (is the package installed in this environment?)") \
-                from None
+            raise PluginError(f"no module named {exc.name!r} (is the package installed in this environment?)") from None
         raise PluginError(f"importing module {name!r} failed: {type(exc).__name__}: {exc}") from exc
     except Exception as exc:
         raise PluginError(f"importing module {name!r} failed: {type(exc).__name__}: {exc}") from exc
@@ -149,8 +152,9 @@ def _attribute(module: ModuleType, attr: str, where: str) -> object:
     obj: object = module
     for part in attr.split("."):
         if not hasattr(obj, part):
-            classes = sorted(n for n, v in vars(module).items()
-                             if inspect.isclass(v) and v.__module__ == module.__name__)
+            classes = sorted(
+                n for n, v in vars(module).items() if inspect.isclass(v) and v.__module__ == module.__name__
+            )
             hint = f" (classes defined there: {', '.join(classes)})" if classes else ""
             raise PluginError(f"{where} has no attribute {attr!r}{hint}")
         obj = getattr(obj, part)
@@ -176,13 +180,16 @@ def _checked(kind: str, obj: object, source: Path | None) -> ControllerRef:
     if not any("__call__" in vars(c) for c in obj.__mro__[:-1]):
         missing.append("__call__(self, t, me, neighbours) -> ControlOutput")
     if missing:
-        raise PluginError(f"{_name(obj)} is not a Controller: it lacks {' and '.join(missing)} "
-                          "(see swarm/control/base.py)")
+        raise PluginError(
+            f"{_name(obj)} is not a Controller: it lacks {' and '.join(missing)} (see swarm/control/base.py)"
+        )
     try:
         inspect.signature(obj).bind(None, None)
     except TypeError:
-        raise PluginError(f"{_name(obj)} is not a Controller: it must be built as {_name(obj)}(params, plant_model), "
-                          f"its signature is {inspect.signature(obj)}") from None
+        raise PluginError(
+            f"{_name(obj)} is not a Controller: it must be built as {_name(obj)}(params, plant_model), "
+            f"its signature is {inspect.signature(obj)}"
+        ) from None
     except ValueError:
         pass  # no signature to inspect (a class implemented in C): trust it
     return ControllerRef(kind, obj, source)

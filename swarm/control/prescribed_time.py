@@ -41,8 +41,16 @@ from swarm.control import _params as P
 from swarm.control.base import ControlOutput, Neighbour, SelfState, local_error
 from swarm.wmr import V_MIN_DEFAULT, u_from_v
 
-PT30_DEFAULTS = {"c": 4.0, "b": 1.0, "Kp": 4.0, "Kv": 3.0, "T": 1.5, "q": 2.0, "mu_rate_max": 50.0,
-                 "v_min": V_MIN_DEFAULT}
+PT30_DEFAULTS = {
+    "c": 4.0,
+    "b": 1.0,
+    "Kp": 4.0,
+    "Kv": 3.0,
+    "T": 1.5,
+    "q": 2.0,
+    "mu_rate_max": 50.0,
+    "v_min": V_MIN_DEFAULT,
+}
 P.register_keys("pt30", PT30_DEFAULTS)
 
 
@@ -102,8 +110,10 @@ class PrescribedTimeController:
         zi = me.z
         n = len(zi)
         if n % 2:
-            raise ValueError(f"controller kind 'pt30' needs z = [positions, velocities] (even length); agent "
-                             f"{me.id}'s z has {n} entries")
+            raise ValueError(
+                f"controller kind 'pt30' needs z = [positions, velocities] (even length); agent "
+                f"{me.id}'s z has {n} entries"
+            )
         half = n // 2
         # local consensus error: positions (with offsets) and velocities, summed over neighbours
         e = local_error(me, neighbours)

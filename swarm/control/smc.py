@@ -155,11 +155,9 @@ def parse_params(params: Mapping[str, Any], kind: str = "smc") -> SmcParams:
     P.reject_unknown(gain, allowed, kind, prefix="gain.")
     bound = {
         "mu0": P.number(gain, "mu0", ONLINE_DEFAULTS["mu0"], positive=True, prefix="gain."),
-        "lambda0_bar": P.number(gain, "lambda0_bar", ONLINE_DEFAULTS["lambda0_bar"], non_negative=True,
-                                prefix="gain."),
+        "lambda0_bar": P.number(gain, "lambda0_bar", ONLINE_DEFAULTS["lambda0_bar"], non_negative=True, prefix="gain."),
         "lambda0": P.number(gain, "lambda0", ONLINE_DEFAULTS["lambda0"], non_negative=True, prefix="gain."),
-        "lipschitz": P.number(gain, "lipschitz", ONLINE_DEFAULTS["lipschitz"], non_negative=True,
-                              prefix="gain."),
+        "lipschitz": P.number(gain, "lipschitz", ONLINE_DEFAULTS["lipschitz"], non_negative=True, prefix="gain."),
     }
     k = None
     if mode == "constant":
@@ -170,8 +168,21 @@ def parse_params(params: Mapping[str, Any], kind: str = "smc") -> SmcParams:
             k = P.vector(raw_k, "gain.k", positive=True)
             if k.size != m:
                 raise P.fail("gain.k", f"must have m = {m} entries (rows of C), has {k.size}", raw_k)
-    return SmcParams(alpha, beta, eta, c_mat, mode, k, bound["mu0"], bound["lambda0_bar"], bound["lambda0"],
-                     bound["lipschitz"], v_min, delta, phi)
+    return SmcParams(
+        alpha,
+        beta,
+        eta,
+        c_mat,
+        mode,
+        k,
+        bound["mu0"],
+        bound["lambda0_bar"],
+        bound["lambda0"],
+        bound["lipschitz"],
+        v_min,
+        delta,
+        phi,
+    )
 
 
 class SlidingModeController:
@@ -189,8 +200,7 @@ class SlidingModeController:
         if plant_model not in ("wmr", "integrator"):
             raise ValueError(f"controller: plant model must be 'wmr' or 'integrator' (got {plant_model!r})")
         if plant_model == "wmr" and p.C.shape != (2, 4):
-            raise P.fail("C", f"must be 2x4 for a WMR (z has 4 entries, u has 2), is "
-                         f"{p.C.shape[0]}x{p.C.shape[1]}")
+            raise P.fail("C", f"must be 2x4 for a WMR (z has 4 entries, u has 2), is {p.C.shape[0]}x{p.C.shape[1]}")
         self.params = p
         self.plant_model = plant_model
         self._wmr = plant_model == "wmr"
@@ -211,8 +221,9 @@ class SlidingModeController:
         n = self._n
         zi = me.z
         if len(zi) != n:
-            raise ValueError(f"controller.C: has {n} columns but agent {me.id}'s consensus state z has "
-                             f"{len(zi)} entries")
+            raise ValueError(
+                f"controller.C: has {n} columns but agent {me.id}'s consensus state z has {len(zi)} entries"
+            )
         w = local_error(me, neighbours)
         return tuple([sum(map(operator.mul, row, w)) for row in self._c])  # eq. (9)
 
