@@ -52,7 +52,7 @@ def config(
     cfg.insert_json5("transport/unicast/lowlatency", "true")
     cfg.insert_json5("transport/unicast/qos/enabled", "false")
     # No shared-memory transport: it brings no gain for these small messages (shared notes) and its
-    # pool costs every process ~28 MB of RSS (router ~100 MB; measured with /proc, see README Speed).
+    # pool costs every process ~28 MB of RSS (router ~100 MB; measured with /proc, see docs/speed.md).
     cfg.insert_json5("transport/shared_memory/enabled", "false")
     # A hung process is declared dead after 1 s instead of Zenoh's default 10 s.
     cfg.insert_json5("transport/link/tx/lease", "1000")

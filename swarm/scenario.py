@@ -3,7 +3,7 @@
 A scenario describes the agents (leader + followers, their plant FMU, initial states, formation
 offsets, disturbances), the graph set and switching schedule, the controller and its parameters,
 the network impairments, the step ``h``, the duration and the seed. The format is documented in
-the README ("Scenario files"); ``scenarios/paper.toml`` is the paper's section 6.
+the docs (docs/reference/scenario.md); ``scenarios/paper.toml`` is the paper's section 6.
 
 Every validation error is a :class:`ScenarioError` whose message names the file, the field and
 the offending value, e.g. ``paper.toml: followers[2].initial[3]: must be finite (got nan)``.

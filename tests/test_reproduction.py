@@ -1,6 +1,6 @@
 """The paper's section 6, reproduced by the in-process reference runner with the real FMUs.
 
-The acceptance criteria of the reproduction (README, "Reproducing the paper"): every follower's
+The acceptance criteria of the reproduction (docs/recipes/reproduce-the-paper.md): every follower's
 X and Y errors enter and stay within ±0.05 by 0.8 s with a steady amplitude ≤ 0.03 over [3, 10] s;
 velocity and yaw errors settle into their steady bands within 1 s; the sliding variables reach
 their band; the formation holds its offsets; ref. [30]'s protocol is slower and worse.
