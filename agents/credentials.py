@@ -27,6 +27,8 @@ from pathlib import Path
 
 import zenoh
 
+from swarm import files
+
 ENV = "SWARM_CREDENTIALS"
 ACL_FILE = "access_control.json"
 DICTIONARY_FILE = "passwords"
@@ -39,9 +41,9 @@ class CredentialError(ValueError):
 
 def _read(path: Path) -> str:
     try:
-        return path.read_text()
-    except OSError as exc:
-        raise CredentialError(f"{path}: cannot read the run's credential ({exc.strerror or exc})") from None
+        return files.read_text(path, files.CREDENTIAL)
+    except files.InputFileError as exc:
+        raise CredentialError(str(exc)) from None
 
 
 def zid_of(role: str, run: str, salt: str = "") -> str:

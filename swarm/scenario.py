@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm import faults as faults_mod
-from swarm import scenario_paths
+from swarm import files, scenario_paths
 from swarm.agent_spec import BUILTIN_PLANTS, AgentSpec, ControllerSpec, PlantSpec, consensus_size, to_consensus
 from swarm.control import plugins
 from swarm.faults import Fault
@@ -280,7 +280,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
         except ValueError as exc:
             raise ctx.fail("controller", str(exc)) from None
         kind = ref.kind
-        digest = scenario_paths.file_digest(ref.source) if ref.source is not None else None
+        digest = scenario_paths.file_digest(ref.source, files.CONTROLLER) if ref.source is not None else None
 
     network = parse_network(ctx, data, len(agents), h)
     return Scenario(
@@ -303,18 +303,23 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
     )
 
 
+def read_table(path: str | Path) -> dict[str, Any]:
+    """The TOML table of a scenario file (a regular file within :data:`swarm.files.SCENARIO`'s limit)."""
+    try:
+        text = files.read_text(path, files.SCENARIO)
+    except files.InputFileError as exc:
+        raise ScenarioError(str(exc)) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{Path(path).name}: not valid TOML: {exc}") from None
+
+
 def load(path: str | Path, variants: list[str] | None = None) -> Scenario:
     """Read, merge the selected variants into, and validate a scenario file."""
     path = Path(path)
     source = path.name
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    data = read_table(path)
     table = scenario_paths.anchor(apply_variants(data, variants or [], source), path.resolve().parent)
     scenario = from_dict(table, source)
     return replace(scenario, source=str(path))
@@ -331,6 +336,7 @@ __all__ = [
     "consensus_size",
     "from_dict",
     "load",
+    "read_table",
     "merge_tables",
     "to_consensus",
     "with_overrides",

@@ -18,6 +18,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from swarm import files
+
 BUILTIN_FMU_PREFIX = "builtin:"
 
 
@@ -56,11 +58,12 @@ def _absolute(path: str, base_dir: Path) -> str:
     return str(p if p.is_absolute() else (base_dir / p).resolve())
 
 
-def file_digest(path: str | Path) -> str:
-    """``sha256:<hex>`` of a file's content (``missing:<path>`` when it cannot be read)."""
+def file_digest(path: str | Path, kind: files.Kind) -> str:
+    """``sha256:<hex>`` of a file's content (``missing:<path>`` when it cannot be read as a ``kind``)."""
     try:
-        return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
+        with files.open_regular(path, kind) as f:
+            return "sha256:" + hashlib.file_digest(f, "sha256").hexdigest()
+    except (files.InputFileError, OSError):
         return f"missing:{path}"
 
 
@@ -79,5 +82,5 @@ def portable(table: Mapping[str, Any], controller_digest: str | None) -> dict[st
     for spec in (out.get("plants") or {}).values():
         fmu = spec.get("fmu") if isinstance(spec, dict) else None
         if isinstance(fmu, str) and not fmu.startswith(BUILTIN_FMU_PREFIX):
-            spec["fmu"] = file_digest(fmu)
+            spec["fmu"] = file_digest(fmu, files.FMU)
     return out

@@ -255,7 +255,9 @@ def test_bad_controller_kinds_name_file_field_and_problem(tmp_path: Path) -> Non
     )
     (tmp_path / "broken.py").write_text("1 / 0\n")
     prefix = "bad.toml: controller.kind: "
-    assert _kind_error(tmp_path, "nowhere.py:Law").startswith(f"{prefix}file not found: {tmp_path / 'nowhere.py'}")
+    assert _kind_error(tmp_path, "nowhere.py:Law").startswith(
+        f"{prefix}{tmp_path / 'nowhere.py'}: cannot read the controller"
+    )
     assert _kind_error(tmp_path, "laws.py:Law").startswith(
         f"{prefix}{laws} has no attribute 'Law' (classes defined there: Crashes, NoLaw, TwoArgs)"
     )
@@ -374,5 +376,5 @@ def test_a_recorded_run_is_viewable_after_its_controller_file_is_gone(tmp_path: 
     (tmp_path / "pd.py").unlink()
     scenario = view_data.scenario_from_recording(out / "run.mcap")
     assert scenario.controller.kind == f"{tmp_path / 'pd.py'}:PdConsensus"
-    with pytest.raises(ScenarioError, match="controller.kind: file not found"):
+    with pytest.raises(ScenarioError, match="controller.kind: .*pd.py: cannot read the controller module"):
         load(out / "scenario.toml")  # running it again needs the file

@@ -359,7 +359,7 @@ def test_main_rejects_bad_arguments(tmp_path, capsys):
     assert "run id" in capsys.readouterr().err
     missing = tmp_path / "missing.toml"
     assert main(["record", "--run", "ok", "--out", str(tmp_path / "x.mcap"), "--scenario", str(missing)]) == 2
-    assert "cannot read scenario" in capsys.readouterr().err
+    assert "missing.toml: cannot read the scenario file" in capsys.readouterr().err
     blocker = tmp_path / "a-file"
     blocker.write_text("")
     assert main(["--run", "ok", "--mode", "peer", "--out", str(blocker / "x.mcap")]) == 1

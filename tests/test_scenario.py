@@ -119,7 +119,7 @@ def test_bad_impairment_and_toml(tmp_path: Path) -> None:
     path.write_text("[run\nh = 1")
     with pytest.raises(ScenarioError, match="broken.toml: not valid TOML"):
         load(path)
-    with pytest.raises(ScenarioError, match="cannot read scenario file"):
+    with pytest.raises(ScenarioError, match="missing.toml: cannot read the scenario file: No such file"):
         load(tmp_path / "missing.toml")
 
 

@@ -22,7 +22,7 @@ from agents import credentials
 from agents.run_watch import OrchestratorWatch
 from agents.session import for_role
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
-from swarm import keys
+from swarm import files, keys
 from swarm.acl import RECORDER
 
 
@@ -86,9 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     attachments: dict[str, bytes] = {}
     if opts.scenario is not None:
         try:
-            attachments["scenario.toml"] = opts.scenario.read_bytes()
-        except OSError as exc:
-            print(f"swarm record: cannot read scenario {opts.scenario}: {exc}", file=sys.stderr)
+            attachments["scenario.toml"] = files.read_bytes(opts.scenario, files.SCENARIO)
+        except files.InputFileError as exc:
+            print(f"swarm record: {exc}", file=sys.stderr)
             return 2
     extra: dict[str, str] = {}
     for item in opts.meta:

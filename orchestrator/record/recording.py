@@ -31,7 +31,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata
 from mcap.stream_reader import StreamReader
 
-from swarm import keys, wire
+from swarm import files, keys, wire
 from swarm.proto import swarm_pb2 as pb
 
 _SCHEMA_PREFIX = wire.PACKAGE + "."
@@ -89,7 +89,7 @@ def resolve(path: str | Path) -> Path:
 
 def is_finished(path: str | Path) -> bool:
     """True when the recording has its summary and footer (it was finalized)."""
-    with open(resolve(path), "rb") as f:
+    with files.open_regular(resolve(path), files.RECORDING) as f:
         return _seeking(f) is not None
 
 
@@ -188,7 +188,7 @@ def iter_messages(
     A finished file is read through its chunk index (chunks holding none of the wanted channels
     are not even decompressed); a cut file linearly, every complete chunk.
     """
-    with open(resolve(path), "rb") as f:
+    with files.open_regular(resolve(path), files.RECORDING) as f:
         reader = _seeking(f)
         infos: dict[int, _ChannelInfo] = {}
 
@@ -252,7 +252,7 @@ def _decode_all(
 
 def read_attachments(path: str | Path) -> dict[str, bytes]:
     """Attachments by name (the scenario is ``scenario.toml``)."""
-    with open(resolve(path), "rb") as f:
+    with files.open_regular(resolve(path), files.RECORDING) as f:
         reader = _seeking(f)
         if reader is not None:
             return {a.name: a.data for a in reader.iter_attachments()}
@@ -261,7 +261,7 @@ def read_attachments(path: str | Path) -> dict[str, bytes]:
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     """Metadata records by name: ``run``, ``versions``, ``recorder_stats`` (finished files only), ..."""
-    with open(resolve(path), "rb") as f:
+    with files.open_regular(resolve(path), files.RECORDING) as f:
         reader = _seeking(f)
         if reader is not None:
             return {m.name: dict(m.metadata) for m in reader.iter_metadata()}

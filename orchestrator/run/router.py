@@ -33,7 +33,7 @@ from agents import credentials
 from agents import session as session_mod
 from agents.run_watch import OrchestratorWatch
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
-from swarm import acl, keys
+from swarm import acl, files, keys
 
 RECORDING_FAILED = "recording failed:"
 """How the router's log line starts when its recorder cannot write (``up`` watches for it)."""
@@ -109,8 +109,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         cred = credentials.from_args(args.credentials, acl.ROUTER)
         listen = args.listen or [f"{'tls' if cred else 'tcp'}/0.0.0.0:7447"]
         cfg = session_mod.config("router", listen=listen, credential=cred)
-        attachments = {"scenario.toml": args.scenario.read_bytes()} if args.scenario is not None else {}
-    except (credentials.CredentialError, zenoh.ZError, OSError) as exc:
+        attachments = (
+            {"scenario.toml": files.read_bytes(args.scenario, files.SCENARIO)} if args.scenario is not None else {}
+        )
+    except (credentials.CredentialError, files.InputFileError, zenoh.ZError, OSError) as exc:
         print(f"router: {exc}", file=sys.stderr)
         return 2
     bad = [item for item in args.meta if "=" not in item]

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -133,19 +132,14 @@ def base_table(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     if args.scenario:
         path = Path(args.scenario)
         source = str(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except OSError as exc:
-            raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{path.name}: not valid TOML: {exc}") from None
+        data = scenario_mod.read_table(path)
         if args.agents is not None and args.agents != len(data.get("followers", [])):
             raise ScenarioError(f"--agents {args.agents}: {path.name} has {len(data.get('followers', []))} followers")
         # the file's own relative paths (controller file, plant FMUs) are relative to its folder
         return scenario_paths.anchor(
             scenario_mod.apply_variants(data, args.variant, path.name), path.resolve().parent
         ), source
-    paper = tomllib.loads(paper_path().read_text())
+    paper = scenario_mod.read_table(paper_path())
     if topology == "paper":
         if args.agents is not None and args.agents != 3:
             raise ScenarioError(

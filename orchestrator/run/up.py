@@ -35,7 +35,7 @@ from agents import session as session_mod
 from agents.priority import DEFAULT_RT_PRIORITY
 from orchestrator.record import recording
 from orchestrator.run import child_commands as children
-from orchestrator.run import clocks, fault_report, guards, output_paths, scenario_flags, security, signals, up_report
+from orchestrator.run import clocks, fault_report, guards, output_paths, scenario_flags, security, signals
 from orchestrator.run.child_commands import zenoh_flags
 from orchestrator.run.conductor import Conductor, RunFault
 from orchestrator.run.launch import Processes
@@ -465,6 +465,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if run.record is not None and not run.own_recorder:
         _wait_finished(run.record, 30.0)
     if run.record is not None and (run.record.exists() or recording.part_path(run.record).exists()):
+        # imported here: the report's figures (matplotlib) are not loaded to refuse bad input
+        from orchestrator.run import up_report
+
         try:
             outcome = up_report.report(run, wall if code == 0 else None, outcome)
         except OSError as exc:  # e.g. the output folder's disk is full

@@ -21,7 +21,7 @@ from pathlib import Path
 from orchestrator.record.recording import iter_messages, read_attachments
 from orchestrator.record.replay import from_recording as replay_recording
 from orchestrator.view.profile_report import seconds as profile_seconds
-from swarm import keys
+from swarm import files, keys
 from swarm import scenario as scenario_mod
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import Scenario, ScenarioError
@@ -119,8 +119,8 @@ def scenario_from_recording(path: str | Path) -> Scenario:
     if data is None:
         raise ScenarioError(f"{path}: the recording has no scenario.toml attachment; pass --scenario FILE")
     try:
-        table = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        table = tomllib.loads(files.decode(data, f"{path}: the scenario.toml attachment"))
+    except (files.InputFileError, tomllib.TOMLDecodeError) as exc:
         raise ScenarioError(f"{path}: the scenario.toml attachment is not valid TOML: {exc}") from None
     # what the run's controller was is known; its class (maybe a user's file since gone) is not needed here
     return scenario_mod.from_dict(table, f"{Path(path).name}:scenario.toml", load_controller=False)

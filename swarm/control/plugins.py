@@ -36,6 +36,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from swarm import files
 from swarm.control import CONTROLLERS
 from swarm.scenario_paths import anchor_kind, is_file_kind
 
@@ -124,11 +125,9 @@ _loaded: dict[tuple[str, str], ModuleType] = {}
 def _load_file(path: Path) -> ModuleType:
     """The module of a Python file, executed once per (path, content) and process."""
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise PluginError(f"file not found: {path}") from None
-    except OSError as exc:
-        raise PluginError(f"cannot read {path}: {exc.strerror}") from None
+        data = files.read_bytes(path, files.CONTROLLER)
+    except files.InputFileError as exc:
+        raise PluginError(str(exc)) from None
     digest = hashlib.sha256(data).hexdigest()
     key = (str(path), digest)
     if key in _loaded:
