@@ -69,6 +69,7 @@ nav:
       - Security: recipes/security.md
   - Concepts:
       - Process model: concepts/process-model.md
+      - Code layout: layout.md
       - The wire: concepts/wire.md
       - Time and clocks: concepts/time.md
       - Rewiring: concepts/rewiring.md

@@ -9,13 +9,13 @@ from collections.abc import Sequence
 
 import zenoh
 
-from agents import credentials
 from agents import session as session_mod
-from agents.priority import DEFAULT_RT_PRIORITY
+from agents.clocks.priority import DEFAULT_RT_PRIORITY
 from agents.serve import serve
 from plant_fmu.errors import PlantError
-from swarm import acl, keys
-from swarm.scenario import Scenario, ScenarioError, load
+from swarm.scenario.model import Scenario, ScenarioError, load
+from swarm.security import acl, credentials
+from swarm.wire import keys
 
 
 def parse(argv: Sequence[str] | None) -> argparse.Namespace:

@@ -18,16 +18,16 @@ never held back, and nothing is held at a hold.
 Realtime step ``k``: drain what has arrived (never wait), publish, use the newest released
 sample per link (zero-order hold), step, sleep to the next deadline; misses are counted.
 
-The loops are :mod:`agents.lockstep` and :mod:`agents.realtime`; the process around them
+The loops are :mod:`agents.clocks.lockstep` and :mod:`agents.clocks.realtime`; the process around them
 (watchdog, SIGTERM, exit code) is :mod:`agents.serve`. This module is the I/O they share.
 
-Faults (:mod:`swarm.faults`): a robot that starts late (``start_step``, ``initial``) skips the
+Faults (:mod:`swarm.scenario.faults`): a robot that starts late (``start_step``, ``initial``) skips the
 wait for every peer; ``FaultCommand`` on ``ctl/fault`` freezes it from its step (the loop holds
 still, :meth:`AgentNode.hold`, until told the step it goes on at, :meth:`AgentNode.go_on`), tells a
 late realtime start the step it comes in at (``recover``), or tells it that a neighbour is lost
 (:meth:`AgentNode._lost` wakes a receive blocked on it); out of the graph comes as a normal ``Topology``.
 
-Robustness: every control message and state sample passes :mod:`agents.admission` (decoded,
+Robustness: every control message and state sample passes :mod:`agents.wire.admission` (decoded,
 from the right sender and session, in sequence) before anything acts on it; a rejected one is
 counted per key and reason, recorded as a ``rejected`` Event and dropped; a NaN state or an FMU
 error ends the run with an ``ERROR`` status naming the agent;
@@ -47,18 +47,20 @@ from typing import Any
 
 import zenoh
 
-from agents import admission
-from agents.admission import Admission
-from agents.credentials import zid_of
-from agents.inbox import Inbox
 from agents.profile import LoopProfile, TimedPlant
 from agents.robot import AgentFault, Robot, open_plant
-from agents.state_batch import StateBatch
-from agents.telemetry import TELEMETRY_BATCH, TelemetryBuffer
-from swarm import acl, keys, wire
+from agents.wire import admission
+from agents.wire.admission import Admission
+from agents.wire.inbox import Inbox
+from agents.wire.state_batch import StateBatch
+from agents.wire.telemetry import TELEMETRY_BATCH, TelemetryBuffer
 from swarm.control import Neighbour
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario import Scenario
+from swarm.scenario.model import Scenario
+from swarm.security import acl
+from swarm.security.credentials import zid_of
+from swarm.wire import codec as wire
+from swarm.wire import keys
 
 LEADER_BATCH = 50  # lockstep: states per message of the leader (it waits for nobody)
 CTL_POLL = 0.05  # s between control-plane checks while held
@@ -101,7 +103,7 @@ class AgentNode:
         self.out: tuple[int, int | None] | None = None  # frozen: (from step, back at step or None yet)
         self.lost: set[int] = set()  # agents lost without a plan: nobody waits for their samples
         self.lookahead = 0  # L of the last grant (lockstep)
-        self.rt_priority = 0  # SCHED_FIFO priority of the realtime loop (agents.priority); 0 = none
+        self.rt_priority = 0  # SCHED_FIFO priority of the realtime loop (agents.clocks.priority); 0 = none
         self.batch_size = 1  # states per StateSample
         self._batch = StateBatch()
         self._nz = len(self.robot.z)
@@ -375,7 +377,7 @@ class AgentNode:
 
     def accept(self, j: int, sample: zenoh.Sample, expected: int | None) -> list[tuple[int, tuple[float, ...]]]:
         """``(step, z)`` of every state in a sample from neighbour ``j`` (one, or a lookahead batch);
-        none when :mod:`agents.admission` rejects it (counted there)."""
+        none when :mod:`agents.wire.admission` rejects it (counted there)."""
         return self.admission.state(j, acl.agent_role(j), sample, expected)
 
     # --- loops ----------------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """A child process of a run ends itself when its parent is gone, however the parent went.
 
-The orchestrator (:mod:`orchestrator.run.launch`) starts every child with three environment
+The orchestrator (:mod:`orchestrator.launch.processes`) starts every child with three environment
 variables; the child's entry point calls :func:`arm_from_environment` first thing:
 
 - ``SWARM_PARENT_PID``: the parent's pid. If the parent is already gone when the child arms

@@ -21,7 +21,7 @@ from typing import Any, Protocol
 from plant_fmu.check import check_plant
 from plant_fmu.stepper import FmuPlant
 from swarm.control import Controller, ControlOutput, Neighbour, SelfState, plugins
-from swarm.scenario import AgentSpec, Scenario, to_consensus
+from swarm.scenario.model import AgentSpec, Scenario, to_consensus
 
 
 class AgentFault(RuntimeError):

@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import zenoh
 
-from swarm import keys
+from swarm.wire import keys
 
 
 class OrchestratorWatch:

@@ -11,14 +11,14 @@ from types import FrameType
 
 import zenoh
 
-from agents.lockstep import run_lockstep
+from agents.clocks.lockstep import run_lockstep
+from agents.clocks.realtime import run_realtime
 from agents.node import AgentNode, Stopped
-from agents.realtime import run_realtime
 from agents.robot import AgentFault
 from agents.run_watch import OrchestratorWatch, terminate_self
 from plant_fmu.errors import PlantError
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario import Scenario
+from swarm.scenario.model import Scenario
 
 STOP_GRACE = 2.0  # s the process may take to finish after a stop before the watchdog ends it
 LINGER = 0.1  # s to wait after the last publication before closing the session

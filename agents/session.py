@@ -6,7 +6,7 @@ client of the run's router unless told otherwise. ``ZENOH_CONFIG_OVERRIDE`` (Zen
 convention, ``key=value;key=value`` with JSON5 values) is applied last, so containers and other
 hosts can be pointed elsewhere by environment alone.
 
-With a :class:`~agents.credentials.Credential` the session authenticates with the run's per-run
+With a :class:`~swarm.security.credentials.Credential` the session authenticates with the run's per-run
 credential (mutual TLS, user/password) and a router or peer enforces the run's access rules.
 """
 
@@ -18,8 +18,8 @@ from collections.abc import Iterable
 
 import zenoh
 
-from agents import credentials
-from agents.credentials import Credential
+from swarm.security import credentials
+from swarm.security.credentials import Credential
 
 
 def config(

@@ -7,8 +7,8 @@ runner): :func:`new_trajectory` allocates the arrays of a scenario, :func:`store
 from __future__ import annotations
 
 from agents.robot import StepRecord
-from swarm.scenario import Scenario, consensus_size
-from swarm.trajectory import Trajectory
+from swarm.analysis.trajectory import Trajectory
+from swarm.scenario.model import Scenario, consensus_size
 
 
 def new_trajectory(scenario: Scenario) -> Trajectory:

@@ -38,11 +38,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import zenoh  # noqa: E402
 
 from agents.session import config  # noqa: E402
+from orchestrator.launch.router import free_port  # noqa: E402
 from orchestrator.record.recorder import Recorder  # noqa: E402
 from orchestrator.record.recording import iter_messages, read_metadata  # noqa: E402
-from orchestrator.run.router import free_port  # noqa: E402
-from swarm import keys  # noqa: E402
 from swarm.proto import swarm_pb2 as pb  # noqa: E402
+from swarm.wire import keys  # noqa: E402
 
 KEYS_PER_PUBLISHER = 4
 PINGS = 1000

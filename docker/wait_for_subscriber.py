@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     if not connect:
         p.error("--connect (or SWARM_ROUTER) is required")
     deadline = time.monotonic() + args.timeout
-    from agents import credentials
+    from swarm.security import credentials
 
     # With credentials (SWARM_CREDENTIALS: this container's role), a session of its own id.
     folder = os.environ.get(credentials.ENV)

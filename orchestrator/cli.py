@@ -11,19 +11,19 @@ import sys
 from collections.abc import Sequence
 
 COMMANDS = {
-    "up": ("orchestrator.run.up", "run the swarm: one process per robot over Zenoh, recorded to MCAP"),
-    "reference": ("orchestrator.run.reference_cli", "run the whole loop in one process (the yardstick)"),
-    "check": ("orchestrator.study.check_cli", "report the paper's design conditions for a scenario"),
-    "impair": ("orchestrator.run.impair", "change a running swarm's emulated impairments"),
-    "fault": ("orchestrator.run.fault_cli", "take a robot of a running swarm out (crash, freeze, isolate) or back"),
-    "record": ("orchestrator.record.record_cli", "record swarm/<run>/** to MCAP (a process of its own)"),
-    "router": ("orchestrator.run.router", "a Zenoh router for a run"),
-    "bench": ("orchestrator.run.bench", "measure steps/s, real-time factor, memory, recorder throughput"),
-    "view": ("orchestrator.view.view", "turn a recording into a Rerun .rrd and open/serve it"),
-    "sweep": ("orchestrator.study.sweep", "the delay study: a grid of lockstep runs in parallel"),
-    "report": ("orchestrator.study.report", "metrics and paper-style figures of a recording or a sweep"),
-    "compose": ("orchestrator.containers.compose", "generate a docker compose file for a scenario"),
-    "credentials": ("orchestrator.run.security", "make a run's credentials for processes started by hand"),
+    "up": ("orchestrator.commands.up", "run the swarm: one process per robot over Zenoh, recorded to MCAP"),
+    "reference": ("orchestrator.commands.reference", "run the whole loop in one process (the yardstick)"),
+    "check": ("orchestrator.commands.check", "report the paper's design conditions for a scenario"),
+    "impair": ("orchestrator.commands.impair", "change a running swarm's emulated impairments"),
+    "fault": ("orchestrator.commands.fault", "take a robot of a running swarm out (crash, freeze, isolate) or back"),
+    "record": ("orchestrator.commands.record", "record swarm/<run>/** to MCAP (a process of its own)"),
+    "router": ("orchestrator.commands.router", "a Zenoh router for a run"),
+    "bench": ("orchestrator.commands.bench", "measure steps/s, real-time factor, memory, recorder throughput"),
+    "view": ("orchestrator.commands.view", "turn a recording into a Rerun .rrd and open/serve it"),
+    "sweep": ("orchestrator.commands.sweep", "the delay study: a grid of lockstep runs in parallel"),
+    "report": ("orchestrator.commands.report", "metrics and paper-style figures of a recording or a sweep"),
+    "compose": ("orchestrator.commands.compose", "generate a docker compose file for a scenario"),
+    "credentials": ("orchestrator.commands.credentials", "make a run's credentials for processes started by hand"),
 }
 
 

@@ -25,8 +25,8 @@ from fmpy.validation import validate_fmu
 from plant_fmu.errors import PlantError
 from plant_fmu.resolve import resolve_fmu
 from plant_fmu.unpack import unpack
-from swarm.scenario import PlantSpec
-from swarm.scenario_paths import BUILTIN_FMU_PREFIX
+from swarm.scenario.model import PlantSpec
+from swarm.scenario.paths import BUILTIN_FMU_PREFIX
 
 
 @dataclass(frozen=True)

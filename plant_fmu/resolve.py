@@ -9,7 +9,7 @@ from pathlib import Path
 from plant_fmu.build import build_fmu
 from plant_fmu.errors import PlantError
 from swarm import files
-from swarm.scenario_paths import BUILTIN_FMU_PREFIX as BUILTIN_PREFIX
+from swarm.scenario.paths import BUILTIN_FMU_PREFIX as BUILTIN_PREFIX
 
 ENV_DIR = "SWARM_FMU_DIR"
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import zenoh
 
-from swarm import keys
+from swarm.wire import keys
 
 log = logging.getLogger(__name__)
 

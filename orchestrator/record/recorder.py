@@ -7,8 +7,8 @@ malformed samples apart, metadata, ``PATH.part`` renamed once finished; its modu
 the file format). The writer thread closes a chunk at least every ``FLUSH_INTERVAL_S``, so a file
 cut by SIGKILL is readable up to the last flush. Nothing is dropped by the recorder: the deque is
 unbounded (high-water mark reported as ``max_backlog``). The process entry is
-:mod:`orchestrator.record.record_cli`; the router may host a recorder in its own process
-(:mod:`orchestrator.run.router`).
+:mod:`orchestrator.commands.record`; the router may host a recorder in its own process
+(:mod:`orchestrator.launch.router`).
 """
 
 from __future__ import annotations
@@ -22,12 +22,12 @@ from pathlib import Path
 
 import zenoh
 
-from agents import credentials
 from orchestrator.record.intake import Intake, Item
 from orchestrator.record.writer import RecorderStats, RecordingWriter, check_metadata
-from swarm import keys
-from swarm.acl import publisher_role
 from swarm.proto import swarm_pb2 as pb
+from swarm.security import credentials
+from swarm.security.acl import publisher_role
+from swarm.wire import keys
 
 __all__ = ["FLUSH_INTERVAL_S", "STOP_QUIET_S", "Recorder", "RecorderStats", "expected_sources"]
 

@@ -31,8 +31,10 @@ from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata
 from mcap.stream_reader import StreamReader
 
-from swarm import files, keys, wire
+from swarm import files
 from swarm.proto import swarm_pb2 as pb
+from swarm.wire import codec as wire
+from swarm.wire import keys
 
 _SCHEMA_PREFIX = wire.PACKAGE + "."
 # What a truncated tail can raise while it is parsed (short reads, bad lengths, cut zstd frames).
@@ -327,7 +329,7 @@ def _by_agent(path: str | Path, kind: str, order: Callable[[Any], int] | None) -
 
 def per_agent_states(path: str | Path) -> dict[int, list[pb.StateSample]]:
     """Every recorded state per agent id (from its key), one single-step StateSample per step
-    (lookahead batches are split, see :func:`swarm.wire.split_states`), sorted by step (stable)."""
+    (lookahead batches are split, see :func:`swarm.wire.codec.split_states`), sorted by step (stable)."""
     out = _by_agent(path, "state", None)
     return {
         agent: sorted((one for msg in msgs for one in wire.split_states(msg)), key=lambda s: s.step)

@@ -15,11 +15,12 @@ import numpy as np
 
 from agents.step_log import new_trajectory
 from orchestrator.record.recording import iter_messages
-from swarm import keys, wire
-from swarm.impairments import NetworkChange, NetworkSpec
+from swarm.analysis.trajectory import Trajectory
+from swarm.network.impairments import NetworkChange, NetworkSpec
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario import Scenario
-from swarm.trajectory import Trajectory
+from swarm.scenario.model import Scenario
+from swarm.wire import codec as wire
+from swarm.wire import keys
 
 
 @dataclass

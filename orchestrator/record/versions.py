@@ -13,7 +13,7 @@ import tomllib
 from importlib import metadata
 from pathlib import Path
 
-from swarm import wire
+from swarm.wire import codec as wire
 
 PROJECT = "swarm-emulator"
 # The recording's `versions` metadata: label -> distribution, then `schema`; "not installed" if missing.

@@ -3,9 +3,9 @@
 Readers: :mod:`orchestrator.record.recording`, Foxglove, Rerun, the ``mcap`` CLI.
 
 * **Channels.** One channel per Zenoh key expression, registered when its first sample arrives.
-  A key of the swarm's key space (``swarm.keys.message_name(key)`` is a message name) gets
+  A key of the swarm's key space (``swarm.wire.keys.message_name(key)`` is a message name) gets
   ``topic = key``, ``message_encoding = "protobuf"`` and the schema ``swarm.v1.<Message>``
-  (``encoding = "protobuf"``, data = ``swarm.wire.file_descriptor_set()``), so protobuf-aware
+  (``encoding = "protobuf"``, data = ``swarm.wire.codec.file_descriptor_set()``), so protobuf-aware
   tools decode it without this project. Channel metadata: ``{"swarm.key": key}``.
 * **Malformed samples are recorded too, never dropped**, on schema-less channels
   (``schema_id = 0``, ``message_encoding = "application/octet-stream"``) whose metadata says why:
@@ -20,7 +20,7 @@ Readers: :mod:`orchestrator.record.recording`, Foxglove, Rerun, the ``mcap`` CLI
     source info does not name the session of its publisher's role (agent ``j`` for ``state/<j>``,
     the orchestrator for ``ctl/*``): ``topic = key + "/foreign-session"``, metadata
     ``{"swarm.key": key, "swarm.malformed": "foreign session"}`` — the agents reject the same
-    samples (:mod:`agents.admission`), so the trajectory rebuilt from the file is what they used.
+    samples (:mod:`agents.wire.admission`), so the trajectory rebuilt from the file is what they used.
 
   Both are counted per key (:meth:`RecordingWriter.malformed`). Always use the ``swarm.key`` channel
   metadata (not the topic) to recover the Zenoh key. Zenoh DELETE samples (the swarm never sends
@@ -67,8 +67,9 @@ from mcap.writer import CompressionType, Writer
 
 from orchestrator.record import versions
 from orchestrator.record.recording import part_path
-from swarm import keys, wire
 from swarm.proto import swarm_pb2 as pb
+from swarm.wire import codec as wire
+from swarm.wire import keys
 
 log = logging.getLogger(__name__)
 

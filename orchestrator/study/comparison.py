@@ -18,8 +18,8 @@ import copy
 from collections.abc import Mapping
 from typing import Any
 
-from swarm import scenario as scenario_mod
-from swarm.scenario import Scenario
+from swarm.scenario import model as scenario_mod
+from swarm.scenario.model import Scenario
 from swarm.wmr import z_from_x
 
 KIND = "pt30"

@@ -21,21 +21,18 @@ table has the range and the median time without a spanning tree.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 
+from orchestrator.conduct import reference
 from orchestrator.record import replay
-from orchestrator.run import reference
 from orchestrator.study import comparison, sweep_plots
-from orchestrator.study.sweep_store import StoreError, read_rows
+from orchestrator.study.sweep_store import read_rows
 from orchestrator.view import figures, radio_figures, view_data
-from plant_fmu.errors import PlantError
-from swarm import metrics
-from swarm import scenario as scenario_mod
-from swarm.scenario import Scenario, ScenarioError
+from swarm.analysis import metrics
+from swarm.scenario import model as scenario_mod
+from swarm.scenario.model import Scenario
 
 
 def label(scenario: Scenario) -> str:
@@ -91,23 +88,3 @@ def report_sweep(directory: Path, out: Path | None) -> int:
     written = sweep_plots.write_plots(rows, out, doc)
     print(f"{len(written)} plots in {out}")
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m orchestrator report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    p.add_argument("source", help="a recording (run.mcap) or a sweep directory")
-    p.add_argument("--out", default=None, help="where to write the figures")
-    p.add_argument("--scenario", default=None, help="scenario file, if the recording has no scenario attachment")
-    p.add_argument("--no-compare", action="store_true", help="skip the ref. [30] comparison (Figs. 8-10)")
-    args = p.parse_args(argv)
-    source = Path(args.source)
-    out = Path(args.out) if args.out else None
-    try:
-        if source.is_dir():
-            return report_sweep(source, out)
-        return report_recording(source, out, args.scenario, not args.no_compare)
-    except (FileNotFoundError, ScenarioError, StoreError, PlantError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2

@@ -27,10 +27,10 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from orchestrator.run import scenario_flags
-from swarm import metrics
-from swarm.impairments import LinkParams
-from swarm.scenario import Scenario, ScenarioError
+from orchestrator.launch import scenario_flags
+from swarm.analysis import metrics
+from swarm.network.impairments import LinkParams
+from swarm.scenario.model import Scenario, ScenarioError
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """One run of a sweep, in a worker process: the in-process reference runner and the row of metrics.
 
-The reference runner (:mod:`orchestrator.run.reference`) steps the same per-robot objects and the
+The reference runner (:mod:`orchestrator.conduct.reference`) steps the same per-robot objects and the
 same seeded link models as the multi-process lockstep swarm, and produces the same trajectory to
 the bit for the same scenario and impairments; it costs one process instead of one per robot
 plus a router and a recorder, so a sweep runs it, ``--jobs`` runs at a time.
@@ -14,12 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from orchestrator.run import reference
+from orchestrator.conduct import reference
 from orchestrator.study import theory
 from orchestrator.study.sweep_grid import Task, fmt_float, fmt_ms, fmt_range
-from swarm import metrics, rewiring
-from swarm.scenario import from_dict
-from swarm.trajectory import Trajectory
+from swarm.analysis import metrics
+from swarm.analysis.trajectory import Trajectory
+from swarm.network import rewiring
+from swarm.scenario.model import from_dict
 
 
 def final_error(traj: Trajectory) -> float | None:

@@ -14,7 +14,7 @@ is first rewritten with the current header.
 are not grid axes); resuming into a directory made with other settings is refused, since the rows
 would not be comparable.
 
-Columns (metrics of the swarm, i.e. of its worst follower, from :func:`swarm.metrics.summarize`,
+Columns (metrics of the swarm, i.e. of its worst follower, from :func:`swarm.analysis.metrics.summarize`,
 steady window 3-10 s clipped to the run):
 
 ==================== ===============================================================================

@@ -20,9 +20,9 @@ undirected graph)::
 On the emulator's step grid (``h``, zero-order hold, a delay of ``d = round(tau / h)`` steps) each
 mode is ``x_{k+1} = x_k - a x_{k-d}`` with ``a = h lambda``, asymptotically stable iff
 ``0 < a < 2 cos(d pi / (2 d + 1))`` (Levin & May, 1976, "A note on difference-delay equations";
-``tests/test_theory.py`` checks it against the characteristic roots). :func:`discrete_critical_steps` gives the
-largest stable ``d``; it tends to ``tau* / h - 1/2``, so the grid shifts the bound by about half a
-step.
+``tests/integration/test_theory.py`` checks it against the characteristic roots).
+:func:`discrete_critical_steps` gives the largest stable ``d``; it tends to ``tau* / h - 1/2``, so the grid
+shifts the bound by about half a step.
 
 Delay on the neighbour links only (``self_delay = 0``): ``e' = -g D e(t) + g A e(t - tau)`` with
 ``D = diag(sum_j a_ij)`` (pinning included) and ``A`` the follower adjacency. This is a positive
@@ -49,8 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarm.scenario import Scenario
-from swarm.trajectory import Trajectory
+from swarm.analysis.trajectory import Trajectory
+from swarm.scenario.model import Scenario
 
 ROUNDING_FLOOR = 1e-12  # an envelope below this (m) counts as converged whatever its trend
 

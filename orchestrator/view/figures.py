@@ -3,7 +3,7 @@
 Every figure is made in two steps, so tests can check what is plotted without looking at pixels:
 
 1. a *data* function (``position_errors``, ``velocity_errors``, ``yaw_errors``, ``paths``,
-   ``sliding_variables``, ``topology``, ``comparison``) turns a :class:`~swarm.trajectory.Trajectory`
+   ``sliding_variables``, ``topology``, ``comparison``) turns a :class:`~swarm.analysis.trajectory.Trajectory`
    into a :class:`FigureData` / :class:`PlaneData`: the exact samples, labels and band lines;
 2. :func:`render` draws that data with matplotlib's Agg canvas (no display, no pyplot state) and
    writes the PNG.
@@ -32,8 +32,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from swarm.metrics import PAPER_BAND
-from swarm.trajectory import Trajectory
+from swarm.analysis.metrics import PAPER_BAND
+from swarm.analysis.trajectory import Trajectory
 
 MAX_POINTS = 4000  # per plotted series after decimation
 DPI = 110

@@ -35,17 +35,18 @@ import numpy as np
 import rerun as rr
 import zenoh
 
-from agents import credentials
 from agents import session as session_mod
 from agents.step_log import new_trajectory
 from orchestrator.view import radio_data, rerun_log, rerun_radio, view_data
 from orchestrator.view import rerun_layout as L
-from orchestrator.view.view import has_display
-from swarm import acl, keys, wire
-from swarm import scenario as scenario_mod
+from orchestrator.view.rerun_file import has_display
+from swarm.analysis.trajectory import Trajectory
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario import Scenario
-from swarm.trajectory import Trajectory
+from swarm.scenario import model as scenario_mod
+from swarm.scenario.model import Scenario
+from swarm.security import acl, credentials
+from swarm.wire import codec as wire
+from swarm.wire import keys
 
 DEFAULT_VIEWER = "rerun+http://127.0.0.1:9876/proxy"
 STATES_PER_AGENT = 32  # ring capacity per follower (the leader's: 4x): the newest steps a tick may sample

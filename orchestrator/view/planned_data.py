@@ -1,7 +1,7 @@
 """What the views draw of a run that recorded nothing: its planner's decisions.
 
 The in-process reference runner (``python -m orchestrator reference --out DIR``) decides at every
-hold what ``up``'s conductor decides (:class:`swarm.rewiring.Planner`): the graph from a step on,
+hold what ``up``'s conductor decides (:class:`swarm.network.rewiring.Planner`): the graph from a step on,
 the impairment of every link, the faults that begin or end. :func:`from_decisions` turns them into
 the :class:`~orchestrator.view.view_data.RunData` a recording of the same run gives, in the same
 form the conductor announces them (``Topology`` and ``NetworkUpdate`` messages, ``out`` / ``back``
@@ -14,13 +14,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from orchestrator.view.view_data import EventRow, NetworkChange, RunData, TopologyChange, network_change
-from swarm import keys, wire
-from swarm.faults import LOST
-from swarm.graphs import Graph
-from swarm.impairments import NetworkSpec
-from swarm.rewiring import Held
-from swarm.scenario import Scenario
-from swarm.trajectory import Trajectory
+from swarm.analysis.trajectory import Trajectory
+from swarm.network.graphs import Graph
+from swarm.network.impairments import NetworkSpec
+from swarm.network.rewiring import Held
+from swarm.scenario.faults import LOST
+from swarm.scenario.model import Scenario
+from swarm.wire import codec as wire
+from swarm.wire import keys
 
 ORCH = keys.ORCHESTRATOR_ID
 

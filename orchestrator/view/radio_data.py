@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from orchestrator.view.view_data import EventRow, NetworkChange, RunData, TopologyChange
-from swarm import keys
+from swarm.wire import keys
 
 Pair = tuple[int, int]  # (low id, high id): one undirected radio link
 Edge = tuple[int, int, float]  # (i, j, a_ij): i receives from j
@@ -154,7 +154,7 @@ def loss_at(series: LinkSeries, pair: Pair, step: int) -> float:
 
 def distance(data: RunData, pair: Pair) -> np.ndarray:
     """The distance between the two robots of ``pair`` at every step (m; positions: the first two
-    consensus coordinates, as the radio sees them, :func:`swarm.radio.position`)."""
+    consensus coordinates, as the radio sees them, :func:`swarm.network.radio.position`)."""
     a, b = (data.trajectory.z[i][:, :2] for i in pair)
     return np.hypot(*(a - b).T)
 

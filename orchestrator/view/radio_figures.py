@@ -36,8 +36,8 @@ from orchestrator.view import figures, radio_data, view_data
 from orchestrator.view.figures import DPI, FigureData, Panel, Series, Span
 from orchestrator.view.radio_data import Pair
 from orchestrator.view.view_data import RunData
-from swarm.scenario import Scenario
-from swarm.trajectory import Trajectory
+from swarm.analysis.trajectory import Trajectory
+from swarm.scenario.model import Scenario
 
 GAP_COLOR = "tab:red"
 OUT_COLORS = ("0.35", "tab:brown", "tab:purple", "tab:olive")

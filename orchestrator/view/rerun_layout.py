@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import rerun.blueprint as rrb
 
 from agents.profile import SHARES
-from swarm.metrics import PAPER_BAND
+from swarm.analysis.metrics import PAPER_BAND
 
 APP_ID = "swarm"  # the Rerun application id of every recording the project writes
 SIM = "sim"

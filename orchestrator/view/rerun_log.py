@@ -8,7 +8,7 @@ Time series are logged at the full step rate; the map is logged in *frames* (eve
 ``round(1 / (rate h))``-th step), each frame holding the robots, their headings, their trails
 (the last ``trail`` seconds of frames), the desired formation and the links in force.
 
-Errors are those of the paper's section 6 (:meth:`swarm.trajectory.Trajectory.errors`):
+Errors are those of the paper's section 6 (:meth:`swarm.analysis.trajectory.Trajectory.errors`):
 ``ex = px_i - px_0 - p_i,x``, ``ey`` likewise, ``ev = v_i - v_0``, ``ephi = wrap(phi_i - phi_0)``.
 """
 
@@ -25,8 +25,8 @@ from orchestrator.view import rerun_layout as L
 from orchestrator.view.radio_data import Pair, edges_at
 from orchestrator.view.rerun_columns import log_scalars, piecewise, time_columns
 from orchestrator.view.view_data import EventRow, LinkReport, NetworkChange, ProfileReport, RunData, TopologyChange
-from swarm.scenario import Scenario
-from swarm.trajectory import Trajectory
+from swarm.analysis.trajectory import Trajectory
+from swarm.scenario.model import Scenario
 
 Edge = tuple[int, int, float]  # (i, j, a_ij): i receives from j
 _AGG = "MinMax"  # keep the envelope of chattering signals when the plot zooms out

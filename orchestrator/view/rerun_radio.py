@@ -25,8 +25,8 @@ from orchestrator.view import rerun_layout as L
 from orchestrator.view.radio_data import LinkSeries, Pair
 from orchestrator.view.rerun_columns import log_scalars, piecewise, time_columns
 from orchestrator.view.view_data import EventRow, NetworkChange, RunData, TopologyChange
-from swarm import keys
-from swarm.radio import RadioSpec
+from swarm.network.radio import RadioSpec
+from swarm.wire import keys
 
 
 def log_radio_styles(rec: rr.RecordingStream, agents: Sequence[int], spec: RadioSpec | None) -> None:

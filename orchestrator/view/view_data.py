@@ -1,6 +1,6 @@
 """What a Rerun view shows of a run, gathered from its MCAP recording (or from a reference run).
 
-:class:`RunData` is everything the converter (:mod:`orchestrator.view.view`) draws: the trajectory
+:class:`RunData` is everything the converter (:mod:`orchestrator.view.rerun_file`) draws: the trajectory
 rebuilt from the wire (:func:`orchestrator.record.replay.from_recording`: states every step, ``u, S,
 v, sigma`` from the telemetry batches), the topologies put in force (``ctl/topology``: the
 edges ``(i, j, a_ij)`` of ``G_sigma``, eq. 1), the impairments applied (``ctl/network``), the
@@ -21,11 +21,12 @@ from pathlib import Path
 from orchestrator.record.recording import iter_messages, read_attachments
 from orchestrator.record.replay import from_recording as replay_recording
 from orchestrator.view.profile_report import seconds as profile_seconds
-from swarm import files, keys
-from swarm import scenario as scenario_mod
+from swarm import files
+from swarm.analysis.trajectory import Trajectory
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario import Scenario, ScenarioError
-from swarm.trajectory import Trajectory
+from swarm.scenario import model as scenario_mod
+from swarm.scenario.model import Scenario, ScenarioError
+from swarm.wire import keys
 
 ORCHESTRATOR = keys.ORCHESTRATOR_ID
 

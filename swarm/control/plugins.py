@@ -9,7 +9,7 @@
 - ``module:Class`` -- ``Class`` (a dotted path is allowed) of an importable module;
 - ``path/to/file.py:Class`` -- ``Class`` of a Python file (a kind naming a file: its target ends in
   ``.py`` or contains a ``/``). A relative path is taken relative to the scenario file's folder (the
-  scenario loader anchors it there, :mod:`swarm.scenario_paths`), or to the working directory where
+  scenario loader anchors it there, :mod:`swarm.scenario.paths`), or to the working directory where
   there is no file (a command-line ``--controller``).
 
 What the class must offer is the :class:`swarm.control.base.Controller` protocol, checked here:
@@ -38,7 +38,7 @@ from typing import Any
 
 from swarm import files
 from swarm.control import CONTROLLERS
-from swarm.scenario_paths import anchor_kind, is_file_kind
+from swarm.scenario.paths import anchor_kind, is_file_kind
 
 ENTRY_POINT_GROUP = "swarm.controllers"
 

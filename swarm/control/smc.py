@@ -58,7 +58,7 @@ under a shift of the origin; see ``swarm check``), which in a sampled loop at
 on the sliding surface is the disturbance seen by ``S_i``: per component ``C1 d^1 + d'`` (eq. 34)
 of about ``10 * 0.22 + 0.7 + 0.9 * 1.2 ~ 4`` for the paper's disturbances, summed over the
 agent's row of the Laplacian. ``beta * k = 12.5`` (``k = 25``) dominates this with margin, and it
-reproduces the paper's Figure 3 in our own simulation of section 6 (``tests/test_control.py``:
+reproduces the paper's Figure 3 in our own simulation of section 6 (``tests/unit/test_control.py``:
 RK4, h = 1 ms, leader with uF_d = omega_d = 0): the X-Y position errors enter +-0.05 at about
 0.61 s (the paper: "about 0.6 s") and then oscillate within about +-0.026 (+-0.028 with the
 FMU runner and the scenario's turning leader), the forced response of ``e1' = -C1 e1 + d1`` to
@@ -98,7 +98,7 @@ P.register_keys("smc-sat", _KEYS)
 
 @dataclass(frozen=True)
 class SmcParams:
-    """The validated parameters of the SMCP (numpy arrays; shared with :mod:`swarm.conditions`)."""
+    """The validated parameters of the SMCP (numpy arrays; shared with :mod:`swarm.analysis.conditions`)."""
 
     alpha: float
     beta: float

@@ -1,0 +1,54 @@
+"""Sending a live request to a running swarm's orchestrator (``impair``, ``fault``): the operator
+role's session on the run's network, one sample on ``swarm/<run>/ctl/<what>``, checked to reach an
+orchestrator that listens. The orchestrator validates the request, applies it at the next window
+boundary and announces what it applied."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import zenoh
+
+from agents import session as session_mod
+from swarm.security import acl, credentials
+from swarm.wire import keys
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``--run``, ``--connect`` and ``--credentials``: where the run is and the right to ask it."""
+    p.add_argument("--run", required=True, help="the run id (printed by up)")
+    p.add_argument("--connect", required=True, help="the run's Zenoh router, e.g. tls/127.0.0.1:22291 (printed by up)")
+    credentials.add_argument(p)
+
+
+def send(args: argparse.Namespace, what: str, payload: bytes) -> int:
+    """Put ``payload`` on ``ctl/<what>`` of run ``args.run``; the exit code (0 sent, 2 bad
+    credentials, 3 no orchestrator of the run reachable), with the reason on stderr."""
+    try:
+        keys.check_run_id(args.run)
+        cfg, _ = session_mod.for_role(acl.OPERATOR, args.run, args.credentials, connect=[args.connect])
+    except ValueError as exc:  # CredentialError and KeyExprError are ValueErrors
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        session = zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        print(
+            f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
+            file=sys.stderr,
+        )
+        return 3
+    with session:
+        pub = session.declare_publisher(keys.ctl(args.run, what), congestion_control=zenoh.CongestionControl.BLOCK)
+        deadline = time.monotonic() + 5.0
+        while not pub.matching_status.matching:
+            if time.monotonic() > deadline:
+                print(f"error: no orchestrator of run {args.run} is listening at {args.connect}", file=sys.stderr)
+                return 3
+            time.sleep(0.01)
+        pub.put(payload)
+        time.sleep(0.2)  # let the sample leave before the session closes
+        pub.undeclare()
+    return 0

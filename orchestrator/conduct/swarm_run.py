@@ -1,0 +1,309 @@
+"""One ``up``: the swarm run that starts a run's processes, conducts the run and closes it leaving nothing behind."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import secrets
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from agents import session as session_mod
+from orchestrator.conduct import clocks
+from orchestrator.conduct.conductor import Conductor, RunFault
+from orchestrator.conduct.progress import RunProgress
+from orchestrator.launch import child_commands as children
+from orchestrator.launch import scenario_flags, security
+from orchestrator.launch.child_commands import zenoh_flags
+from orchestrator.launch.processes import Processes
+from orchestrator.launch.router import RECORDING_FAILED, distinct_free_ports, free_port
+from swarm.scenario.model import Scenario
+from swarm.security import acl
+from swarm.wire import keys
+
+# Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
+AGENT_ENV = (
+    {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")}
+    if os.environ.get("SWARM_AGENT_ZENOH_RUNTIME")
+    else {}
+)
+
+
+def _wait_for_line(log: Path, prefix: str, timeout: float, alive: Any) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if log.exists() and any(line.startswith(prefix) for line in log.read_text(errors="replace").splitlines()):
+            return
+        if not alive():
+            break
+        time.sleep(0.02)
+    raise RunFault(f"{log.stem} did not start: {log.read_text(errors='replace').strip()[-500:]}")
+
+
+class SwarmRun:
+    """Everything one ``up`` owns; :meth:`close` leaves nothing behind."""
+
+    def __init__(self, scenario: Scenario, args: argparse.Namespace) -> None:
+        self.scenario = scenario
+        self.args = args
+        self.run_id = args.run or f"{scenario.name}-{secrets.token_hex(3)}"
+        keys.check_run_id(self.run_id)
+        self.out = Path(args.out or Path("runs") / self.run_id)
+        # With --no-record an external recorder (e.g. a container) writes --record PATH.
+        self.own_recorder = not args.no_record
+        self.record: Path | None = (
+            Path(args.record) if args.record else (self.out / "run.mcap" if self.own_recorder else None)
+        )
+        self.procs = Processes(self.out / "logs")
+        self.session: zenoh.Session | None = None
+        self.conductor: Conductor | None = None
+        self.token: zenoh.LivelinessToken | None = None
+        self.expected_exit: set[str] = set()
+        self.clock = scenario.clock
+        self.recorder_in_router = False  # the run's own router records (see start)
+        self._router_log_seen = 0  # bytes of the router's log already read
+        self.cpu: dict[str, float] = {}  # CPU seconds per process during the run proper (conduct)
+        # Made by secure(), once the guards and the output checks have passed (nothing is written before).
+        self.security: security.RunSecurity
+
+    def secure(self) -> None:
+        """The run's credentials (fresh ones in OUT/secrets unless told otherwise) or --insecure."""
+        self.security = security.prepare(self.args, self.run_id, self.out, len(self.scenario.agents))
+
+    # --- start-up -------------------------------------------------------------------------------
+
+    def _check_children(self) -> None:
+        if self.recorder_in_router:
+            self._check_router_recording()
+        for child in self.procs.exited():
+            if child.name not in self.expected_exit:
+                self.expected_exit.add(child.name)
+                # The recorder's (or its host router's) last line says which file it cannot write and why.
+                tail = child.tail(1 if child.name in ("recorder", "router") else 3)
+                agent = child.name.removeprefix("agent").split(".")[0]
+                if agent.isdigit() and self.conductor is not None and self.conductor.tolerates_loss(int(agent)):
+                    self.conductor.faults.lose(int(agent))  # on_agent_loss = "continue": taken out (no-op if planned)
+                    continue
+                raise RunFault(
+                    f"{child.name} exited with code {child.proc.returncode}: {tail}",
+                    [int(agent)] if agent.isdigit() else [],
+                )
+
+    def _check_router_recording(self) -> None:
+        """A recorder inside the router that cannot write says so in the router's log: a fault."""
+        log = self.procs.children["router"].log
+        try:
+            with log.open("rb") as f:
+                f.seek(self._router_log_seen)
+                new = f.read()
+        except OSError:
+            return
+        self._router_log_seen += len(new)
+        for line in new.decode(errors="replace").splitlines():
+            if line.startswith(RECORDING_FAILED):
+                raise RunFault(line.removeprefix(RECORDING_FAILED).strip())
+
+    def start(self) -> None:
+        sc = self.scenario
+        resolved = scenario_flags.write_resolved(sc, self.out / "scenario.toml")
+        endpoint = self.args.connect
+        mesh = self.args.network == "mesh" and endpoint is None
+        if mesh:
+            # A full mesh of peers, gossip off: agent i dials every agent j < i, the recorder and the
+            # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
+            ports = distinct_free_ports(len(sc.agents) + 2)
+            scheme = self.security.scheme
+            endpoint, record_ep = f"{scheme}/127.0.0.1:{ports[0]}", f"{scheme}/127.0.0.1:{ports[1]}"
+            agent_eps = [f"{scheme}/127.0.0.1:{p}" for p in ports[2:]]
+            self.session = zenoh.open(self._config("peer", listen=[endpoint], gossip=False))
+            recorder_net = zenoh_flags([endpoint], [record_ep], "peer")
+
+            def agent_net(i: int) -> list[str]:
+                return zenoh_flags([endpoint, record_ep, *agent_eps[:i]], [agent_eps[i]], "peer")
+        else:
+            if endpoint is None:
+                endpoint = f"{self.security.scheme}/127.0.0.1:{free_port()}"
+                # The recorder lives in the router's process: it sees every routed sample by local
+                # delivery (no socket hop, one process fewer; measured with `bench`).
+                in_router = self.own_recorder and self.args.recorder == "router"
+                record = (
+                    children.router_recording(str(self.record), str(resolved), self.security.metadata())
+                    if in_router
+                    else []
+                )
+                if record:
+                    assert self.record is not None
+                    self.record.parent.mkdir(parents=True, exist_ok=True)
+                    self.recorder_in_router = True
+                router = self.procs.start(
+                    "router",
+                    children.router(endpoint, self.run_id, *record, *self.security.flags()),
+                    env=children.router_env(),
+                )
+                _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
+            self.session = zenoh.open(self._config("client", connect=[endpoint]))
+            recorder_net = zenoh_flags([endpoint])
+
+            def agent_net(i: int) -> list[str]:
+                return zenoh_flags([endpoint])
+
+        self.endpoint = endpoint
+        self._agent_net, self._resolved = agent_net, resolved
+        creds = " ".join(self.security.flags())
+        print(
+            f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
+            flush=True,
+        )
+        # The roles that are not our children (containers, other hosts) end when this token is gone.
+        self.token = self.session.liveliness().declare_token(keys.orchestrator_alive(self.run_id))
+        print(
+            f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
+            f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`",
+            flush=True,
+        )
+        self.conductor = Conductor(
+            self.session, sc, self.run_id, check=self._check_children, hang_timeout=self.args.hang_timeout
+        )
+        if not self.args.join:
+            self.conductor.faults.processes = self
+        if self.recorder_in_router:
+            self._wait_recorder(15.0)
+        elif self.record is not None and self.own_recorder:
+            self.record.parent.mkdir(parents=True, exist_ok=True)
+            self.procs.start(
+                "recorder",
+                children.recorder(
+                    self.run_id,
+                    recorder_net,
+                    str(self.record),
+                    str(resolved),
+                    self.security.metadata(),
+                    *self.security.flags(),
+                ),
+                env=children.router_env(),
+            )
+            self._wait_recorder(15.0)
+        if self.args.view:
+            self._start_live_view(endpoint, resolved, mesh)
+        if not self.args.join:
+            joins = {f.agent: f.end for f in sc.faults if f.kind == "join"}
+            for agent in sc.agents:
+                self.launch_agent(agent.id, joins.get(agent.id) or 0)
+        self.conductor.wait_ready(self.args.ready_timeout)
+
+    def launch_agent(self, agent_id: int, start_step: int = 0, initial: Sequence[float] | None = None) -> None:
+        """Start the process of one robot; one that starts late (it joins, or restarts after a crash)
+        begins at ``start_step`` from ``initial`` (default the scenario's initial state)."""
+        agent = self.scenario.agents[agent_id]
+        name = f"agent{agent_id}"
+        restarts = sum(1 for n in self.procs.children if n.split(".")[0] == name)
+        self.procs.start(
+            name if not restarts else f"{name}.{restarts}",
+            children.agent(
+                agent.role,
+                agent_id,
+                self.run_id,
+                str(self._resolved),
+                self._agent_net(agent_id),
+                self.clock,
+                "--rt-priority",
+                str(self.args.rt_priority),
+                *children.late_start(start_step, initial),
+                *self.security.flags(),
+            ),
+            env=AGENT_ENV,
+        )
+
+    def kill_agent(self, agent_id: int) -> None:
+        """A crash: SIGKILL the running process of one robot (its exit is expected, not a fault)."""
+        for name, child in list(self.procs.children.items()):
+            if name.split(".")[0] == f"agent{agent_id}" and child.proc.poll() is None:
+                self.expected_exit.add(name)
+                self.procs.kill(name)
+
+    def _config(
+        self, mode: str, connect: Sequence[str] = (), listen: Sequence[str] = (), gossip: bool | None = None
+    ) -> zenoh.Config:
+        """The orchestrator's own session: its role's credential (if any) and fixed session id."""
+        folder = str(self.security.folder) if self.security.folder else None
+        return session_mod.for_role(acl.ORCHESTRATOR, self.run_id, folder, mode, connect, listen, gossip)[0]
+
+    def _start_live_view(self, endpoint: str, scenario_file: Path, mesh: bool) -> None:
+        """The live Rerun view: a process of its own, niced, fed by ring channels (never slows the swarm)."""
+        if mesh:
+            raise RunFault("--view needs the router network (peers of a mesh do not relay to the viewer)")
+        if os.environ.get("DISPLAY"):
+            sink = ["--spawn"]
+        else:
+            sink = ["--save", str(self.out / "live.rrd")]
+            print(
+                f"no display: the live view streams into {self.out / 'live.rrd'}; open it with "
+                f"`rerun {self.out / 'live.rrd'}`",
+                flush=True,
+            )
+        view = self.procs.start(
+            "live-view", children.live_view(self.run_id, endpoint, str(scenario_file), *sink, *self.security.flags())
+        )
+        _wait_for_line(view.log, "ready", 30.0, lambda: view.proc.poll() is None)
+
+    def _wait_recorder(self, timeout: float) -> None:
+        """Wait until the recorder's subscription to swarm/<run>/** reaches the router."""
+        assert self.session is not None
+        probe = self.session.declare_publisher(keys.event(self.run_id, "orchestrator-probe"))
+        try:
+            deadline = time.monotonic() + timeout
+            while not probe.matching_status.matching:
+                self._check_children()
+                if time.monotonic() > deadline:
+                    raise RunFault(f"the recorder did not subscribe within {timeout:g} s")
+                time.sleep(0.01)
+        finally:
+            probe.undeclare()
+
+    # --- the run --------------------------------------------------------------------------------
+
+    def conduct(self, progress: RunProgress) -> float:
+        assert self.conductor is not None
+        cpu_before, own_before = self.procs.cpu_seconds(), time.process_time()
+        started = time.perf_counter()
+        if self.clock == "realtime":
+            clocks.run_realtime(self.conductor, progress.update)
+        else:
+            clocks.run_lockstep(self.conductor, progress.update)
+        wall = time.perf_counter() - started
+        cpu_after = self.procs.cpu_seconds()
+        self.cpu = {name: round(cpu_after[name] - cpu_before.get(name, 0.0), 3) for name in sorted(cpu_after)}
+        self.cpu["orchestrator"] = round(time.process_time() - own_before, 3)
+        return wall
+
+    def close(self, reason: str, error: bool) -> None:
+        """Stop the agents, let the recorder finalize, stop the router; nothing is left behind."""
+        agents = [n for n in self.procs.children if n.startswith("agent")]
+        if self.conductor is not None:
+            with contextlib.suppress(zenoh.ZError):
+                self.conductor.stop(reason, error)
+        self.expected_exit.update(self.procs.children)
+        # Healthy agents exit on the Stop at once; after a fault some may be blocked on a dead peer.
+        if not self.procs.wait(agents, 0.7 if error else 3.0):
+            self.procs.terminate(agents, grace=0.5)
+        for name in ("recorder", "live-view"):  # both end on the Stop; SIGTERM makes them finish their file
+            if name in self.procs.children and not self.procs.wait([name], 1.5 if error else 5.0):
+                self.procs.terminate([name], grace=5.0)
+        if self.recorder_in_router:
+            # The router finishes the recording on the Stop (SIGTERM makes it finish at once).
+            router = self.procs.children["router"]
+            with contextlib.suppress(RunFault):
+                _wait_for_line(
+                    router.log, "recording finished", 1.5 if error else 5.0, lambda: router.proc.poll() is None
+                )
+        if self.conductor is not None:
+            self.conductor.close()
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+        self.procs.terminate_all(grace=2.0)

@@ -1,0 +1,1 @@
+"""Launching a run's processes: the child commands, the router, guards, output paths, signals, security."""

@@ -1,0 +1,84 @@
+"""A run's security choice, as ``up`` makes it, and ``python -m orchestrator credentials``.
+
+By default ``up`` makes fresh credentials in ``OUT/secrets`` (:mod:`swarm.security.credentials`):
+every process authenticates with its role's certificate (mutual TLS) and, as a client of the
+router, its password; the router enforces the run's access rules. ``--insecure`` turns all of it
+off (plain TCP, anyone who reaches the network can join) and says so in the output, ``metrics.json``
+and the recording's metadata. With ``--connect``/``--join`` the processes already running were given
+credentials from a folder made beforehand (``python -m orchestrator credentials``, or ``compose``);
+``up --credentials DIR`` uses that folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from swarm.security import credentials
+from swarm.security import credentials as agent_credentials
+
+SECURE = "mutual TLS + user/password + access control (default deny)"
+MESH = "mutual TLS + user/password + access control on every peer's ingress (a mesh, no router)"
+INSECURE = "INSECURE: no authentication, no access control (--insecure)"
+
+
+def add_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no credentials, no TLS, no access control: anyone who reaches the network may join, "
+        "publish and command (for experiments only)",
+    )
+    p.add_argument(
+        "--credentials",
+        default=None,
+        metavar="DIR",
+        help="use this credentials folder (made by `python -m orchestrator credentials` or `compose`; "
+        f"default ${agent_credentials.ENV}) instead of fresh ones in OUT/secrets; needed with "
+        "--connect or --join",
+    )
+
+
+@dataclass(frozen=True)
+class RunSecurity:
+    folder: Path | None  # None: insecure
+    mesh: bool = False
+
+    @property
+    def scheme(self) -> str:
+        """The endpoint scheme of the run's links."""
+        return "tls" if self.folder else "tcp"
+
+    def flags(self) -> list[str]:
+        """The command-line flags that give a child process its credentials."""
+        return ["--credentials", str(self.folder)] if self.folder else []
+
+    def describe(self) -> str:
+        if self.folder is None:
+            return INSECURE
+        return MESH if self.mesh else SECURE
+
+    def metadata(self) -> str:
+        return "insecure" if self.folder is None else ("mtls+usrpwd+acl-mesh" if self.mesh else "mtls+usrpwd+acl")
+
+
+def prepare(args: argparse.Namespace, run: str, out: Path, n_agents: int) -> RunSecurity:
+    """The run's security from ``up``'s flags; fresh credentials in ``out/secrets`` unless told otherwise."""
+    mesh = args.network == "mesh" and args.connect is None
+    given = args.credentials or os.environ.get(agent_credentials.ENV)
+    if args.insecure:
+        if args.credentials:
+            raise ValueError("--insecure and --credentials contradict each other: give one of them")
+        return RunSecurity(None, mesh)
+    if given:
+        folder = Path(given)
+        agent_credentials.Credential.load(folder, "orchestrator")  # a one-line error if it is not one
+        return RunSecurity(folder, mesh)
+    if args.connect or args.join:
+        raise ValueError(
+            "--connect/--join: the processes already running hold a run's credentials; give the "
+            "same folder with --credentials DIR (or run everything with --insecure)"
+        )
+    return RunSecurity(credentials.generate(out / "secrets", run, n_agents), mesh)

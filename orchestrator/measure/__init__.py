@@ -1,0 +1,1 @@
+"""Measurement: the benchmark, the soak run and the HELICS co-simulation baseline."""

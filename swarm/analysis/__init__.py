@@ -1,0 +1,1 @@
+"""Analysis of a run: trajectories, metrics and the paper's design conditions."""

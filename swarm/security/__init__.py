@@ -1,0 +1,1 @@
+"""Security: the access-control rules and the run's credentials (issued, read, applied to a session)."""

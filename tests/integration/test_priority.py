@@ -1,0 +1,38 @@
+"""The realtime loop's scheduling priority: raised where permitted, reported either way."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from agents.clocks.priority import raise_priority
+
+
+def _in_child(level: int) -> tuple[str, str]:
+    code = (
+        f"import os; from agents.clocks.priority import raise_priority; r = raise_priority({level}); "
+        "print(r); print(os.sched_getscheduler(0) == os.SCHED_FIFO)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    return out[0], out[1]
+
+
+def test_no_priority_asked_leaves_the_thread_alone() -> None:
+    assert raise_priority(0) == "normal priority (asked for none)"
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs root (or CAP_SYS_NICE)")
+def test_root_gets_sched_fifo_for_the_calling_thread() -> None:
+    said, fifo = _in_child(10)
+    assert said == "SCHED_FIFO priority 10" and fifo == "True"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may always raise its priority")
+def test_without_permission_it_says_so_instead_of_failing() -> None:
+    said, fifo = _in_child(10)
+    assert said in ("normal priority (not permitted to raise it)", "SCHED_FIFO priority 10") or said.startswith("nice")
+    assert (fifo == "True") == said.startswith("SCHED_FIFO")

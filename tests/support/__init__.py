@@ -1,0 +1,251 @@
+"""Shared helpers of the tests (pytest loads this file first): run the real CLI in a subprocess (`up` to
+completion or in the background), find and kill the processes of a run, wait for observable events
+(a process, recorded states), the reference trajectory of a run and bit-for-bit comparison."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orchestrator.conduct import reference
+from swarm.analysis.trajectory import Trajectory
+from swarm.scenario.model import Scenario, load
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def up(*args: str, timeout: float = 240.0, **popen: Any) -> subprocess.CompletedProcess[str]:
+    """``python -m orchestrator up ARGS`` to completion (``popen``: more of :func:`subprocess.run`)."""
+    return subprocess.run(
+        [sys.executable, "-m", "orchestrator", "up", *args],
+        cwd=REPO,
+        text=True,
+        capture_output=True,
+        timeout=timeout,
+        **popen,
+    )
+
+
+def up_background(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "orchestrator", "up", *args],
+        cwd=REPO,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+
+
+def pgrep(pattern: str) -> list[int]:
+    """PIDs whose full command line matches ``pattern`` (``--`` first: a pattern may start with a
+    dash); a pgrep that fails (exit 2 or more) is an error, never "no process"."""
+    done = subprocess.run(["pgrep", "-f", "--", pattern], text=True, capture_output=True)
+    if done.returncode > 1:
+        raise RuntimeError(f"pgrep {pattern!r} failed: {done.stderr.strip()}")
+    return [int(p) for p in done.stdout.split() if int(p) != os.getpid()]
+
+
+def processes_of(run: str) -> list[int]:
+    """PIDs of every process whose command line names the run id (agents, recorder) or its router."""
+    return pgrep(f"--run {run}( |$)")  # the whole id: t-rec must not match t-recdir
+
+
+def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        out = pgrep(pattern)
+        if out:
+            return int(out[0])
+        time.sleep(0.1)
+    raise AssertionError(f"no process matching {pattern!r} within {timeout} s")
+
+
+def wait_for_recorded_states(record: Path, agents: int, steps: int = 1, timeout: float = 120.0) -> None:
+    """Wait until the recording (``PATH`` or its ``PATH.part`` while it is written) holds at least
+    ``steps`` state samples of each of ``agents`` agents: the run has really started stepping."""
+    from orchestrator.record import recording
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            states = recording.per_agent_states(record)
+        except FileNotFoundError:
+            states = {}
+        if len(states) >= agents and all(len(v) >= steps for v in states.values()):
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"{record}: fewer than {steps} state samples of {agents} agents within {timeout} s")
+
+
+def wait_for_recorded_event(record: Path, kind: str, text: str, timeout: float = 120.0) -> None:
+    """Wait until the recording (or its ``.part``) holds an Event of ``kind`` whose text has ``text``."""
+    from orchestrator.record import recording
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if any(e.kind == kind and text in e.text for e in recording.events(record)):
+                return
+        except FileNotFoundError:
+            pass
+        time.sleep(0.2)
+    raise AssertionError(f"{record}: no {kind} event with {text!r} within {timeout} s")
+
+
+def no_orphans(run: str, within: float = 3.0) -> None:
+    """Assert that no process of ``run`` is left ``within`` seconds from now (and kill any that is)."""
+    deadline = time.monotonic() + within
+    while processes_of(run) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = processes_of(run)
+    kill_run(run)
+    assert not left, f"processes of run {run} left behind: {left}"
+
+
+def kill_run(run: str) -> None:
+    for pid in processes_of(run):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+
+
+def rk4(
+    f: Callable[[Sequence[float], float], Sequence[float]], x: Sequence[float], t: float, h: float
+) -> tuple[float, ...]:
+    """One classical RK4 step of ``x' = f(x, t)``: the tests' own, written apart from the FMU's C."""
+    k1 = f(x, t)
+    k2 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k1, strict=True)), t + 0.5 * h)
+    k3 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k2, strict=True)), t + 0.5 * h)
+    k4 = f(tuple(a + h * b for a, b in zip(x, k3, strict=True)), t + h)
+    return tuple(a + h / 6.0 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True))
+
+
+def changed_table(table: dict[str, Any], **changes: Any) -> dict[str, Any]:
+    """A deep copy of a scenario table with ``changes``: ``run={...}`` updates ``[run]``,
+    ``followerN={...}`` updates the N-th ``[[followers]]`` table, any other key replaces that table."""
+    out = copy.deepcopy(table)
+    for key, value in changes.items():
+        if key == "run":
+            out["run"].update(value)
+        elif key.startswith("follower"):
+            out["followers"][int(key.removeprefix("follower")) - 1].update(value)
+        else:
+            out[key] = value
+    return out
+
+
+@contextlib.contextmanager
+def background_up(*args: str) -> Iterator[subprocess.Popen[str]]:
+    """``up ARGS`` in the background; killed (and its run's processes with it) if still running at the end."""
+    run = args[args.index("--run") + 1]
+    proc = up_background(*args)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        kill_run(run)
+
+
+def reference_of(out_dir: Path) -> Trajectory:
+    """The in-process reference trajectory of the scenario a run actually used (its resolved copy)."""
+    scenario: Scenario = load(out_dir / "scenario.toml")
+    return reference.run(scenario).trajectory
+
+
+def assert_same(a: Trajectory, b: Trajectory) -> None:
+    """Bit-for-bit equality of two trajectories, with a message naming the first difference."""
+    assert a.n_steps == b.n_steps, (a.n_steps, b.n_steps)
+    assert np.array_equal(a.sigma, b.sigma), "sigma differs"
+    for i in a.agents:
+        for name in ("x", "z", "u", "s", "v", "gain"):
+            x, y = getattr(a, name)[i], getattr(b, name)[i]
+            same = np.array_equal(x, y, equal_nan=True)
+            if not same:
+                k = int(np.argwhere(~((x == y) | (np.isnan(x) & np.isnan(y))))[0][0])
+                raise AssertionError(f"agent {i}: {name} differs first at step {k}: {x[k]} vs {y[k]}")
+
+
+def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
+    """A run of ``scenario`` on its own router with a live view saving to ``out/live.rrd`` (started
+    before ``up``, ended by the run's stop); returns the ``.rrd``. ``up_args``: more ``up`` flags."""
+    from orchestrator.launch.router import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator", "router", "--listen", endpoint],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    live = None
+    rrd = out / "live.rrd"
+    try:
+        assert router.stdout is not None and router.stdout.readline().startswith("ready")
+        live = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "orchestrator.view.live_view",
+                "--run",
+                run,
+                "--connect",
+                endpoint,
+                "--scenario",
+                str(scenario),
+                "--save",
+                str(rrd),
+            ],
+            cwd=REPO,
+            text=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
+        assert live.stdout is not None and live.stdout.readline().startswith("ready")
+        done = up(
+            "--scenario",
+            str(scenario),
+            "--connect",
+            endpoint,
+            "--run",
+            run,
+            "--out",
+            str(out / "run"),
+            "--no-figures",
+            "--insecure",
+            *up_args,
+            timeout=180,
+        )
+        assert done.returncode == 0, done.stdout + done.stderr
+        rest, _ = live.communicate(timeout=30)
+        assert live.returncode == 0 and "stopped (finished)" in rest
+    finally:
+        for proc in (live, router):
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+                proc.wait(10)
+    return rrd
+
+
+def blueprint_names(rrd: Path) -> set[str]:
+    """Every display name in the default blueprint of an ``.rrd`` (views, tabs)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    (bp,) = reader.blueprints()
+    names: set[str] = set()
+    for chunk in reader.stream(store=bp).to_chunks():
+        batch = chunk.to_record_batch()
+        for field in batch.schema:
+            if field.name.endswith(":display_name"):
+                names |= {v[0] for v in batch.column(field.name).to_pylist() if v}
+    return names
