@@ -13,13 +13,14 @@ from agents import session as session_mod
 from agents.clocks.priority import DEFAULT_RT_PRIORITY
 from agents.serve import serve
 from plant_fmu.errors import PlantError
+from swarm import command_line
 from swarm.scenario.model import Scenario, ScenarioError, load
 from swarm.security import acl, credentials
 from swarm.wire import keys
 
 
 def parse(argv: Sequence[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m agents", description="Run one robot of a swarm on Zenoh.")
+    p = command_line.ArgumentParser(prog="python -m agents", description="Run one robot of a swarm on Zenoh.")
     p.add_argument("role", choices=["leader", "follower"])
     p.add_argument("--id", type=int, required=True, help="agent id: 0 is the leader, followers 1..M")
     p.add_argument("--run", required=True, help="run id (the swarm/<run>/ key namespace)")

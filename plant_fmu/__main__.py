@@ -11,6 +11,7 @@ from pathlib import Path
 from plant_fmu.build import DEFAULT_BUILTINS, build_fmu
 from plant_fmu.errors import PlantBuildError
 from plant_fmu.resolve import default_build_dir
+from swarm import command_line
 
 
 def _integrator(text: str) -> str:
@@ -22,7 +23,7 @@ def _integrator(text: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
-    parser = argparse.ArgumentParser(prog="python -m plant_fmu", description="Build the plant FMUs.")
+    parser = command_line.ArgumentParser(prog="python -m plant_fmu", description="Build the plant FMUs.")
     sub = parser.add_subparsers(dest="command", required=True)
     build = sub.add_parser("build", help="build the built-in FMUs (skipped when up to date)")
     build.add_argument(

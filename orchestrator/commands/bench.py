@@ -11,10 +11,11 @@ from pathlib import Path
 
 from orchestrator.measure import bench, soak
 from orchestrator.measure.bench import default_cases, format_results, measure
+from swarm import command_line
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator bench",
         description=bench.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

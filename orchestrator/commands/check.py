@@ -12,12 +12,13 @@ import sys
 from collections.abc import Sequence
 
 from orchestrator.launch import scenario_flags
+from swarm import command_line
 from swarm.analysis import conditions
 from swarm.scenario.model import ScenarioError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator check", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     scenario_flags.add_arguments(p)

@@ -16,13 +16,14 @@ from orchestrator.containers.compose import (
     generate,
     scenario_netem_from,
 )
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import guards, scenario_flags
+from swarm import command_line
 from swarm.scenario.model import ScenarioError
 from swarm.security.credentials import generate_per_role
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator compose",
         description="Generate a docker compose file for a scenario: one container per robot, the Zenoh "
         "router, the recorder and the orchestrator, on one compose network.",
@@ -33,6 +34,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--out", required=True, help="the compose file to write (the scenario goes next to it)")
     c.add_argument("--run", default=None, help="run id (default: <scenario name>)")
     c.add_argument("--image", default="swarm", help="image of every service (default swarm)")
+    c.add_argument("--force", action="store_true", help=guards.FORCE_HELP)
     c.add_argument(
         "--data",
         default=None,
@@ -114,6 +116,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The flags win over the scenario's [docker.netem], key by key.
         netem = check_netem({**scenario_netem_from(scenario.raw), **_netem_from_args(args)}, "--netem-")
         data = Path(args.data) if args.data else folder / "runs" / run_id
+        work = guards.Work(len(scenario.agents), scenario.h, scenario.duration, data / "run.mcap", data)
+        guards.warn_forced(guards.check_work(work, force=args.force))
         secrets = folder / f"{out.stem}.secrets"
         text = generate(
             _relative(scenario_file, folder),

@@ -3,18 +3,18 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from swarm import command_line
 from swarm.security import credentials
 from swarm.wire import keys
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m orchestrator credentials --run ID --agents N --out DIR``."""
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator credentials",
         description="Make a run's credentials (a CA, a certificate, key and password per "
         "role, the router's access rules) for processes started by hand.",

@@ -20,6 +20,7 @@ import sys
 from collections.abc import Sequence
 
 from orchestrator.conduct import request as live_request
+from swarm import command_line
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import faults
 from swarm.wire import keys
@@ -42,7 +43,7 @@ def request(args: argparse.Namespace) -> pb.FaultCommand:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator fault", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     live_request.add_arguments(p)

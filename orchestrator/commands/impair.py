@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from orchestrator.conduct import request as live_request
 from orchestrator.launch import scenario_flags
+from swarm import command_line
 from swarm.network.impairments import Burst, ImpairmentError, LinkParams
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.model import ScenarioError
@@ -37,7 +38,7 @@ def request(args: argparse.Namespace) -> pb.NetworkUpdate:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator impair", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     live_request.add_arguments(p)

@@ -21,14 +21,14 @@ import zenoh
 from agents.run_watch import OrchestratorWatch
 from agents.session import for_role
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
-from swarm import files
+from swarm import command_line, files
 from swarm.security import credentials
 from swarm.security.acl import RECORDER
 from swarm.wire import keys
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="swarm record",
         description="Record every sample of a run (swarm/<run>/**) into an MCAP file. Ends on SIGINT/"
         f"SIGTERM, or {STOP_QUIET_S} s after the last sample once a Stop has arrived on ctl/stop.",

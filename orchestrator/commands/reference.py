@@ -9,16 +9,17 @@ from pathlib import Path
 
 from agents.robot import AgentFault
 from orchestrator.conduct import reference
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import guards, scenario_flags
 from orchestrator.results.outputs import write_run_outputs
 from orchestrator.view import planned_data, radio_figures
 from plant_fmu.errors import PlantError
+from swarm import command_line
 from swarm.analysis import metrics
 from swarm.scenario.model import ScenarioError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator reference",
         description=reference.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -26,9 +27,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenario_flags.add_arguments(p)
     p.add_argument("--out", default=None, help="write trajectories.csv, metrics.json and figures here")
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--force", action="store_true", help=guards.FORCE_HELP)
     args = p.parse_args(argv)
     try:
         scenario = scenario_flags.resolve(args)
+        out = Path(args.out) if args.out else None
+        guards.warn_forced(
+            guards.check_work(guards.Work(len(scenario.agents), scenario.h, scenario.duration, None, out), args.force)
+        )
         result = reference.run(scenario)
     except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -11,11 +11,12 @@ from orchestrator.study import report
 from orchestrator.study.report import report_recording, report_sweep
 from orchestrator.study.sweep_store import StoreError
 from plant_fmu.errors import PlantError
+from swarm import command_line
 from swarm.scenario.model import ScenarioError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator report",
         description=report.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

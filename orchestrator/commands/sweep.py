@@ -8,12 +8,13 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import guards, scenario_flags
 from orchestrator.study import sweep, sweep_plots
 from orchestrator.study.sweep import Runner, Study, _pending, critical_document, default_jobs, run_critical
 from orchestrator.study.sweep_store import ResultFile, StoreError, check_settings, row_key
 from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
+from swarm import command_line
 from swarm.analysis import metrics
 from swarm.scenario.model import ScenarioError
 
@@ -27,7 +28,7 @@ GRID_HELP = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator sweep",
         description=sweep.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -48,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seeds", type=int, default=1, help="seeds per grid point (default 1)")
     g.add_argument("--out", default=None, help="results directory (sweep.csv, plots); resumable")
     g.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of cores)")
+    g.add_argument("--force", action="store_true", help=guards.FORCE_HELP)
     g.add_argument(
         "--uniform-delay",
         action=argparse.BooleanOptionalAction,
@@ -87,7 +89,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = Path(args.out) if args.out else None
     try:
         study = Study(args)
-        for sc in study.bases.values():
+        for sc in study.bases.values():  # every point has its base's agents, h and duration
+            guards.warn_forced(guards.check_work(guards.Work(len(sc.agents), sc.h, sc.duration), force=args.force))
             for fmu in sorted({a.plant.fmu for a in sc.agents}):
                 resolve_fmu(fmu)  # build once here, not in every worker at the same time
         grid = study.grid()

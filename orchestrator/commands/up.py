@@ -35,6 +35,7 @@ from orchestrator.results import fault_report
 from orchestrator.results.outcome import DEFAULT_MAX_LATE, Outcome
 from plant_fmu.check import check_plant
 from plant_fmu.errors import PlantError
+from swarm import command_line
 from swarm.scenario.model import ScenarioError
 
 
@@ -85,7 +86,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument(
         "--force",
         action="store_true",
-        help="launch even when the resource guards (memory, file descriptors, threads, ports) refuse",
+        help=guards.FORCE_HELP,
     )
     r.add_argument(
         "--view",
@@ -107,8 +108,9 @@ def _guard(run: SwarmRun) -> None:
         view=args.view,
         mesh=mesh,
     )
-    for problem in guards.check(launch, force=args.force):
-        print(f"warning: --force: {problem}", file=sys.stderr)
+    sc = run.scenario
+    work = guards.Work(n, sc.h, sc.duration, run.record if run.own_recorder else None, run.out)
+    guards.warn_forced(guards.check_work(work, force=args.force) + guards.check(launch, force=args.force))
 
 
 def _wait_finished(path: Path, timeout: float) -> None:
@@ -119,7 +121,7 @@ def _wait_finished(path: Path, timeout: float) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator up", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     add_arguments(p)
@@ -131,6 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
+        security.given_folder(args, run.run_id)  # another run's credentials are refused first
         for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
             # build once here, not in every agent at the same time; a plant that cannot be is bad input
             check_plant(plant, scenario.source)

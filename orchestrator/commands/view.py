@@ -8,11 +8,12 @@ from collections.abc import Sequence
 
 from orchestrator.view import rerun_file
 from orchestrator.view.rerun_file import convert, has_display, open_native, serve
+from swarm import command_line
 from swarm.scenario.model import ScenarioError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator view",
         description=rerun_file.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -1,10 +1,12 @@
 """Resource guards: refuse a launch this machine cannot hold, before a single process starts.
 
 ``up`` estimates what it is about to start — memory, file descriptors, threads and ports — and
-compares it with what the machine offers (``MemAvailable`` in ``/proc/meminfo``,
-``RLIMIT_NOFILE``, ``RLIMIT_NPROC``, the kernel's ephemeral port range). The first shortfall is a
-one-line error naming the limit (exit 2); ``--force`` launches anyway. A soft descriptor limit
-below the need but within the hard one is raised instead (the children inherit it).
+compares it with what the machine offers (``MemAvailable`` in ``/proc/meminfo``, ``RLIMIT_NOFILE``,
+``RLIMIT_NPROC``, the kernel's ephemeral port range). The work asked for (:class:`Work`) is bounded
+too, in every command that runs a scenario (``up``, ``reference``, ``sweep``, ``compose``): the steps,
+the agents × steps, and the bytes the outputs will take against the free disk of their folders. The
+first shortfall is a one-line error naming the flag or limit (exit 2); ``--force`` launches anyway. A
+soft descriptor limit below the need but within the hard one is raised instead (the children inherit it).
 
 The per-process figures are measured, not guessed (``/proc`` during ``up --agents 3 --topology
 paper`` on the 2-core machine, and the RSS columns of ``python -m orchestrator bench`` at 4 and 31
@@ -17,9 +19,14 @@ full mesh one per other peer. Re-measure and update them when the processes shri
 from __future__ import annotations
 
 import contextlib
+import os
 import resource
+import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+
+from swarm.files import size_text
 
 MIB = 1024 * 1024
 AGENT_RSS = 90 * MIB
@@ -35,6 +42,22 @@ BASE_FDS = 64
 FDS_PER_CONNECTION = 2
 LISTEN_PORT_WINDOW = 10000
 """Listen ports of a mesh are drawn from this many ports below the ephemeral range (orchestrator.launch.router)."""
+
+
+MAX_STEPS = 10_000_000
+"""Steps of one run: 1.7 h of wall time at the paper's measured 1,648 steps/s (``bench``), 2.8 h of
+simulated time at h = 1 ms."""
+MAX_AGENT_STEPS = 100_000_000
+"""Agents × steps of one run (e.g. 100 agents for 10^6 steps)."""
+RECORDING_BYTES_PER_AGENT_STEP = 200
+"""Bytes of the MCAP recording per agent and step (measured 114: the paper, 4 agents x 2000 steps,
+run.mcap 913,656 B), with a margin."""
+CSV_BYTES_PER_AGENT_STEP = 400
+"""Bytes of ``trajectories.csv`` per agent and step (measured 341 in the same run: 2,728,395 B)."""
+FORCE_HELP = (
+    "run even when the guards refuse (memory, file descriptors, threads, ports; more than "
+    f"{MAX_STEPS:,} steps or {MAX_AGENT_STEPS:,} agents x steps; outputs larger than the free disk)"
+)
 
 
 class GuardError(ValueError):
@@ -150,6 +173,97 @@ def problems(launch: Launch, machine: Machine) -> list[str]:
             f"{LISTEN_PORT_WINDOW // 2} are drawn below the ephemeral range (use the router network)"
         )
     return out
+
+
+@dataclass(frozen=True)
+class Work:
+    """The work a run is asked for: ``agents`` (leader included) for ``steps`` steps of ``h`` seconds,
+    and the outputs it writes (the recording, ``trajectories.csv``) with their folders."""
+
+    agents: int
+    h: float
+    duration: float
+    recording: Path | None = None
+    table: Path | None = None  # the folder of trajectories.csv
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.h))
+
+    @property
+    def agent_steps(self) -> int:
+        return self.agents * self.steps
+
+    def outputs(self) -> dict[Path, int]:
+        """The bytes expected in each output folder."""
+        out: dict[Path, int] = {}
+        for folder, per in (
+            (self.recording.parent if self.recording else None, RECORDING_BYTES_PER_AGENT_STEP),
+            (self.table, CSV_BYTES_PER_AGENT_STEP),
+        ):
+            if folder is not None:
+                out[folder] = out.get(folder, 0) + self.agent_steps * per
+        return out
+
+
+def free_disk(folder: Path) -> tuple[int, int] | None:
+    """(device, free bytes) of the file system ``folder`` is (or will be made) on; None if unknown."""
+    path = folder.absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    try:
+        return os.stat(path).st_dev, shutil.disk_usage(path).free
+    except OSError:
+        return None
+
+
+def work_problems(work: Work, disk: dict[int, int] | None = None) -> list[str]:
+    """Every bound the work would exceed, one sentence each naming the flags and the limit.
+
+    ``disk`` is the free bytes per device of the output folders (default: measured now)."""
+    run = f"--h {work.h:g} --duration {work.duration:g}"
+    out = []
+    if work.steps > MAX_STEPS:
+        out.append(f"{run}: {work.steps:,} steps, more than the {MAX_STEPS:,} a run may have")
+    elif work.agent_steps > MAX_AGENT_STEPS:
+        out.append(
+            f"{run} with {work.agents} agents: {work.agent_steps:,} agents x steps, more than the "
+            f"{MAX_AGENT_STEPS:,} a run may have"
+        )
+    need: dict[int, int] = {}
+    where: dict[int, list[Path]] = {}
+    free = dict(disk) if disk is not None else {}
+    for folder, size in work.outputs().items():
+        found = free_disk(folder)
+        if found is None:
+            continue
+        dev, avail = found
+        free.setdefault(dev, avail)
+        need[dev] = need.get(dev, 0) + size
+        where.setdefault(dev, []).append(folder)
+    for dev, size in need.items():
+        if size > free[dev]:
+            folders = ", ".join(str(f) for f in where[dev])
+            out.append(
+                f"{run} with {work.agents} agents: the outputs need about {size_text(size)} but {folders} has "
+                f"{size_text(free[dev])} free"
+            )
+    return out
+
+
+def check_work(work: Work, force: bool = False, disk: dict[int, int] | None = None) -> list[str]:
+    """Raise :class:`GuardError` on the first bound the work exceeds unless ``force``; return what
+    ``--force`` overrode."""
+    found = work_problems(work, disk)
+    if found and not force:
+        raise GuardError(f"{found[0]}; ask for less work, or --force to run anyway")
+    return found
+
+
+def warn_forced(found: list[str]) -> None:
+    """Say on stderr what ``--force`` overrode."""
+    for problem in found:
+        print(f"warning: --force: {problem}", file=sys.stderr)
 
 
 def check(launch: Launch, force: bool = False, machine: Machine | None = None) -> list[str]:

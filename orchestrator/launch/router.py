@@ -15,7 +15,6 @@ routing until it is told to end.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import random
 import signal
@@ -32,7 +31,7 @@ import zenoh
 from agents import session as session_mod
 from agents.run_watch import OrchestratorWatch
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
-from swarm import files
+from swarm import command_line, files
 from swarm.security import acl, credentials
 from swarm.wire import keys
 
@@ -69,7 +68,7 @@ def distinct_free_ports(n: int) -> list[int]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator router", description=__doc__)
+    p = command_line.ArgumentParser(prog="python -m orchestrator router", description=__doc__)
     p.add_argument("--listen", action="append", default=[], help="endpoint(s), default tcp/0.0.0.0:7447")
     p.add_argument("--run", default="", help="the run this router serves (a label for logs and process lists)")
     p.add_argument(

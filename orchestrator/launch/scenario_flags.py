@@ -41,6 +41,8 @@ def paper_path() -> Path:
 def parse_seconds(text: str, what: str) -> float:
     """``"20ms"``, ``"0.02"``, ``"0.02s"`` -> seconds."""
     m = _DURATION.match(str(text))
+    if not m and _DURATION.match(str(text).strip().removeprefix("-")):
+        raise ScenarioError(f"{what} {text}: must be >= 0 (a time cannot be negative)")
     if not m:
         raise ScenarioError(f"{what}: {text!r} is not a time like 20ms, 0.02s or 0.02")
     scale = {"s": 1.0, None: 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}[m.group(2)]

@@ -64,21 +64,36 @@ class RunSecurity:
         return "insecure" if self.folder is None else ("mtls+usrpwd+acl-mesh" if self.mesh else "mtls+usrpwd+acl")
 
 
-def prepare(args: argparse.Namespace, run: str, out: Path, n_agents: int) -> RunSecurity:
-    """The run's security from ``up``'s flags; fresh credentials in ``out/secrets`` unless told otherwise."""
-    mesh = args.network == "mesh" and args.connect is None
+def given_folder(args: argparse.Namespace, run: str) -> Path | None:
+    """The credentials folder ``up`` was given for ``run`` (None: none given), once it is known to be
+    a readable credential of that very run; checked before anything is written or started."""
     given = args.credentials or os.environ.get(agent_credentials.ENV)
     if args.insecure:
         if args.credentials:
             raise ValueError("--insecure and --credentials contradict each other: give one of them")
-        return RunSecurity(None, mesh)
-    if given:
-        folder = Path(given)
-        agent_credentials.Credential.load(folder, "orchestrator")  # a one-line error if it is not one
-        return RunSecurity(folder, mesh)
-    if args.connect or args.join:
-        raise ValueError(
-            "--connect/--join: the processes already running hold a run's credentials; give the "
-            "same folder with --credentials DIR (or run everything with --insecure)"
-        )
-    return RunSecurity(credentials.generate(out / "secrets", run, n_agents), mesh)
+        return None
+    if not given:
+        if args.connect or args.join:
+            raise ValueError(
+                "--connect/--join: the processes already running hold a run's credentials; give the "
+                "same folder with --credentials DIR (or run everything with --insecure)"
+            )
+        return None
+    folder = Path(given)
+    agent_credentials.Credential.load(folder, "orchestrator")  # a one-line error if it is not one
+    made_for = credentials.run_of(folder)
+    if made_for != run:
+        flag = "--credentials" if args.credentials else f"${agent_credentials.ENV}"
+        whose = f"the credentials of run {made_for}" if made_for else "not the credentials of a swarm run"
+        hint = f"give --run {made_for} or" if made_for else "give"
+        raise ValueError(f"{flag} {folder}: {whose}, not of run {run}; {hint} the folder made for this run")
+    return folder
+
+
+def prepare(args: argparse.Namespace, run: str, out: Path, n_agents: int) -> RunSecurity:
+    """The run's security from ``up``'s flags; fresh credentials in ``out/secrets`` unless told otherwise."""
+    mesh = args.network == "mesh" and args.connect is None
+    folder = given_folder(args, run)
+    if folder is None and not args.insecure:
+        folder = credentials.generate(out / "secrets", run, n_agents)
+    return RunSecurity(folder, mesh)

@@ -24,7 +24,6 @@ invocation (running it under ``nice -n -10`` as root keeps other load from disto
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -40,6 +39,7 @@ import scenarios
 from orchestrator.conduct import reference
 from orchestrator.launch import procfs, scenario_flags
 from orchestrator.measure import helics_swarm
+from swarm import command_line
 from swarm.analysis.trajectory import Trajectory
 from swarm.scenario.model import Scenario
 
@@ -87,7 +87,7 @@ class Result:
 
 
 def _scenario(flags: list[str], duration: float) -> Scenario:
-    p = argparse.ArgumentParser()
+    p = command_line.ArgumentParser()
     scenario_flags.add_arguments(p)
     known, _ = p.parse_known_args([*flags, "--duration", str(duration)])
     return scenario_flags.resolve(known)

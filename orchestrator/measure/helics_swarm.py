@@ -39,6 +39,7 @@ from agents.robot import Robot, open_plant
 from agents.wire.inbox import Inbox
 from orchestrator.launch import scenario_flags
 from orchestrator.launch.router import free_port
+from swarm import command_line
 from swarm.network import rewiring
 from swarm.scenario.model import Scenario, load
 
@@ -163,7 +164,7 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
 
 def main(argv: Sequence[str] | None = None) -> int:
     """A federate process: ``python -m orchestrator.measure.helics_swarm --scenario F --agent I --broker ADDR ...``."""
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator.measure.helics_swarm",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -40,6 +40,7 @@ from agents.step_log import new_trajectory
 from orchestrator.view import radio_data, rerun_log, rerun_radio, view_data
 from orchestrator.view import rerun_layout as L
 from orchestrator.view.rerun_file import has_display
+from swarm import command_line
 from swarm.analysis.trajectory import Trajectory
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import model as scenario_mod
@@ -346,7 +347,7 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
+    p = command_line.ArgumentParser(
         prog="python -m orchestrator.view.live_view",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

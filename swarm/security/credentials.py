@@ -252,12 +252,28 @@ def _pem_key(key: ec.EllipticCurvePrivateKey) -> bytes:
     )
 
 
+def _ca_name(run: str) -> str:
+    return f"swarm run {run} CA"
+
+
+def run_of(folder: Path) -> str | None:
+    """The run a credentials folder was made for (from its CA's name; None: not one of ours)."""
+    data = files.read_bytes(folder / "ca.pem", files.CREDENTIAL)
+    try:
+        names = x509.load_pem_x509_certificate(data).subject.get_attributes_for_oid(NameOID.COMMON_NAME)
+    except ValueError:
+        raise files.InputFileError(f"{folder / 'ca.pem'}: not a PEM certificate") from None
+    name = str(names[0].value) if names else ""
+    head, tail = _ca_name("\0").split("\0")
+    return name[len(head) : -len(tail)] if name.startswith(head) and name.endswith(tail) else None
+
+
 def generate(folder: Path, run: str, n_agents: int) -> Path:
     """Make the credentials of one run in ``folder`` (created, or emptied of older credentials)."""
     keys.check_run_id(run)
     folder.mkdir(parents=True, exist_ok=True)
     os.chmod(folder, 0o700)
-    ca_name = f"swarm run {run} CA"
+    ca_name = _ca_name(run)
     ca_key = ec.generate_private_key(ec.SECP256R1())
     ca = _certificate(ca_name, ca_key, ca_key, ca_name, is_ca=True)
     _write(folder / "ca.pem", ca.public_bytes(serialization.Encoding.PEM))

@@ -261,3 +261,31 @@ def test_an_insecure_run_rejects_garbage_and_forged_messages_by_its_own_checks(t
     assert events and all(e.sender in (0, 1, 2, 3) for e in events)
     assert json.loads((out / "metrics.json").read_text())["security"] == "insecure"
     assert not (out / "secrets").exists()
+
+
+def test_a_credentials_folder_of_another_run_is_refused_before_anything_starts(tmp_path: Path) -> None:
+    old = generate(tmp_path / "old" / "secrets", "t-old-run", 4)
+    out = tmp_path / "new"
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator",
+            "up",
+            "--run",
+            "t-new-run",
+            "--credentials",
+            str(old),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert res.stderr.strip().splitlines() == [
+        f"error: --credentials {old}: the credentials of run t-old-run, not of run t-new-run; give --run "
+        "t-old-run or the folder made for this run"
+    ]
+    assert not out.exists()
