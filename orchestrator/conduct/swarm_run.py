@@ -6,10 +6,10 @@ import argparse
 import contextlib
 import os
 import secrets
+import signal
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import zenoh
 
@@ -20,7 +20,7 @@ from orchestrator.conduct.progress import RunProgress
 from orchestrator.launch import child_commands as children
 from orchestrator.launch import scenario_flags, security
 from orchestrator.launch.child_commands import zenoh_flags
-from orchestrator.launch.processes import Processes
+from orchestrator.launch.processes import Child, Processes
 from orchestrator.launch.router import RECORDING_FAILED, distinct_free_ports, free_port
 from swarm.scenario.model import Scenario
 from swarm.security import acl
@@ -34,15 +34,31 @@ AGENT_ENV = (
 )
 
 
-def _wait_for_line(log: Path, prefix: str, timeout: float, alive: Any) -> None:
+def _wait_for_line(child: Child, prefix: str, timeout: float) -> None:
+    """Wait until ``child`` logs a line beginning with ``prefix``; a RunFault says why it did not
+    (its exit status, or the time waited, and its last log lines, or that its log is empty)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if log.exists() and any(line.startswith(prefix) for line in log.read_text(errors="replace").splitlines()):
+        if child.log.exists() and any(
+            line.startswith(prefix) for line in child.log.read_text(errors="replace").splitlines()
+        ):
             return
-        if not alive():
+        if child.proc.poll() is not None:
             break
         time.sleep(0.02)
-    raise RunFault(f"{log.stem} did not start: {log.read_text(errors='replace').strip()[-500:]}")
+    raise RunFault(f"{child.name} did not start: {_why_not(child, timeout)}")
+
+
+def _why_not(child: Child, timeout: float) -> str:
+    code = child.proc.poll()
+    if code is None:
+        what = f"no ready line within {timeout:g} s"
+    elif code < 0:
+        what = f"it was killed by {signal.Signals(-code).name}"
+    else:
+        what = f"it exited with code {code}"
+    tail = child.tail(3)[-500:]
+    return f"{what}; its log: {tail}" if tail else f"{what}, before writing to its log"
 
 
 class SwarmRun:
@@ -145,7 +161,7 @@ class SwarmRun:
                     children.router(endpoint, self.run_id, *record, *self.security.flags()),
                     env=children.router_env(),
                 )
-                _wait_for_line(router.log, "ready", 15.0, lambda: router.proc.poll() is None)
+                _wait_for_line(router, "ready", 15.0)
             self.session = zenoh.open(self._config("client", connect=[endpoint]))
             recorder_net = zenoh_flags([endpoint])
 
@@ -249,7 +265,7 @@ class SwarmRun:
         view = self.procs.start(
             "live-view", children.live_view(self.run_id, endpoint, str(scenario_file), *sink, *self.security.flags())
         )
-        _wait_for_line(view.log, "ready", 30.0, lambda: view.proc.poll() is None)
+        _wait_for_line(view, "ready", 30.0)
 
     def _wait_recorder(self, timeout: float) -> None:
         """Wait until the recorder's subscription to swarm/<run>/** reaches the router."""
@@ -298,9 +314,7 @@ class SwarmRun:
             # The router finishes the recording on the Stop (SIGTERM makes it finish at once).
             router = self.procs.children["router"]
             with contextlib.suppress(RunFault):
-                _wait_for_line(
-                    router.log, "recording finished", 1.5 if error else 5.0, lambda: router.proc.poll() is None
-                )
+                _wait_for_line(router, "recording finished", 1.5 if error else 5.0)
         if self.conductor is not None:
             self.conductor.close()
         if self.session is not None:

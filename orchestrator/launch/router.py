@@ -77,7 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=0.0,
         metavar="S",
         help="with --run: exit S seconds after the run's stop message or after its orchestrator is "
-        "gone (so that `docker compose up` ends by itself); 0 = run until a signal",
+        "gone (so that `docker compose up` ends by itself), and with --record as soon as the "
+        "recording is finished; 0 = run until a signal",
     )
     p.add_argument(
         "--record",
@@ -161,6 +162,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 elif over is not None and recorder is not None:
                     print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
                     recorder = None
+                    if args.exit_after_stop > 0:  # the run is over and its recording final: nothing to wait for
+                        print(f"run {args.run} stopped and its recording is finished: exiting", flush=True)
+                        break
                 if args.exit_after_stop > 0 and stopped_at and time.monotonic() - stopped_at[0] >= args.exit_after_stop:
                     print(
                         f"run {args.run} stopped (or its orchestrator is gone) {args.exit_after_stop:g} s ago: exiting",
