@@ -1,5 +1,5 @@
 """Reading the files a command is given: regular files only, within a size limit, decoded with errors
-that name the file.
+that name the file; and writing an output whole or not at all (:func:`write_atomic`).
 
 Every file a command reads on a user's say-so goes through here: a scenario and the files it refers to
 (a controller module, a plant FMU), a run's credentials, a recording given to ``view`` or ``report``.
@@ -17,6 +17,7 @@ The limits fit any real input with a wide margin (a generated 1000-agent scenari
 
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 from dataclasses import dataclass
@@ -130,3 +131,24 @@ def check_regular(path: str | Path, kind: Kind) -> Path:
     """``path`` itself once it is a regular file within ``kind``'s limit (for readers that open it themselves)."""
     open_regular(path, kind).close()
     return Path(path)
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` whole or not at all: into a temporary file beside it,
+    flushed to the disk, then renamed over ``path``. A write that fails (a full disk) removes the
+    temporary file, leaves ``path`` as it was (no 0-byte file) and raises an OSError whose
+    ``filename`` is ``path``."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    payload = data.encode("utf-8") if isinstance(data, str) else data
+    try:
+        with open(tmp, "wb") as f:
+            f.write(payload)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    return path

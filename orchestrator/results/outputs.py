@@ -20,13 +20,13 @@ temporary file and renamed, so a reader never sees half of it.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from orchestrator.record import versions
 from orchestrator.view import figures
+from swarm import files
 from swarm.analysis import metrics
 from swarm.analysis.trajectory import Trajectory, meta_path_for
 
@@ -49,10 +49,7 @@ def metrics_document(traj: Trajectory, summary: Mapping[str, Any], extra: Mappin
 
 def write_json(path: Path, obj: Any) -> Path:
     """Write ``obj`` as strict JSON (no NaN), atomically (temporary file + rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, allow_nan=False, default=str) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return files.write_atomic(path, json.dumps(obj, indent=2, allow_nan=False, default=str) + "\n")
 
 
 def write_run_outputs(
@@ -79,7 +76,7 @@ def write_run_outputs(
     written["trajectory_meta"] = meta_path_for(written["trajectories"])
     written["metrics"] = write_json(out / "metrics.json", doc)
     table = out / "metrics.txt"
-    table.write_text(banner + metrics.format_table(summary), encoding="utf-8")
+    files.write_atomic(table, banner + metrics.format_table(summary))
     written["table"] = table
     if with_figures:
         for path in figures.write_figures(traj, out / "figures", dpi=dpi):

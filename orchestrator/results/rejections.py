@@ -6,6 +6,7 @@ Each agent records, as it goes, the running count of what it rejected per (key, 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from agents.wire import admission
@@ -31,12 +32,27 @@ def as_json(found: Rejections) -> list[dict[str, object]]:
     return [{"agent": a, "key": k, "reason": r, "count": n} for (a, k, r), n in sorted(found.items())]
 
 
-def format_table(found: Rejections) -> str:
-    """A small table for the terminal ('rejected: none' when nothing was rejected)."""
-    if not found:
+def format_table(found: Rejections, in_recording: int = 0, dropped_by_agents: Mapping[int, int] | None = None) -> str:
+    """A small table for the terminal: what the agents rejected by key and reason, then the malformed
+    samples the recorder counted (``in_recording``) and the malformed or foreign samples each agent
+    dropped (``dropped_by_agents``, from its telemetry). "none" only when all of them are nothing."""
+    dropped = {a: n for a, n in sorted((dropped_by_agents or {}).items()) if n}
+    lines = []
+    if found:
+        rows = [
+            ("agent", "key", "reason", "count"),
+            *((str(a), k, r, str(n)) for (a, k, r), n in sorted(found.items())),
+        ]
+        widths = [max(len(row[c]) for row in rows) for c in range(4)]
+        lines = ["rejected messages (dropped by the agents' own checks):"]
+        lines += ["  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)) for row in rows]
+    elif in_recording or dropped:
+        lines = ["rejected messages: none reported by key (a faulted run's agents may not have reported theirs)"]
+    else:
         return "rejected messages: none"
-    rows = [("agent", "key", "reason", "count"), *((str(a), k, r, str(n)) for (a, k, r), n in sorted(found.items()))]
-    widths = [max(len(row[c]) for row in rows) for c in range(4)]
-    lines = ["rejected messages (dropped by the agents' own checks):"]
-    lines += ["  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)) for row in rows]
+    if in_recording:
+        lines.append(f"malformed samples in the recording: {in_recording:,}")
+    if dropped:
+        per_agent = ", ".join(f"agent {a}: {n:,}" for a, n in dropped.items())
+        lines.append(f"malformed or foreign samples the agents dropped: {per_agent}")
     return "\n".join(lines)

@@ -98,7 +98,7 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
             print(faults.format_out(extra["faults"]["out"]))
         if replay.profiles:
             print(profile_report.format_table(replay.profiles))
-        print(rejections.format_table(rejected))
+        print(rejections.format_table(rejected, in_recording, replay.rejected))
         print(f"security: {run.security.describe()}")
         line = f"recorded {sum(replay.states.values())} of {sum(published.values())} published state samples"
         if wall:

@@ -58,6 +58,8 @@ from typing import Any
 
 import numpy as np
 
+from swarm import files
+
 FORMAT_VERSION = 1
 PLANT_MODELS = ("wmr", "integrator")
 BASE_COLUMNS = ("k", "t", "agent", "sigma", "px", "py", "v", "phi", "ex", "ey", "ev", "ephi")
@@ -354,9 +356,9 @@ class Trajectory:
         buf = io.StringIO()
         np.savetxt(buf, table, fmt=fmt, delimiter=",", header=",".join(cols), comments="")
         text = buf.getvalue().replace(",nan", ",")
-        path.write_text(text, encoding="utf-8", newline="\n")
+        files.write_atomic(path, text)
         if write_meta:
-            meta_path_for(path).write_text(json.dumps(self.meta(), indent=2) + "\n", encoding="utf-8")
+            files.write_atomic(meta_path_for(path), json.dumps(self.meta(), indent=2) + "\n")
         return path
 
     @classmethod
