@@ -354,20 +354,25 @@ def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: 
     assert spans["2"] == [{"kind": "freeze", "from_step": 1500, "until_step": 2500, "from_s": 1.5, "until_s": 2.5}]
     assert spans["3"] == [{"kind": "join", "from_step": 0, "until_step": 1000, "from_s": 0.0, "until_s": 1.0}]
     (crashed,) = spans["4"]
+    # back at its step, or later if its new process was not ready then: on a machine loaded beyond its
+    # cores the new process may not even be ready before the run ends (it then stays out, and says so)
     back = crashed["until_step"]
-    assert crashed["kind"] == "crash" and crashed["from_step"] == 2000 and 3000 <= back < 8000, crashed
+    assert crashed["kind"] == "crash" and crashed["from_step"] == 2000, crashed
+    assert back is None or 3000 <= back < 8000, crashed
     assert [(e["event"], e["agent"], e["step"]) for e in doc["faults"]["events"]] == [
         ("back", 3, 1000),
         ("out", 2, 1500),
         ("out", 4, 2000),
         ("back", 2, 2500),
-        ("back", 4, back),
-    ]
+    ] + ([("back", 4, back)] if back is not None else [])
     events = orchestrator_events(out / "run.mcap")
     late = [e for e in events if e.kind == "late"]
-    (came_back,) = [e for e in events if e.kind == "back" and e.agents == [4]]
-    assert came_back.step == back and (back > 3000) == bool(late) == ("planned for step 3000" in came_back.text)
-    assert f"agent 4 crash 2-{back / 1000:g} s" in res.stdout
+    if back is None:
+        assert [e.agents for e in late] == [[4]] and "agent 4 crash 2-end s" in res.stdout, res.stdout
+    else:
+        (came_back,) = [e for e in events if e.kind == "back" and e.agents == [4]]
+        assert came_back.step == back and (back > 3000) == bool(late) == ("planned for step 3000" in came_back.text)
+        assert f"agent 4 crash 2-{back / 1000:g} s" in res.stdout
     held, resumed = assert_held_still(out, 2, (1500, 2500))
     (started,) = agent_events(out / "run.mcap", 3, "resumed")
     assert started.step == 1000 or "(told step 1000)" in started.text, started
@@ -384,10 +389,11 @@ def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: 
     (reported,) = [
         st.x for st in recording.statuses(out / "run.mcap")[4] if st.kind == pb.AgentStatus.REACHED and st.step == since
     ]
-    assert since <= 2000 and np.array_equal(traj.x[4][back], reported)
+    assert since <= 2000 and (back is None or np.array_equal(traj.x[4][back], reported))
     # Killed when the wall clock reached step 2000 (give or take a loaded machine's 0.5 s).
-    lived = np.flatnonzero(np.isfinite(traj.x[4][:back]).all(axis=1))
-    assert since - 1 <= lived[-1] < 2250 and np.isnan(traj.x[4][lived[-1] + 1 : back]).all(), (since, lived[-1])
+    end = back if back is not None else len(traj.x[4])
+    lived = np.flatnonzero(np.isfinite(traj.x[4][:end]).all(axis=1))
+    assert since - 1 <= lived[-1] < 2250 and np.isnan(traj.x[4][lived[-1] + 1 : end]).all(), (since, lived[-1])
     # Converged: in the band most of the last 2 s (the realtime data flow can stall for a few hundred
     # ms on a loaded machine, seen as stale links in the telemetry: a median, not the maximum).
     settled = [median_error(traj, i, 6.0) for i in (1, 2, 3, 4)]

@@ -205,12 +205,19 @@ def test_radio_links_in_the_realtime_clock_follow_the_reported_positions(tmp_pat
     announced = [m.msg for m in recording.control(path) if isinstance(m.msg, pb.Topology)]
     assert announced[0].graph_name.startswith("radio") and len(announced) == doc["topology"]["rewires"]
     assert len(announced[0].edges) > len(announced[-1].edges)  # bunched up at first, a V at the end
-    # Every agent switched to every announced graph: its last subscriptions are its last neighbours.
-    last = {(e.dst, e.src) for e in announced[-1].edges}
+    # Every agent switched to every announced graph that came into force before its end: its last
+    # subscriptions are the neighbours of the graph in force at its last step, plus those of a graph
+    # announced for a later step (a loaded machine's planner can announce one near the end: its new
+    # neighbours are subscribed at once, its switch never comes).
     subs = recording.statuses(path)
     for i in range(1, 8):
         done = [s for s in subs[i] if s.kind == pb.AgentStatus.DONE]
-        assert done and set(done[-1].subscriptions) == {src for dst, src in last if dst == i}
+        assert done, i
+        end = int(done[-1].step)
+        in_force = [t for t in announced if t.step <= end][-1]
+        needed = {e.src for e in in_force.edges if e.dst == i}
+        later = {e.src for t in announced if t.step > end for e in t.edges if e.dst == i}
+        assert needed <= set(done[-1].subscriptions) <= needed | later, (i, end, list(done[-1].subscriptions))
 
 
 @pytest.mark.slow
