@@ -115,6 +115,15 @@ class Processes:
     def terminate_all(self, grace: float = 2.0) -> None:
         self.terminate(list(self.children), grace)
 
+    def close(self, grace: float = 2.0) -> None:
+        """Terminate what still runs and release the lifeline pipe (for a long-lived process that
+        starts many runs, e.g. a sweep's worker); the object is not used after this."""
+        self.terminate_all(grace)
+        atexit.unregister(self.terminate_all)
+        for fd in (self._lifeline_r, self._lifeline_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
     def cpu_seconds(self) -> dict[str, float]:
         """CPU time (user + system, every thread) used so far by each running child (``/proc``)."""
         out = {}

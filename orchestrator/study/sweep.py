@@ -36,11 +36,13 @@ tau* = pi / (2 lambda_max(L1)) of Olfati-Saber & Murray (2004) next to the delay
 from __future__ import annotations
 
 import argparse
+import functools
 import multiprocessing
 import os
 import time
-from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from pathlib import Path
 from typing import Any
 
 from rich.console import Console
@@ -49,8 +51,9 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from orchestrator.launch import scenario_flags
 from orchestrator.study import critical, sweep_grid, theory
 from orchestrator.study.sweep_grid import Point, Task
-from orchestrator.study.sweep_run import run_task
-from orchestrator.study.sweep_store import ResultFile, as_bool, row_key
+from orchestrator.study.sweep_run import failed_row, run_task
+from orchestrator.study.sweep_store import FAILED, ResultFile, as_bool, row_key
+from orchestrator.study.sweep_swarm import SwarmPoints, run_swarm_task
 from swarm.scenario.model import Scenario, ScenarioError, from_dict
 
 
@@ -64,17 +67,34 @@ def default_jobs() -> int:
 # --- running tasks -------------------------------------------------------------------------------------
 
 
-class Runner:
-    """Runs tasks in ``jobs`` worker processes (or inline for one job), with a progress bar."""
+TaskRunner = Callable[[Task], dict[str, Any]]
+"""What runs one task in a worker and returns its row (a picklable, module-level function)."""
 
-    def __init__(self, jobs: int, progress: bool) -> None:
-        self.jobs = jobs
+
+class Runner:
+    """Runs tasks on an executor, ``workers`` at a time, with a progress bar: its own pool of
+    ``workers`` processes (inline for one) unless ``executor`` is given (a Dask cluster's,
+    :mod:`orchestrator.study.cluster`), which its owner closes."""
+
+    def __init__(
+        self,
+        workers: int,
+        progress: bool,
+        run: TaskRunner = run_task,
+        executor: Executor | None = None,
+    ) -> None:
+        self.jobs = workers
         self.progress = progress
+        self.task_runner = run
+        self._executor_given = executor
         self._pool: ProcessPoolExecutor | None = None
         self.runs = 0
+        self.failed = 0
         self.seconds = 0.0
 
-    def _executor(self) -> ProcessPoolExecutor:
+    def _executor(self) -> Executor:
+        if self._executor_given is not None:
+            return self._executor_given
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"))
         return self._pool
@@ -90,31 +110,35 @@ class Runner:
             BarColumn(),
             MofNCompleteColumn(),
             TextColumn("{task.fields[rate]:.2f} runs/s"),
+            TextColumn("{task.fields[failed]} failed"),
             TimeElapsedColumn(),
             TextColumn("eta"),
             TimeRemainingColumn(),
         )
         with Progress(*columns, console=Console(stderr=True), disable=not self.progress, transient=False) as bar:
-            tid = bar.add_task(label, total=len(tasks), rate=0.0)
+            tid = bar.add_task(label, total=len(tasks), rate=0.0, failed=0)
 
             def done(row: dict[str, Any]) -> None:
                 store.append(row)
                 rows.append(row)
-                bar.update(tid, advance=1, rate=len(rows) / max(time.perf_counter() - started, 1e-9))
+                self.failed += row.get("status") == FAILED
+                rate = len(rows) / max(time.perf_counter() - started, 1e-9)
+                bar.update(tid, advance=1, rate=rate, failed=self.failed)
 
-            if self.jobs == 1:
+            if self.jobs == 1 and self._executor_given is None:
                 for t in tasks:
-                    done(run_task(t))
+                    done(self.task_runner(t))
             else:
                 pool = self._executor()
                 queue = list(tasks)
-                running: set[Future[dict[str, Any]]] = set()
+                running: dict[Future[dict[str, Any]], Task] = {}
                 while queue or running:
                     while queue and len(running) < 2 * self.jobs:
-                        running.add(pool.submit(run_task, queue.pop(0)))
-                    finished, running = wait(running, return_when=FIRST_COMPLETED)
+                        task = queue.pop(0)
+                        running[pool.submit(self.task_runner, task)] = task
+                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
                     for f in finished:
-                        done(f.result())
+                        done(_row(f, running.pop(f)))
         self.runs += len(rows)
         self.seconds += time.perf_counter() - started
         return rows
@@ -123,6 +147,14 @@ class Runner:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+
+def _row(future: Future[dict[str, Any]], task: Task) -> dict[str, Any]:
+    """A finished future's row; a worker lost or broken under the task makes it a ``failed`` row."""
+    try:
+        return future.result()
+    except Exception as exc:
+        return failed_row(task, f"the worker failed: {type(exc).__name__}: {exc}")
 
 
 # --- the study -----------------------------------------------------------------------------------------
@@ -192,6 +224,28 @@ class Study:
         return bool(as_bool(row.get("decaying" if self.criterion == "decay" else "consensus")))
 
 
+class ProbeFailed(RuntimeError):
+    """A probe of the critical-delay search gave no result: the search cannot go on."""
+
+
+def task_runner(runner: str, clock: str | None, folder: Path | None, timeout: float, force: bool = False) -> TaskRunner:
+    """What runs a point: the reference runner, or a swarm run under ``folder`` (``--runner swarm``)."""
+    if runner == "reference":
+        if clock == "realtime":
+            raise ScenarioError("--clock realtime: needs --runner swarm (the reference runner steps in lockstep)")
+        return run_task
+    if folder is None:
+        raise ScenarioError("--runner swarm: needs --out DIR (each point's run goes into DIR/runs/<point>)")
+    if not timeout > 0:
+        raise ScenarioError(f"--point-timeout {timeout:g}: must be > 0 seconds")
+    return functools.partial(run_swarm_task, points=SwarmPoints(folder.resolve(), timeout, force))
+
+
+def runner_settings(runner: str, clock: str) -> dict[str, Any]:
+    """What ``sweep.json`` records of the runner: nothing for the reference (as before), else its clock."""
+    return {} if runner == "reference" else {"runner": runner, "clock": clock}
+
+
 def _pending(tasks: Sequence[Task], store: ResultFile) -> list[Task]:
     done = store.done()
     return [t for t in tasks if t.point.key not in done]
@@ -214,6 +268,13 @@ def run_critical(study: Study, runner: Runner, store: ResultFile) -> list[critic
         todo = _pending([t for ts in wanted.values() for t in ts], store)
         runner.run(todo, store, f"critical delay ({len(asked)} probes)")
         by_key = {row_key(r): r for r in store.rows}
+        for ts in wanted.values():
+            for t in ts:
+                if by_key[t.point.key].get("status") == FAILED:
+                    raise ProbeFailed(
+                        f"critical delay: the run {', '.join(t.point.key)} gave no result "
+                        f"({by_key[t.point.key].get('error')}); the same command runs it again"
+                    )
         return {gd: all(study.consensus(by_key[t.point.key]) for t in ts) for gd, ts in wanted.items()}
 
     return critical.search(

@@ -17,6 +17,7 @@ import numpy as np
 from orchestrator.conduct import reference
 from orchestrator.study import theory
 from orchestrator.study.sweep_grid import Task, fmt_float, fmt_ms, fmt_range
+from orchestrator.study.sweep_store import FAILED
 from swarm.analysis import metrics
 from swarm.analysis.trajectory import Trajectory
 from swarm.network import rewiring
@@ -51,11 +52,11 @@ def metrics_row(traj: Trajectory, band: float = metrics.DEFAULT_BANDS["position"
     }
 
 
-def run_task(task: Task) -> dict[str, Any]:
-    """Run one task and return its CSV row (``status = error`` with the message if it failed)."""
+def point_row(task: Task) -> dict[str, Any]:
+    """The columns that name a task's run (its point, step, duration and band), before any result."""
     p = task.point
     net = task.table.get("network", {})
-    row: dict[str, Any] = {
+    return {
         "scenario": task.table.get("run", {}).get("name", ""),
         "controller": p.controller,
         "delay_ms": fmt_ms(p.delay),
@@ -68,6 +69,20 @@ def run_task(task: Task) -> dict[str, Any]:
         "duration": task.table["run"].get("duration"),
         "band": task.band,
     }
+
+
+def failed_row(task: Task, reason: str, seconds: float | None = None) -> dict[str, Any]:
+    """The row of a task that gave no result (``status = failed``): its run could not be run or
+    finished, e.g. a swarm fault or a lost worker. A re-run of the sweep runs it again."""
+    row = point_row(task)
+    row.update(status=FAILED, consensus=False, decaying=False, error=reason[:300])
+    row["wall_time_s"] = None if seconds is None else round(seconds, 3)
+    return row
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Run one task and return its CSV row (``status = error`` with the message if it failed)."""
+    row = point_row(task)
     started = time.perf_counter()
     try:
         scenario = from_dict(task.table, task.source)

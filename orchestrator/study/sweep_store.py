@@ -2,9 +2,10 @@
 
 ``DIR/sweep.csv`` (grid runs) and ``DIR/critical.csv`` (the bisection's probes) have one row per
 run and the columns :data:`COLUMNS`; rows are appended (and flushed) as runs finish, so a killed
-sweep keeps everything it finished and a re-run of the same command skips those rows. A partly
-written last line is dropped on resume. Empty fields are undefined metrics (e.g. the settling time
-of a run that never settles).
+sweep keeps everything it finished and a re-run of the same command skips those rows (all but
+the ``failed`` ones, which it runs again and appends; the last row of a run is the one that
+counts, :meth:`ResultFile.current`). A partly written last line is dropped on resume. Empty
+fields are undefined metrics (e.g. the settling time of a run that never settles).
 
 A CSV written by an earlier version, without the columns :data:`ADDED` (``range_m``,
 ``without_spanning_tree_s``), still loads (those cells empty); when rows are appended to it, it
@@ -26,7 +27,9 @@ self_delay_ms         delay of each agent's own measurement (= delay_ms for a un
 seed                  ``run.seed`` (loss and jitter draws)
 h, duration           step and simulated time (s)
 band                  position band of ``consensus`` and ``settling_time`` (m; ``--band``, default 0.05)
-status                ``ok`` or ``error``; ``error`` says why
+status                ``ok``; ``error`` (the run itself failed, e.g. diverged: a result) or ``failed``
+                      (no result: a swarm run's fault, an invalid realtime run, a lost worker;
+                      ``error`` says why, and a re-run of the sweep runs the point again)
 consensus             position errors enter the band and stay for >= 1 s (practical consensus)
 decaying              the error envelope decays over the last half (asymptotic consensus, theory.py)
 growth_rate           that envelope's growth rate gamma (1/s)
@@ -39,7 +42,8 @@ chattering            mean |u_{k+1} - u_k| per step over the window, worst input
 final_error           max position error at the last step (m)
 without_spanning_tree_s  time the graph had no spanning tree rooted at the leader (s, Assumption 6;
                       ``without_spanning_tree_s`` of the run's topology report)
-wall_time_s           seconds the run took (reference runner, one process)
+wall_time_s           seconds the run took (reference runner: one process; ``--runner swarm``: the whole
+                      ``up``, start-up and report included)
 ==================== ===============================================================================
 """
 
@@ -84,6 +88,8 @@ COLUMNS = (
 ADDED = ("range_m", "without_spanning_tree_s")  # columns an earlier version did not write
 KEY_COLUMNS = ("controller", "delay_ms", "jitter_ms", "loss", "seed", "range_m")
 SETTINGS = "sweep.json"
+FAILED = "failed"
+"""``status`` of a run that gave no result (run again by a re-run of the sweep)."""
 
 
 class StoreError(ValueError):
@@ -132,7 +138,12 @@ class ResultFile:
         self.rows = [{c: r.get(c) or "" for c in COLUMNS} for r in reader]
 
     def done(self) -> set[tuple[str, ...]]:
-        return {row_key(r) for r in self.rows}
+        """The runs with a result (every row but the ``failed`` ones)."""
+        return {row_key(r) for r in self.current() if r.get("status") != FAILED}
+
+    def current(self) -> list[dict[str, str]]:
+        """The last row of each run (a ``failed`` row is superseded by the retry appended after it)."""
+        return list({row_key(r): r for r in self.rows}.values())
 
     def append(self, row: Mapping[str, Any]) -> None:
         cells = {c: _cell(row.get(c)) for c in COLUMNS}
@@ -181,7 +192,7 @@ def check_settings(out: Path, settings: Mapping[str, Any]) -> None:
 
 def read_rows(path: Path) -> list[dict[str, str]]:
     """The rows of a result CSV (empty if the file does not exist)."""
-    return ResultFile(path).rows if path.exists() else []
+    return ResultFile(path).current() if path.exists() else []
 
 
 def as_float(value: str | None) -> float | None:
