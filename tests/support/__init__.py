@@ -249,3 +249,19 @@ def blueprint_names(rrd: Path) -> set[str]:
             if field.name.endswith(":display_name"):
                 names |= {v[0] for v in batch.column(field.name).to_pylist() if v}
     return names
+
+
+def csv_rows(path: Path) -> list[dict[str, str]]:
+    """The rows of a CSV file (e.g. a sweep's ``sweep.csv``) as dicts of strings."""
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def sweep_rows_by_run(rows: Sequence[dict[str, str]]) -> dict[tuple[str, ...], dict[str, str]]:
+    """A sweep's rows by run, every column but the wall time (the one that differs between two
+    sweeps of the same runs)."""
+    from orchestrator.study.sweep_store import row_key
+
+    return {row_key(r): {k: v for k, v in r.items() if k != "wall_time_s"} for r in rows}
