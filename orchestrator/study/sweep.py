@@ -18,6 +18,12 @@ x-axis is the delay when several delays are swept (one curve per range), and the
 the range is; when both are swept, ``*_vs_range.png`` (one curve per delay) are written as well
 (:mod:`orchestrator.study.sweep_plots`). ``--critical`` bisects the delay per range too.
 
+``--cluster local:N`` or ``--cluster tcp://HOST:8786`` runs the points and the critical search on a
+Dask cluster (:mod:`orchestrator.study.cluster`) instead of the local pool: :class:`Runner` takes
+any :class:`concurrent.futures.Executor`. ``--runner swarm`` makes each point a real swarm run
+(``up``, in ``DIR/runs/<point>``; :mod:`orchestrator.study.sweep_swarm`), lockstep or realtime
+(``--clock``). A point that gives no result is a ``failed`` row, run again by a re-run.
+
 With ``--out DIR``: ``DIR/sweep.csv`` (one row per run, appended as runs finish; a re-run of the
 same command skips the rows already there), ``DIR/sweep.json`` (the shared settings),
 ``DIR/plots/*.png`` (metrics against delay: median and min..max over seeds, one curve per
