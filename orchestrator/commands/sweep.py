@@ -130,6 +130,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         study = Study(args)
         run_point = task_runner(args.runner, args.clock, out, args.point_timeout, args.force)
         spec = cluster.parse(args.cluster) if args.cluster else None
+        if spec is not None and args.jobs is not None:
+            raise ClusterError(f"--jobs {args.jobs}: the local pool's size; on --cluster the workers' threads count")
         for sc in study.bases.values():  # every point has its base's agents, h and duration
             guards.warn_forced(guards.check_work(guards.Work(len(sc.agents), sc.h, sc.duration), force=args.force))
             for fmu in sorted({a.plant.fmu for a in sc.agents}):

@@ -73,4 +73,6 @@ def test_runner_flags_are_checked_before_anything_runs(tmp_path, capsys):
     assert "--clock realtime: needs --runner swarm" in capsys.readouterr().err
     assert sweep.main(["--cluster", "nowhere", "--duration", "0.2"]) == 2
     assert "--cluster 'nowhere': give local:N" in capsys.readouterr().err
+    assert sweep.main(["--cluster", "local:2", "--jobs", "2", "--duration", "0.2"]) == 2
+    assert "--jobs 2: the local pool's size; on --cluster the workers' threads count" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
