@@ -43,7 +43,6 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import zenoh
 
@@ -53,6 +52,7 @@ from agents.wire import admission
 from agents.wire.admission import Admission
 from agents.wire.inbox import Inbox
 from agents.wire.state_batch import StateBatch
+from agents.wire.state_intake import CLOSED, OVERFLOW, LinkIntake, StateIntake
 from agents.wire.telemetry import TELEMETRY_BATCH, TelemetryBuffer
 from swarm.control import Neighbour
 from swarm.proto import swarm_pb2 as pb
@@ -117,9 +117,10 @@ class AgentNode:
         self.k = 0  # the step being computed
         self.finished = False  # every step of the run computed
         self.subs: dict[int, zenoh.Subscriber] = {}
-        self.handlers: dict[int, Any] = {}  # each subscription's channel, taken once (see _lost)
+        self.handlers: dict[int, LinkIntake] = {}  # each current subscription's callback (see _lost)
         self._subs_lock = threading.Lock()  # undeclaring: the loop's thread and _lost's
         self.admission = Admission(run, zid_of_role or (lambda role: zid_of(role, run)), len(self.robot.z))
+        self.intake = StateIntake(self.admission)  # every link's admitted samples, in arrival order
         self.misses = 0
         self.telemetry = TelemetryBuffer(agent_id, scenario.h)
         self._ctl: queue.SimpleQueue[object] = queue.SimpleQueue()
@@ -160,8 +161,8 @@ class AgentNode:
         self._ctl.put(msg)
 
     def _lost(self, j: int) -> None:
-        """Agent ``j`` is gone: wake a lockstep receive blocked on it (its channel closes once the
-        samples that did arrive are taken)."""
+        """Agent ``j`` is gone: wake a lockstep receive blocked on it (its link's ``CLOSED`` item is
+        queued after the samples that did arrive)."""
         self.lost.add(j)
         sub = self.subs.get(j)
         if sub is not None and self.clock == "lockstep":
@@ -169,7 +170,7 @@ class AgentNode:
 
     def _undeclare(self, sub: zenoh.Subscriber) -> None:
         """Undeclare ``sub`` (a lost neighbour's may have been undeclared by :meth:`_lost` already);
-        the loop only ever uses the subscription's channel (:attr:`handlers`), never ``sub`` itself."""
+        the loop only ever uses the subscription's callback (:attr:`handlers`), never ``sub`` itself."""
         with self._subs_lock, contextlib.suppress(zenoh.ZError):
             sub.undeclare()
 
@@ -253,8 +254,10 @@ class AgentNode:
         row = sorted((int(e.src), float(e.weight)) for e in msg.edges if e.dst == self.id and e.src not in self.lost)
         added = self.inbox.wire([j for j, _ in row], start=hold)
         for j in added:
-            self.subs[j] = self.session.declare_subscriber(keys.state(self.run, j), zenoh.handlers.FifoChannel(4096))
-            self.handlers[j] = self.subs[j].handler
+            key = keys.state(self.run, j)
+            link = self.intake.link(j, acl.agent_role(j), key, hold if self.clock == "lockstep" else None)
+            self.subs[j] = self.session.declare_subscriber(key, link.handler())
+            self.handlers[j] = link
             self.event("subscribe", hold, f"epoch {msg.epoch}: subscribed to agent {j}", [j])
         self.wired = sorted(self.inbox.links)
         for j in added:
@@ -375,10 +378,26 @@ class AgentNode:
 
     # --- receiving ------------------------------------------------------------------------------
 
-    def accept(self, j: int, sample: zenoh.Sample, expected: int | None) -> list[tuple[int, tuple[float, ...]]]:
-        """``(step, z)`` of every state in a sample from neighbour ``j`` (one, or a lookahead batch);
-        none when :mod:`agents.wire.admission` rejects it (counted there)."""
-        return self.admission.state(j, acl.agent_role(j), sample, expected)
+    def take_states(self, block: bool) -> tuple[int, list[tuple[int, tuple[float, ...]]]] | None:
+        """The next admitted sample of a current link, as ``(sender, [(step, z), ...])``; with
+        ``block``, wait for the next item of any link. None if there was none, or it was not a
+        sample of a current link (a link closed, or one undeclared already). A sender that ran
+        too far ahead is a fault naming its key (see :mod:`agents.wire.state_intake`)."""
+        item = self.intake.take(block)
+        if item is None:
+            return None
+        link, rows = item
+        self.profile.received += 1
+        if self.handlers.get(link.src) is not link:
+            return None
+        if rows == OVERFLOW:
+            raise AgentFault(
+                f"agent {self.id}: {link.role} ran more than {link.queued - link.taken} states ahead on {link.key} "
+                f"at step {self.k} (a flood on its key?); its later samples were dropped"
+            )
+        if rows == CLOSED or isinstance(rows, str):
+            return None
+        return link.src, rows
 
     # --- loops ----------------------------------------------------------------------------------
 

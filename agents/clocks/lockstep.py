@@ -13,9 +13,8 @@ for which it sent nothing (:meth:`AgentNode.drop_lost`).
 
 from __future__ import annotations
 
-import zenoh
-
 from agents.node import AgentNode
+from agents.robot import AgentFault
 from swarm.proto import swarm_pb2 as pb
 
 
@@ -79,25 +78,23 @@ def step_once(node: AgentNode, k: int, close: bool = True) -> None:
 
 def _receive(node: AgentNode, k: int) -> None:
     """Block until every wired neighbour's samples up to ``k - L`` (and at least its link's
-    first sample) are in the inbox."""
+    first sample) are in the inbox, taking every link's samples in the order they come (so a
+    link we do not wait for cannot back up, see :mod:`agents.wire.state_intake`)."""
     need = k - node.lookahead
     links, prof = node.inbox.links, node.profile
     for j in list(node.wired):
         buf = links[j]
         target = need if need > buf.start else buf.start
-        if buf.last_pushed >= target:
-            continue
-        handler = node.handlers[j]
         while buf.last_pushed < target:
-            try:
-                sample = handler.recv()
-            except zenoh.ZError:  # its channel was closed: agent j is lost (AgentNode._lost)
+            if node.handlers[j].closed:  # its subscription is gone: agent j is lost (AgentNode._lost)
                 if j not in node.lost:
-                    raise
+                    raise AgentFault(f"agent {node.id}: the subscription to agent {j} closed")
                 node.drop_lost(j, k)
                 break
+            got = node.take_states(block=True)
             prof.lap("wait_neighbours")
-            prof.received += 1
-            for m, z in node.accept(j, sample, max(buf.last_pushed + 1, buf.start)):
-                buf.push(m, z)
-            prof.lap("decode")
+            if got is not None:
+                src, rows = got
+                into = links[src]
+                for m, z in rows:
+                    into.push(m, z)

@@ -57,11 +57,12 @@ def run_realtime(node: AgentNode) -> None:
         still = False
         node.publish_state(k)
         now = time.time()
-        for j, handler in list(node.handlers.items()):
-            while (sample := handler.try_recv()) is not None:
-                prof.received += 1
-                for m, z in node.accept(j, sample, None):
-                    node.inbox.arrive(j, m, z, now)
+        while node.intake.queue.qsize():
+            got = node.take_states(block=False)
+            if got is not None:
+                src, rows = got
+                for m, z in rows:
+                    node.inbox.arrive(src, m, z, now)
         prof.lap("decode")
         nbrs, missing = node.inbox.released(k, node.row, now)
         absent += missing

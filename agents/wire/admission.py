@@ -124,25 +124,31 @@ class Admission:
     ) -> list[tuple[int, tuple[float, ...]]]:
         """``(step, z)`` of each state of agent ``j``'s sample (role ``role``) if acceptable, else
         none (counted)."""
-        msg = wire.decode(pb.StateSample, sample.payload.to_bytes())
-        if msg is None:
-            reason: str | None = UNDECODABLE
-        elif msg.sender != j:
-            reason = WRONG_SENDER
-        elif len(msg.z) != self.state_size * wire.state_count(msg):
-            reason = BAD_SIZE
-        elif not all(map(math.isfinite, msg.z)):
-            reason = NOT_FINITE
-        elif expected is not None and msg.step != expected:
-            reason = OUT_OF_SEQUENCE
-        else:
-            reason = self._from(sample, role)
-        if reason is not None:
-            self._reject(str(sample.key_expr), reason)
+        # The session first: it is the cheapest check, and what a flood of foreign samples fails.
+        reason = self._from(sample, role)
+        msg = wire.decode(pb.StateSample, sample.payload.to_bytes()) if reason is None else None
+        if reason is None:
+            reason = self._state_content(j, msg, expected)
+        if reason is not None or msg is None:
+            self._reject(str(sample.key_expr), reason or UNDECODABLE)
             return []
         if len(msg.z) == self.state_size:
             return [(int(msg.step), tuple(msg.z))]
         return [(m, tuple(z)) for m, _, z in wire.state_rows(msg)]
+
+    def _state_content(self, j: int, msg: pb.StateSample | None, expected: int | None) -> str | None:
+        """None if ``msg`` is a well-formed state sample of agent ``j`` at ``expected``, else the reason."""
+        if msg is None:
+            return UNDECODABLE
+        if msg.sender != j:
+            return WRONG_SENDER
+        if len(msg.z) != self.state_size * wire.state_count(msg):
+            return BAD_SIZE
+        if not all(map(math.isfinite, msg.z)):
+            return NOT_FINITE
+        if expected is not None and msg.step != expected:
+            return OUT_OF_SEQUENCE
+        return None
 
     def changed(self) -> list[tuple[str, str, int]]:
         """``(key, reason, count so far)`` for every count that moved since the last call."""
