@@ -20,6 +20,7 @@ from orchestrator.conduct.progress import RunProgress
 from orchestrator.launch import child_commands as children
 from orchestrator.launch import scenario_flags, security
 from orchestrator.launch.child_commands import zenoh_flags
+from orchestrator.launch.impostors import IMPOSTOR, agents_named
 from orchestrator.launch.processes import Child, Processes
 from orchestrator.launch.router import RECORDING_FAILED, distinct_free_ports, free_port
 from swarm.scenario.model import Scenario
@@ -94,8 +95,8 @@ class SwarmRun:
     # --- start-up -------------------------------------------------------------------------------
 
     def _check_children(self) -> None:
-        if self.recorder_in_router:
-            self._check_router_recording()
+        if "router" in self.procs.children:
+            self._check_router_log()
         for child in self.procs.exited():
             if child.name not in self.expected_exit:
                 self.expected_exit.add(child.name)
@@ -110,8 +111,8 @@ class SwarmRun:
                     [int(agent)] if agent.isdigit() else [],
                 )
 
-    def _check_router_recording(self) -> None:
-        """A recorder inside the router that cannot write says so in the router's log: a fault."""
+    def _check_router_log(self) -> None:
+        """Our router's log names a fault: its recorder cannot write, or a session impersonates a role."""
         log = self.procs.children["router"].log
         try:
             with log.open("rb") as f:
@@ -123,6 +124,8 @@ class SwarmRun:
         for line in new.decode(errors="replace").splitlines():
             if line.startswith(RECORDING_FAILED):
                 raise RunFault(line.removeprefix(RECORDING_FAILED).strip())
+            if line.startswith(IMPOSTOR):
+                raise RunFault(line.removeprefix(IMPOSTOR).strip(), agents_named(line))
 
     def start(self) -> None:
         sc = self.scenario

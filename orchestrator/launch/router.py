@@ -3,7 +3,9 @@
 There is no ``zenohd`` on PyPI; a Python session opened in ``router`` mode routes for every
 client of the run (``shared/notes/zenoh-python.md``). It prints ``ready <endpoint>`` once
 listening and runs until SIGINT/SIGTERM. With ``--credentials DIR`` (a run's credentials folder)
-it admits only the run's roles (mutual TLS and user/password) and enforces the run's access rules.
+it admits only the run's roles (mutual TLS and user/password) and enforces the run's access rules;
+with ``--run`` too it prints an ``impostor session:`` line for every session that authenticated as a
+role under another session id than the role's own (:mod:`orchestrator.run.impostors`).
 
 With ``--record PATH`` the run's recorder (:class:`orchestrator.record.recorder.Recorder`) lives in the
 router's own process, on the router's session: every sample the router routes reaches it by
@@ -30,6 +32,7 @@ import zenoh
 
 from agents import session as session_mod
 from agents.run_watch import OrchestratorWatch
+from orchestrator.launch.impostors import ImpostorWatch
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
 from swarm import command_line, files
 from swarm.security import acl, credentials
@@ -65,6 +68,10 @@ def distinct_free_ports(n: int) -> list[int]:
         if port not in ports:
             ports.append(port)
     return ports
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -134,6 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with zenoh.open(cfg) as session:
         recorder: Recorder | None = None
         watch: OrchestratorWatch | None = None
+        impostors: ImpostorWatch | None = None
         try:
             if args.record is not None:
                 recorder = Recorder(
@@ -145,6 +153,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     sources=expected_sources(args.run, cred),
                 )
                 recorder.start()
+            if args.run and cred is not None:
+                run, run_cred = args.run, cred
+                impostors = ImpostorWatch(session, lambda role: credentials.session_zid(role, run, run_cred), _say)
             if args.run and (args.exit_after_stop > 0 or recorder is not None):
                 # A run whose orchestrator is gone is over as if it had sent Stop.
                 watch = OrchestratorWatch(session, args.run, lambda: stopped_at.append(time.monotonic()))
@@ -176,4 +187,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
             if watch is not None:
                 watch.close()
+            if impostors is not None:
+                impostors.close()
     return code

@@ -21,6 +21,7 @@ import pytest
 import zenoh
 
 from agents import session as session_mod
+from orchestrator.launch.impostors import IMPOSTOR, ImpostorWatch, agents_named
 from orchestrator.launch.router import free_port
 from orchestrator.launch.security import INSECURE
 from orchestrator.record import recording
@@ -28,7 +29,16 @@ from swarm.analysis.trajectory import Trajectory
 from swarm.scenario.model import load
 from swarm.security.credentials import Credential, CredentialError, generate
 from swarm.wire import keys
-from tests.support import REPO, assert_same, kill_run, reference_of, up_background, wait_for_pid
+from tests.support import (
+    REPO,
+    assert_same,
+    kill_run,
+    no_orphans,
+    reference_of,
+    router_endpoint,
+    up_background,
+    wait_for_pid,
+)
 
 RUN = "t-acl"
 pytestmark = pytest.mark.slow
@@ -196,11 +206,7 @@ def _run_with_rogue(tmp_path: Path, run: str, *up_args: str, rogue_role: str | N
     proc = up_background("--duration", "3.0", "--run", run, "--out", str(out), "--no-figures", *up_args)
     rogue = None
     try:
-        wait_for_pid(f"orchestrator router --listen .* --run {run}")
-        line = subprocess.run(
-            ["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True, capture_output=True
-        ).stdout
-        endpoint = next(w for w in line.split() if w.startswith(("tcp/", "tls/")))
+        endpoint = router_endpoint(run)
         wait_for_pid(f"agents follower --id 3 --run {run}")
         creds = [str(out / "secrets"), rogue_role] if rogue_role else []
         rogue = subprocess.Popen(
@@ -289,3 +295,57 @@ def test_a_credentials_folder_of_another_run_is_refused_before_anything_starts(t
         "t-old-run or the folder made for this run"
     ]
     assert not out.exists()
+
+
+def test_the_router_names_a_session_authenticated_as_a_role_under_another_session_id(secrets: Path) -> None:
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    lines: list[str] = []
+    cred = Credential.load(secrets, "agent-2")
+    router_cfg = session_mod.config("router", listen=[endpoint], credential=Credential.load(secrets, "router"))
+    with zenoh.open(router_cfg) as router:
+        watch = ImpostorWatch(router, lambda role: cred.zid(role, RUN), lines.append)
+        own_cfg = _config(endpoint, cred)
+        own_cfg.insert_json5("id", json.dumps(cred.zid("agent-2", RUN)))
+        with zenoh.open(own_cfg), zenoh.open(_config(endpoint, cred)) as second:
+            _wait("the impostor line", lambda: bool(lines))
+            assert len(lines) == 1 and lines[0].startswith(IMPOSTOR), lines
+            assert "authenticated as agent-2" in lines[0] and str(second.info.zid()) in lines[0], lines
+            assert agents_named(lines[0]) == [2]
+        watch.close()
+
+
+def test_a_second_holder_of_agent_2s_credential_passing_as_agent_2_stops_the_run_naming_it(tmp_path: Path) -> None:
+    """The recipe of issue 16 item 3 (agent 2's session id computed from the salt and put in the
+    forged samples' source info): the run stops at once, exit 3, naming agent 2's role."""
+    run = "t-impostor"
+    out = tmp_path / run
+    proc = up_background("--duration", "3.0", "--run", run, "--out", str(out), "--no-figures")
+    impostor = None
+    try:
+        endpoint = router_endpoint(run)
+        wait_for_pid(f"agents follower --id 3 --run {run}( |$)")
+        impostor = subprocess.Popen(
+            [
+                *("prlimit", f"--as={4 << 30}", "--"),
+                *(sys.executable, "tests/support/impostor.py", run, endpoint, str(out / "secrets"), "60"),
+            ],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert impostor.stdout is not None and impostor.stdout.readline().startswith("connected")
+        text, _ = proc.communicate(timeout=120)
+        impostor.communicate(timeout=30)
+    except BaseException:
+        kill_run(run)
+        raise
+    finally:
+        for p in (proc, impostor):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
+    no_orphans(run)
+    assert proc.returncode == 3, text
+    assert "error: a second session authenticated as agent-2" in text, text
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["outcome"] == "fault" and doc["outcome_agents"] == [2], doc

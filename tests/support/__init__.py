@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -68,6 +69,52 @@ def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:
             return int(out[0])
         time.sleep(0.1)
     raise AssertionError(f"no process matching {pattern!r} within {timeout} s")
+
+
+def router_endpoint(run: str, timeout: float = 60.0) -> str:
+    """The endpoint the router of ``run`` (started by ``up``) listens on, once it runs."""
+    pattern = f"orchestrator router --listen .* --run {run}( |$)"
+    pid = wait_for_pid(pattern, timeout)
+    words = Path(f"/proc/{pid}/cmdline").read_text().split("\0")
+    return next(w for w in words if w.startswith(("tcp/", "tls/")))
+
+
+class PeakRss:
+    """The peak resident memory (MiB) of each process of ``run`` (``router``, ``agent-<i>``), sampled
+    from ``/proc`` every 0.1 s by a thread from ``with`` to its end (a monitor, not a wait)."""
+
+    def __init__(self, run: str) -> None:
+        self.run = run
+        self.peak: dict[str, float] = {}
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True, name=f"rss-{run}")
+
+    def __enter__(self) -> PeakRss:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._done.set()
+        self._thread.join()
+
+    def _sample(self) -> None:
+        while not self._done.wait(0.1):
+            for pid in processes_of(self.run):
+                with contextlib.suppress(OSError, ValueError, IndexError):
+                    role = _role_of(Path(f"/proc/{pid}/cmdline").read_text().split("\0"))
+                    status = Path(f"/proc/{pid}/status").read_text()
+                    kb = int(next(line for line in status.splitlines() if line.startswith("VmRSS:")).split()[1])
+                    if role:
+                        self.peak[role] = max(self.peak.get(role, 0.0), kb / 1024)
+
+
+def _role_of(argv: list[str]) -> str | None:
+    """``router`` or ``agent-<i>`` for a run's router or agent process, from its command line."""
+    if "router" in argv and "orchestrator" in argv:
+        return "router"
+    if "agents" in argv and "--id" in argv:
+        return f"agent-{argv[argv.index('--id') + 1]}"
+    return None
 
 
 def wait_for_recorded_states(record: Path, agents: int, steps: int = 1, timeout: float = 120.0) -> None:

@@ -7,7 +7,7 @@ declares a publisher on ``state/<AGENT>`` (congestion control BLOCK, as the agen
 the first ``state/1`` sample it sees (the run is stepping), puts COUNT well-formed state samples of
 agent AGENT there: as fast as it can (a burst) or, with RATE, at about RATE puts per second (a
 sustained flood). It prints ``connected`` once subscribed, ``flooding`` at the first put and
-``sent N`` when it ends.
+``sent N`` when it ends (it gives up if the run does not step within 120 s).
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from swarm.proto import swarm_pb2 as pb
 from swarm.security.credentials import Credential
 from swarm.wire import keys
 
+STEPPING_TIMEOUT = 120.0  # s to wait for the run to step before giving up
+
 
 def main() -> int:
     run, endpoint, folder, role = sys.argv[1:5]
@@ -34,7 +36,9 @@ def main() -> int:
         s.declare_subscriber(keys.state(run, 1), lambda _sample: stepping.set())
         pub = s.declare_publisher(keys.state(run, agent), congestion_control=zenoh.CongestionControl.BLOCK)
         print("connected", flush=True)
-        stepping.wait()
+        if not stepping.wait(STEPPING_TIMEOUT):
+            print(f"no state/1 sample within {STEPPING_TIMEOUT:g} s", flush=True)
+            return 1
         print("flooding", flush=True)
         start = time.monotonic()
         for i in range(count):
