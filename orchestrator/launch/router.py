@@ -5,7 +5,7 @@ client of the run (``shared/notes/zenoh-python.md``). It prints ``ready <endpoin
 listening and runs until SIGINT/SIGTERM. With ``--credentials DIR`` (a run's credentials folder)
 it admits only the run's roles (mutual TLS and user/password) and enforces the run's access rules;
 with ``--run`` too it prints an ``impostor session:`` line for every session that authenticated as a
-role under another session id than the role's own (:mod:`orchestrator.run.impostors`).
+role under another session id than the role's own (:mod:`orchestrator.launch.impostors`).
 
 With ``--record PATH`` the run's recorder (:class:`orchestrator.record.recorder.Recorder`) lives in the
 router's own process, on the router's session: every sample the router routes reaches it by

@@ -3,9 +3,11 @@
 - A router started with a run's credentials admits only the run's roles (mutual TLS + user/password)
   and lets each role do only what ``swarm.security.acl`` allows (Zenoh's ``access_control``, default deny).
 - In a mesh, each peer enforces the same rules on its own ingress.
-- A whole secure run ignores a rogue that holds agent 2's credential; an ``--insecure`` run rejects
-  garbage and forged Stop/Grant/Topology/StateSample messages by the agents' own checks, counts them
-  and records them; both runs equal the reference.
+- A second holder of agent 2's credential is a second session of agent 2's role: the router names it
+  and a secure run stops at once (exit 3, naming agent 2), even when its samples copy agent 2's
+  session id into their source info (the recipe of issue 16); an ``--insecure`` run rejects garbage
+  and forged Stop/Grant/Topology/StateSample messages by the agents' own checks, counts them and
+  records them, and equals the reference.
 """
 
 from __future__ import annotations
@@ -200,17 +202,18 @@ def test_a_peer_enforces_the_rules_on_its_own_ingress(secrets: Path) -> None:
     assert got == [keys.state(RUN, 2)]
 
 
-def _run_with_rogue(tmp_path: Path, run: str, *up_args: str, rogue_role: str | None = None) -> tuple[str, Path]:
-    """A 3 s lockstep run of the paper scenario with ``tests/support/rogue.py`` connected to its router."""
+def _run_with_rogue(tmp_path: Path, run: str, *up_args: str) -> tuple[str, Path]:
+    """A 3 s lockstep run of the paper scenario with ``tests/support/rogue.py`` connected to its router (a
+    rogue with agent 2's credential in a secure run is a second session of that role: see
+    ``test_a_second_holder_of_agent_2s_credential_passing_as_agent_2_stops_the_run_naming_it``)."""
     out = tmp_path / run
     proc = up_background("--duration", "3.0", "--run", run, "--out", str(out), "--no-figures", *up_args)
     rogue = None
     try:
         endpoint = router_endpoint(run)
         wait_for_pid(f"agents follower --id 3 --run {run}")
-        creds = [str(out / "secrets"), rogue_role] if rogue_role else []
         rogue = subprocess.Popen(
-            [sys.executable, "tests/support/rogue.py", run, endpoint, "30", *creds],
+            [sys.executable, "tests/support/rogue.py", run, endpoint, "30"],
             cwd=REPO,
             stdout=subprocess.PIPE,
             text=True,
@@ -235,21 +238,6 @@ def _rejected(out: Path) -> dict[tuple[str, str], int]:
         where = (row["key"].split("/", 2)[2], row["reason"])
         found[where] = found.get(where, 0) + row["count"]
     return found
-
-
-def test_a_secure_run_ignores_a_rogue_holding_agent_2s_credential(tmp_path: Path) -> None:
-    text, out = _run_with_rogue(tmp_path, "t-acl-run", rogue_role="agent-2")
-    rejected = _rejected(out)
-    # The router dropped every forged control message and agent 3's forged state: no agent saw one.
-    assert not any(key.startswith(("ctl/", "state/3")) for key, _ in rejected), rejected
-    # What the router let through (agent 2's own key) the agents rejected: not agent 2's session.
-    assert rejected.get(("state/2", "no-source-info"), 0) > 0, rejected
-    assert "rejected messages (dropped by the agents' own checks)" in text
-    assert json.loads((out / "metrics.json").read_text())["security"] == "mtls+usrpwd+acl"
-    assert recording.read_metadata(out / "run.mcap")["recording"]["security"] == "mtls+usrpwd+acl"
-    assert sorted(p.stat().st_mode & 0o777 for p in (out / "secrets").iterdir()) == [0o600] * len(
-        list((out / "secrets").iterdir())
-    )
 
 
 def test_an_insecure_run_rejects_garbage_and_forged_messages_by_its_own_checks(tmp_path: Path) -> None:
@@ -349,3 +337,8 @@ def test_a_second_holder_of_agent_2s_credential_passing_as_agent_2_stops_the_run
     assert "error: a second session authenticated as agent-2" in text, text
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["outcome"] == "fault" and doc["outcome_agents"] == [2], doc
+    assert doc["security"] == "mtls+usrpwd+acl"
+    assert recording.read_metadata(out / "run.mcap")["recording"]["security"] == "mtls+usrpwd+acl"
+    assert sorted(p.stat().st_mode & 0o777 for p in (out / "secrets").iterdir()) == [0o600] * len(
+        list((out / "secrets").iterdir())
+    )

@@ -100,7 +100,7 @@ class PeakRss:
     def _sample(self) -> None:
         while not self._done.wait(0.1):
             for pid in processes_of(self.run):
-                with contextlib.suppress(OSError, ValueError, IndexError):
+                with contextlib.suppress(OSError, ValueError, IndexError, StopIteration):  # gone meanwhile
                     role = _role_of(Path(f"/proc/{pid}/cmdline").read_text().split("\0"))
                     status = Path(f"/proc/{pid}/status").read_text()
                     kb = int(next(line for line in status.splitlines() if line.startswith("VmRSS:")).split()[1])

@@ -2,7 +2,8 @@
 
     python tests/support/flood.py RUN ENDPOINT CREDENTIALS_DIR ROLE AGENT COUNT [RATE]
 
-Connects with ROLE's credential (e.g. ``agent-2``, a second process next to the real agent 2),
+Connects with ROLE's credential (e.g. ``agent-2``, a second process next to the real agent 2; a
+CREDENTIALS_DIR of ``-`` for none, a run started with ``--insecure``),
 declares a publisher on ``state/<AGENT>`` (congestion control BLOCK, as the agents' own) and, from
 the first ``state/1`` sample it sees (the run is stepping), puts COUNT well-formed state samples of
 agent AGENT there: as fast as it can (a burst) or, with RATE, at about RATE puts per second (a
@@ -30,7 +31,8 @@ def main() -> int:
     run, endpoint, folder, role = sys.argv[1:5]
     agent, count = int(sys.argv[5]), int(sys.argv[6])
     rate = float(sys.argv[7]) if len(sys.argv) > 7 else 0.0
-    cfg = session_mod.config("client", connect=[endpoint], credential=Credential.load(folder, role))
+    cred = Credential.load(folder, role) if folder != "-" else None
+    cfg = session_mod.config("client", connect=[endpoint], credential=cred)
     stepping = threading.Event()
     with zenoh.open(cfg) as s:
         s.declare_subscriber(keys.state(run, 1), lambda _sample: stepping.set())

@@ -16,11 +16,12 @@ import sys
 import time
 
 import zenoh
-from agents.credentials import Credential
 
 from agents import session as session_mod
-from swarm import keys, wire
 from swarm.proto import swarm_pb2 as pb
+from swarm.security.credentials import Credential
+from swarm.wire import codec as wire
+from swarm.wire import keys
 
 
 def main() -> int:
