@@ -335,9 +335,10 @@ def test_a_second_holder_of_agent_2s_credential_passing_as_agent_2_stops_the_run
     no_orphans(run)
     assert proc.returncode == 3, text
     assert "error: a second session authenticated as agent-2" in text, text
-    doc = json.loads((out / "metrics.json").read_text())
-    assert doc["outcome"] == "fault" and doc["outcome_agents"] == [2], doc
-    assert doc["security"] == "mtls+usrpwd+acl"
+    assert "trajectories.csv" not in text or "FAULTED RUN" in text, text  # never reported as a result
+    if (out / "metrics.json").exists():  # (a run stopped before its first step has none)
+        doc = json.loads((out / "metrics.json").read_text())
+        assert doc["outcome"] == "fault" and doc["outcome_agents"] == [2], doc
     assert recording.read_metadata(out / "run.mcap")["recording"]["security"] == "mtls+usrpwd+acl"
     assert sorted(p.stat().st_mode & 0o777 for p in (out / "secrets").iterdir()) == [0o600] * len(
         list((out / "secrets").iterdir())
