@@ -16,7 +16,8 @@ its session's entity id in every sample's source info. Zenoh 1.x does not authen
 (the sender writes it): it stops samples from any other session that does not bother to forge it
 (a stray tool, a misconfigured run, the garbage of a fuzzer), not a determined forger on an open
 network — that is what the credentials and the router's rules are for, which make the key itself
-the proof of origin (only agent ``j`` may put ``state/<j>``; only the orchestrator ``ctl/*``).
+the proof of origin (only agent ``j`` may put ``state/<j>``; only the orchestrator ``ctl/*``), and
+the router names a second session of a role (:mod:`orchestrator.launch.impostors`).
 
 Every rejection is counted per (key, reason); :meth:`Admission.changed` hands the counts that moved
 to the node, which records them as ``Event(kind="rejected")`` messages (:func:`event_text`).
