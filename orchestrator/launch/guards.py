@@ -212,7 +212,9 @@ def free_disk(folder: Path) -> tuple[int, int] | None:
     while not path.exists() and path != path.parent:
         path = path.parent
     try:
-        return os.stat(path).st_dev, shutil.disk_usage(path).free
+        usage = shutil.disk_usage(path)
+        # a pseudo file system (/proc) has no size: not a disk (the output checks judge such a folder)
+        return (os.stat(path).st_dev, usage.free) if usage.total > 0 else None
     except OSError:
         return None
 

@@ -98,6 +98,7 @@ def test_a_full_disk_stops_the_run_naming_the_recording(tmp_path: Path) -> None:
                 "--record",
                 str(record),
                 "--no-figures",
+                "--force",  # past the work guard, which sees the recording cannot fit (tested there)
                 timeout=180,
             )
         finally:
