@@ -85,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="S",
         help="with --run: exit S seconds after the run's stop message or after its orchestrator is "
         "gone (so that `docker compose up` ends by itself), and with --record as soon as the "
-        "recording is finished; 0 = run until a signal",
+        "recording is finished and the orchestrator is gone; 0 = run until a signal",
     )
     p.add_argument(
         "--record",
@@ -137,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     stopped_at: list[float] = []
     # RUST_LOG=zenoh::net::routing::interceptor::access_control=trace shows what the rules drop.
     zenoh.init_log_from_env_or("error")
-    code = 0
+    code, finished = 0, False
     with zenoh.open(cfg) as session:
         recorder: Recorder | None = None
         watch: OrchestratorWatch | None = None
@@ -172,10 +172,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     recorder, code = None, 1
                 elif over is not None and recorder is not None:
                     print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
-                    recorder = None
-                    if args.exit_after_stop > 0:  # the run is over and its recording final: nothing to wait for
-                        print(f"run {args.run} stopped and its recording is finished: exiting", flush=True)
-                        break
+                    recorder, finished = None, True
+                if args.exit_after_stop > 0 and finished and watch is not None and watch.gone.is_set():
+                    # Nothing to wait for: the recording is final and the orchestrator (which needs the
+                    # router until it has every agent's end) has left. Ends within compose's grace.
+                    print(f"run {args.run} is over and its recording is finished: exiting", flush=True)
+                    break
                 if args.exit_after_stop > 0 and stopped_at and time.monotonic() - stopped_at[0] >= args.exit_after_stop:
                     print(
                         f"run {args.run} stopped (or its orchestrator is gone) {args.exit_after_stop:g} s ago: exiting",

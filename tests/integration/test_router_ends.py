@@ -1,6 +1,6 @@
-"""A recording router told to exit after the run's stop (compose's router container) ends as soon as its
-recording is final, with status 0 — it used to wait out its whole ``--exit-after-stop`` countdown
-past compose's 10 s grace and be killed (issue 16)."""
+"""A recording router told to exit after the run's stop (compose's router container) ends as soon as
+its recording is final and the orchestrator has left, with status 0 — it used to wait out its whole
+``--exit-after-stop`` countdown past compose's 10 s grace and be killed (issue 16)."""
 
 from __future__ import annotations
 
@@ -40,18 +40,20 @@ def test_a_recording_router_exits_0_once_the_recording_is_finished(tmp_path: Pat
             while not pub.matching_status.matching:  # the recorder inside the router subscribes
                 assert time.monotonic() < deadline, "the router's recorder did not subscribe"
                 time.sleep(0.01)
+            token = session.liveliness().declare_token(keys.orchestrator_alive(run))
             pub.put(
                 pb.Stop(sender=keys.ORCHESTRATOR_ID, reason="finished").SerializeToString(),
                 source_info=zenoh.SourceInfo(pub.id, 1),
             )
-            out, _ = router.communicate(timeout=120)
+            # the router waits for the recording to be final AND for the orchestrator to leave
+            assert router.stdout.readline().startswith("recording finished: ")
+            assert router.poll() is None
+            token.undeclare()
+        out, _ = router.communicate(timeout=120)
     finally:
         if router.poll() is None:
             router.kill()
             router.wait()
     assert router.returncode == 0, out
-    lines = out.strip().splitlines()
-    assert lines[-2].startswith("recording finished: ") and lines[-1] == (
-        f"run {run} stopped and its recording is finished: exiting"
-    ), out
+    assert out.strip().splitlines()[-1] == f"run {run} is over and its recording is finished: exiting", out
     assert recording.is_finished(record)
