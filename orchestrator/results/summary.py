@@ -8,6 +8,7 @@ deadlines is judged invalid here (:func:`orchestrator.results.outcome.realtime_c
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -17,7 +18,7 @@ from orchestrator.record import recording
 from orchestrator.record.replay import from_recording
 from orchestrator.results import fault_report, rejections
 from orchestrator.results.outcome import Outcome, existing, realtime_check
-from orchestrator.results.outputs import write_run_outputs
+from orchestrator.results.outputs import write_json, write_run_outputs
 from orchestrator.view import profile_report, radio_figures
 from swarm.analysis import metrics
 from swarm.network import rewiring
@@ -46,6 +47,8 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
     assert run.record is not None
     kills = {} if run.conductor is None else fault_report.kills(run.conductor.faults.events)
     replay = from_recording(run.record, sc, kills)
+    if outcome.status == "fault" and not any(replay.states.values()) and not any(replay.telemetry_steps.values()):
+        return _before_step_zero(run, outcome, quiet)
     summary = metrics.summarize(replay.trajectory)
     rejected = rejections.from_recording(run.record)
     n = sc.n_steps
@@ -111,3 +114,42 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
         files = existing([run.record, written["trajectories"], written["metrics"]])
         print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
     return outcome
+
+
+def _before_step_zero(run: FinishedRun, outcome: Outcome, quiet: bool) -> Outcome:
+    """A run that faulted before any agent computed a step has no numbers to report: one line, and
+    a ``metrics.json`` that says which agents were not ready (no trajectory, no table)."""
+    n = len(run.scenario.agents)
+    states = {} if run.conductor is None else run.conductor.agents
+    not_ready = [i for i in range(n) if not (i in states and states[i].ready)]
+    doc = {
+        "run": run.run_id,
+        "scenario": run.scenario.name,
+        "clock": run.clock,
+        **outcome.as_json(),
+        "started": False,
+        "agents_not_ready": not_ready,
+        "recording": str(run.record),
+        "security": run.security.metadata(),
+    }
+    run.out.mkdir(parents=True, exist_ok=True)
+    write_json(run.out / "metrics.json", doc)
+    if not quiet:
+        print(
+            f"no results: the run stopped during start-up, before step 0 ({n - len(not_ready)} of {n} agents "
+            f"ready{'; not ready: ' + agent_ranges(not_ready) if not_ready else ''}); the agents' logs are in "
+            f"{run.out / 'logs'}"
+        )
+    return outcome
+
+
+def agent_ranges(agents: Sequence[int]) -> str:
+    """``[0, 1, 2, 5, 7, 8]`` as ``"agents 0-2, 5, 7-8"`` (``"agent 5"`` for one)."""
+    spans: list[list[int]] = []
+    for i in sorted(agents):
+        if spans and i == spans[-1][1] + 1:
+            spans[-1][1] = i
+        else:
+            spans.append([i, i])
+    text = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in spans)
+    return f"agent{'s' if len(agents) > 1 else ''} {text}"

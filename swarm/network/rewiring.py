@@ -254,10 +254,13 @@ class Planner:
     # --- after the run ----------------------------------------------------------------------------
 
     def segments(self) -> list[tuple[int, int, Rewire]]:
-        """``[(start, stop, rewire)]``: which announced graph was in force over ``[start, stop)``."""
+        """``[(start, stop, rewire)]``: which announced graph was in force over ``[start, stop)``
+        (none when the run ended before its first graph was announced)."""
         in_force = sorted({r.step: r for r in self.rewires}.values(), key=lambda r: r.step)  # the last for a step
-        starts = [r.step for r in in_force]
-        return [(r.step, stop, r) for r, stop in zip(in_force, [*starts[1:], self.n_steps], strict=True)]
+        if not in_force:
+            return []
+        stops = [r.step for r in in_force[1:]] + [self.n_steps]
+        return [(r.step, stop, r) for r, stop in zip(in_force, stops, strict=True)]
 
 
 def without_spanning_tree(segments: Iterable[tuple[int, int, Rewire]]) -> list[tuple[int, int, list[int]]]:
