@@ -125,6 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.rt_priority,
                 start_step,
                 initial,
+                mesh=args.mode == "peer",
             )
     except PlantError as exc:
         print(f"agent {args.id}: plant error: {exc}", file=sys.stderr)

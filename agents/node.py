@@ -89,8 +89,12 @@ class AgentNode:
         zid_of_role: Callable[[str], str] | None = None,
         start_step: int = 0,
         initial: Sequence[float] | None = None,
+        mesh: bool = False,
     ) -> None:
         self.scenario = scenario
+        # A peer of a full mesh reaches others only over direct links (peers do not relay): it waits
+        # to see every peer before READY. A client of the router needs nobody for that.
+        self.mesh = mesh
         self.id = agent_id
         self.run = run
         self.session = session
@@ -304,11 +308,14 @@ class AgentNode:
             self.out = (self.out[0], step)
 
     def _on_network(self, msg: pb.NetworkUpdate) -> None:
+        """Apply the links into this agent (a large update comes in parts: the one with ours counts)."""
         step, late_ok = int(msg.step), self.clock == "realtime"
+        mine = [link for link in msg.links if link.dst == self.id and not link.is_default]
+        if not mine:
+            return
         applied = step
-        for link in msg.links:
-            if link.dst == self.id and not link.is_default:
-                applied = max(applied, self.inbox.apply_change(step, int(link.src), wire.link_params(link), late_ok))
+        for link in mine:
+            applied = max(applied, self.inbox.apply_change(step, int(link.src), wire.link_params(link), late_ok))
         late = f" (arrived late: from step {applied} on)" if applied > step else ""
         self.event("network", step, f"impairments updated from step {step}{late}", [])
 
@@ -422,7 +429,10 @@ class AgentNode:
     def announce_ready(self, started: Callable[[], bool]) -> None:
         """Publish READY with the scenario's fingerprint until wired, again every 0.5 s (for an
         orchestrator that joins agents already running), and wait until ``started()``."""
-        if not self.start_step:  # a late robot finds its neighbours when wired (_sync_with)
+        # A late robot finds its neighbours when wired (_sync_with); so does every client of the
+        # router (the router relays): with 100 clients, each asking every 50 ms for every token
+        # was ~200k replies/s through the router during start-up.
+        if self.mesh and not self.start_step:
             self._wait_for_peers()
         last = -1.0
         while not started():

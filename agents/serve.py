@@ -50,10 +50,11 @@ def serve(
     rt_priority: int = 0,
     start_step: int = 0,
     initial: Sequence[float] | None = None,
+    mesh: bool = False,
 ) -> int:
     """Run one agent until the orchestrator stops it; the process exit code (``start_step``,
-    ``initial``: a robot that starts late, see :class:`AgentNode`)."""
-    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role, start_step, initial)
+    ``initial``: a robot that starts late; ``mesh``: a peer of a full mesh; see :class:`AgentNode`)."""
+    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role, start_step, initial, mesh)
     node.rt_priority = rt_priority
     threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)

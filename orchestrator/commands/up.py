@@ -28,7 +28,7 @@ from pathlib import Path
 from agents.clocks.priority import DEFAULT_RT_PRIORITY
 from orchestrator.conduct.conductor import RunFault
 from orchestrator.conduct.progress import RunProgress
-from orchestrator.conduct.swarm_run import SwarmRun
+from orchestrator.conduct.swarm_run import LAUNCH_WINDOW_PER_CORE, SwarmRun
 from orchestrator.launch import guards, output_paths, scenario_flags, security, signals
 from orchestrator.record import recording
 from orchestrator.results import fault_report
@@ -80,7 +80,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "peers without a router",
     )
     r.add_argument("--join", action="store_true", help="do not launch agents: join those already running")
-    r.add_argument("--ready-timeout", type=float, default=60.0, help="seconds to wait for every agent")
+    r.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=60.0,
+        help="seconds to wait for the next agent to be ready (the start-up goes on while agents come up)",
+    )
+    r.add_argument(
+        "--launch-window",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"agent processes starting at once; the next is launched when one is ready (default "
+        f"{LAUNCH_WINDOW_PER_CORE} per core of this machine; 0 = all at once, what a mesh always does)",
+    )
     r.add_argument("--hang-timeout", type=float, default=5.0, help="seconds without progress that are a fault")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument(

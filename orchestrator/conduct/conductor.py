@@ -17,7 +17,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import zenoh
@@ -218,8 +218,11 @@ class Conductor:
         return None
 
     def _progress(self) -> tuple[int, ...]:
-        """What changes while anybody makes progress (a stall is no change for hang_timeout)."""
-        return tuple(x for st in self.agents.values() for x in (st.reached, st.computed, st.wired_epoch, st.done))
+        """What changes while anybody makes progress (a stall is no change for hang_timeout); an
+        agent becoming ready is progress too (a paced start-up waits on it)."""
+        return tuple(
+            x for st in self.agents.values() for x in (st.ready, st.reached, st.computed, st.wired_epoch, st.done)
+        )
 
     def raise_on_fault(self) -> None:
         self.check()
@@ -255,6 +258,10 @@ class Conductor:
             for i, st in self.agents.items()
         )
         return states
+
+    def starting(self, launched: Iterable[int]) -> int:
+        """How many of the ``launched`` agents have not announced READY (with their token) yet."""
+        return sum(1 for i in launched if not (self.agents[i].ready and self.agents[i].alive))
 
     def wait_ready(self, timeout: float) -> None:
         self.wait_for(
@@ -344,7 +351,8 @@ class Conductor:
     def announce_network(self, step: int, live: bool = False) -> None:
         """Publish the impairment of every directed link in force from ``step``."""
         net = self.network
-        self._put("network", wire.network_update(net, self.n_agents, step, self.scenario.h, ORCH))
+        for part in wire.network_updates(net, self.n_agents, step, self.scenario.h, ORCH):
+            self._put("network", part)
         what = "live change" if live else "impairments"
         self.event("network", step, f"{what} from step {step}: default {net.params_at(0, 1, step).describe()}")
 

@@ -27,6 +27,22 @@ from swarm.scenario.model import Scenario
 from swarm.security import acl
 from swarm.wire import keys
 
+LAUNCH_WINDOW_PER_CORE = 2
+"""Agents starting at once per core: an agent's start (imports, plant, session) is ~0.5-0.8 s of
+CPU, so 100 at once on 2 cores starved every process's Zenoh threads past the 1 s lease (measured:
+`up --topology ring --agents 100`, tokens lost during start-up)."""
+
+
+def launch_window(requested: int | None, agents: int, mesh: bool) -> int:
+    """How many agents may be starting (launched, not ready) at once: a mesh needs every peer up
+    before any is ready, so it launches all; else ``requested`` (0 = all), default per core."""
+    if mesh or requested == 0:
+        return agents
+    if requested is None:
+        return LAUNCH_WINDOW_PER_CORE * len(os.sched_getaffinity(0))
+    return requested
+
+
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
 AGENT_ENV = (
     {"ZENOH_RUNTIME": os.environ.get("SWARM_AGENT_ZENOH_RUNTIME", "")}
@@ -209,11 +225,25 @@ class SwarmRun:
             self._wait_recorder(15.0)
         if self.args.view:
             self._start_live_view(endpoint, resolved, mesh)
+        started = time.monotonic()
         if not self.args.join:
-            joins = {f.agent: f.end for f in sc.faults if f.kind == "join"}
-            for agent in sc.agents:
-                self.launch_agent(agent.id, joins.get(agent.id) or 0)
+            self._launch_paced(launch_window(self.args.launch_window, len(sc.agents), mesh))
         self.conductor.wait_ready(self.args.ready_timeout)
+        print(f"{len(sc.agents)} agents ready in {time.monotonic() - started:.1f} s", flush=True)
+
+    def _launch_paced(self, window: int) -> None:
+        """Launch every agent, at most ``window`` of them starting at once (the next when one is ready)."""
+        assert self.conductor is not None
+        conductor, launched = self.conductor, []
+        joins = {f.agent: f.end for f in self.scenario.faults if f.kind == "join"}
+        for agent in self.scenario.agents:
+            conductor.wait_for(
+                f"one of the agents starting to be ready ({window} start at once)",
+                lambda: conductor.starting(launched) < window,
+                self.args.ready_timeout,
+            )
+            self.launch_agent(agent.id, joins.get(agent.id) or 0)
+            launched.append(agent.id)
 
     def launch_agent(self, agent_id: int, start_step: int = 0, initial: Sequence[float] | None = None) -> None:
         """Start the process of one robot; one that starts late (it joins, or restarts after a crash)

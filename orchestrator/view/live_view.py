@@ -158,8 +158,8 @@ class LiveView:
             change = view_data.topology_change(msg)
             self.topology = sorted([t for t in self.topology if t.step != change.step] + [change], key=lambda t: t.step)
         elif isinstance(msg, pb.NetworkUpdate):
-            change = view_data.network_change(msg)
-            self.network.append(change)
+            view_data.with_change(self.network, view_data.network_change(msg))
+            change = self.network[-1]
             rerun_log.log_network(self.rec, self.h, change.step + 1, [change])
         elif isinstance(msg, pb.Stop):
             self.stopped = msg.reason or "stop"

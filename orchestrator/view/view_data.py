@@ -166,6 +166,17 @@ def network_change(msg: pb.NetworkUpdate) -> NetworkChange:
     return NetworkChange(int(msg.step), links, float(msg.self_delay))
 
 
+def with_change(changes: list[NetworkChange], change: NetworkChange) -> None:
+    """Append ``change`` to ``changes`` (in step order), merged into the last one when it is of the
+    same step: a large update comes in parts (:func:`swarm.wire.network_updates`), a later one wins."""
+    if changes and changes[-1].step == change.step:
+        last = changes[-1]
+        links = {(x.src, x.dst): x for x in last.links} | {(x.src, x.dst): x for x in change.links}
+        changes[-1] = NetworkChange(change.step, tuple(links.values()), change.self_delay)
+    else:
+        changes.append(change)
+
+
 def link_reports(msg: pb.Telemetry) -> Iterable[LinkReport]:
     """The ``LinkStat`` of a telemetry batch, reported at its last step."""
     step = int(msg.first_step) + int(msg.count) - 1
@@ -217,7 +228,9 @@ def from_recording(path: str | Path, scenario: Scenario | None = None, trajector
             if msg.HasField("profile"):
                 data.profiles.append(profile_report(msg))
     data.topology.sort(key=lambda t: t.step)
-    data.network.sort(key=lambda n: n.step)
+    network, data.network = sorted(data.network, key=lambda n: n.step), []
+    for change in network:
+        with_change(data.network, change)
     data.events.sort(key=lambda e: e.step)  # stable: receive order within a step
     if not data.topology:
         data.topology = schedule_topology(scenario)

@@ -59,15 +59,43 @@ def link_impairment(src: int, dst: int, p: LinkParams, is_default: bool = False)
     )
 
 
+UPDATE_BYTES = 16 * 1024
+"""Largest ``NetworkUpdate`` put in one message (:func:`network_updates`). Zenoh's low-latency
+transport does not fragment: a message above its batch size (48 KiB on these links) corrupts the
+link's framing and the router drops the sender. Every directed link of 101 agents is ~60 KB
+(measured: `up --topology ring --agents 100` lost every agent's link when the first one went out)."""
+
+
+def _incoming(net: NetworkSpec, n_agents: int, step: int, dst: int) -> list[pb.LinkImpairment]:
+    """The impairment of every link into ``dst`` in force from ``step``."""
+    return [link_impairment(src, dst, net.params_at(src, dst, step)) for src in range(n_agents) if src != dst]
+
+
 def network_update(net: NetworkSpec, n_agents: int, step: int, h: float, sender: int) -> pb.NetworkUpdate:
     """The ``NetworkUpdate`` of every directed link's impairment in ``net`` in force from ``step``."""
-    links = [
-        link_impairment(src, dst, net.params_at(src, dst, step))
-        for dst in range(n_agents)
-        for src in range(n_agents)
-        if src != dst
-    ]
+    links = [link for dst in range(n_agents) for link in _incoming(net, n_agents, step, dst)]
     return pb.NetworkUpdate(sender=sender, step=step, time=step * h, links=links, self_delay=net.self_delay)
+
+
+def network_updates(
+    net: NetworkSpec, n_agents: int, step: int, h: float, sender: int, max_bytes: int = UPDATE_BYTES
+) -> list[pb.NetworkUpdate]:
+    """:func:`network_update` in messages of at most ``max_bytes`` (one receiver's links may exceed
+    it alone): each holds every link into some receivers, so each agent finds its own in one."""
+    parts: list[list[pb.LinkImpairment]] = [[]]
+    size = 0
+    for dst in range(n_agents):
+        row = _incoming(net, n_agents, step, dst)
+        row_bytes = sum(link.ByteSize() + 3 for link in row)  # + the field's tag and length
+        if parts[-1] and size + row_bytes > max_bytes:
+            parts.append([])
+            size = 0
+        parts[-1] += row
+        size += row_bytes
+    return [
+        pb.NetworkUpdate(sender=sender, step=step, time=step * h, links=links, self_delay=net.self_delay)
+        for links in parts
+    ]
 
 
 def link_params(msg: pb.LinkImpairment) -> LinkParams:
