@@ -10,9 +10,22 @@ whenever either does and is identical across rebuilds.
 from __future__ import annotations
 
 import uuid
-from xml.sax.saxutils import quoteattr
 
 from plant_fmu.models import DEFAULT_MAX_STEP, ModelSpec
+
+_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", "\n": "&#10;", "\r": "&#13;", "\t": "&#9;"}
+
+
+def quoteattr(value: str) -> str:
+    """``value`` as a quoted XML attribute, as :func:`xml.sax.saxutils.quoteattr` writes it (not
+    imported: that module pulls in urllib.request, http and ssl, ~9 MB and ~90 ms in every agent)."""
+    text = "".join(_ENTITIES.get(c, c) for c in value)
+    if '"' not in text:
+        return f'"{text}"'
+    if "'" not in text:
+        return f"'{text}'"
+    return '"' + text.replace('"', "&quot;") + '"'
+
 
 _GUID_NAMESPACE = uuid.UUID("5b0f5a48-8d7c-4d7e-9f1e-2f6a3c0b7e11")
 GENERATION_TOOL = "swarm plant_fmu"

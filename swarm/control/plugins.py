@@ -31,7 +31,6 @@ import inspect
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -90,6 +89,8 @@ def validate(ref: ControllerRef, params: Mapping[str, Any]) -> None:
 
 
 def _entry_point(name: str) -> ControllerRef:
+    from importlib.metadata import entry_points  # here: ~80 ms and ~5 MB that a built-in kind never needs
+
     found = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
     if name not in found:
         installed = f"; installed ({ENTRY_POINT_GROUP}): {', '.join(sorted(found))}" if found else ""
