@@ -110,7 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.listen,
             gossip=False if args.mode == "peer" else None,
         )
-    except credentials.CredentialError as exc:
+    except (credentials.CredentialError, ValueError) as exc:
         print(f"agent {args.id}: {exc}", file=sys.stderr)
         return 2
     try:

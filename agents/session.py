@@ -21,6 +21,22 @@ import zenoh
 from swarm.security import credentials
 from swarm.security.credentials import Credential
 
+LEASE_ENV = "SWARM_LEASE_MS"
+"""The environment variable with the lease every process of a run announces (ms), set by ``up``
+for the processes it starts (:func:`orchestrator.conduct.swarm_run.lease_ms`)."""
+DEFAULT_LEASE_MS = 1000
+"""A hung process is declared dead after 1 s instead of Zenoh's default 10 s."""
+
+
+def lease_from_env() -> int:
+    """The lease of this process: ``$SWARM_LEASE_MS`` if set (a positive integer), else 1 s."""
+    text = os.environ.get(LEASE_ENV, "").strip()
+    if not text:
+        return DEFAULT_LEASE_MS
+    if not text.isdigit() or int(text) <= 0:
+        raise ValueError(f"{LEASE_ENV}={text!r}: must be a positive number of milliseconds")
+    return int(text)
+
 
 def config(
     mode: str = "client",
@@ -29,8 +45,10 @@ def config(
     zid: str | None = None,
     gossip: bool | None = None,
     credential: Credential | None = None,
+    lease_ms: int | None = None,
 ) -> zenoh.Config:
-    """A Zenoh config for one process of a run (``gossip``: default on for routers and peers)."""
+    """A Zenoh config for one process of a run (``gossip``: default on for routers and peers;
+    ``lease_ms``: default :func:`lease_from_env`)."""
     cfg = zenoh.Config()
     cfg.insert_json5("mode", json.dumps(mode))
     cfg.insert_json5("scouting/multicast/enabled", "false")
@@ -54,8 +72,7 @@ def config(
     # No shared-memory transport: it brings no gain for these small messages (shared notes) and its
     # pool costs every process ~28 MB of RSS (router ~100 MB; measured with /proc, see docs/speed.md).
     cfg.insert_json5("transport/shared_memory/enabled", "false")
-    # A hung process is declared dead after 1 s instead of Zenoh's default 10 s.
-    cfg.insert_json5("transport/link/tx/lease", "1000")
+    cfg.insert_json5("transport/link/tx/lease", str(lease_ms or lease_from_env()))
     if zid:
         cfg.insert_json5("id", json.dumps(zid))
     if credential is not None:
@@ -72,6 +89,7 @@ def for_role(
     connect: Iterable[str] = (),
     listen: Iterable[str] = (),
     gossip: bool | None = None,
+    lease_ms: int | None = None,
 ) -> tuple[zenoh.Config, Credential | None]:
     """The config of the process of ``role`` in ``run``: its fixed session id and, given a
     credentials folder (or ``SWARM_CREDENTIALS``), its credential. Raises CredentialError."""
@@ -83,6 +101,7 @@ def for_role(
         gossip=gossip,
         credential=cred,
         zid=credentials.session_zid(role, run, cred),
+        lease_ms=lease_ms,
     )
     return cfg, cred
 

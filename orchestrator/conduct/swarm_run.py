@@ -27,10 +27,12 @@ from swarm.scenario.model import Scenario
 from swarm.security import acl
 from swarm.wire import keys
 
-LAUNCH_WINDOW_PER_CORE = 2
-"""Agents starting at once per core: an agent's start (imports, plant, session) is ~0.5-0.8 s of
-CPU, so 100 at once on 2 cores starved every process's Zenoh threads past the 1 s lease (measured:
-`up --topology ring --agents 100`, tokens lost during start-up)."""
+LAUNCH_WINDOW_PER_CORE = 8
+"""Agents starting at once per core (launched, not yet ready): an agent's start (imports, plant,
+TLS session) is ~0.5 s of CPU, and 101 started at once on 2 cores starved processes past the lease.
+Measured on 2 loaded cores (`up --topology ring --agents 100`, the lease scaled): 101 agents ready
+in 44 s all at once, in 181 s two per core (a small window loses the CPU to the machine's other
+load); see docs/speed.md."""
 
 
 def launch_window(requested: int | None, agents: int, mesh: bool) -> int:
@@ -41,6 +43,22 @@ def launch_window(requested: int | None, agents: int, mesh: bool) -> int:
     if requested is None:
         return LAUNCH_WINDOW_PER_CORE * len(os.sched_getaffinity(0))
     return requested
+
+
+LEASE_MS_PER_PROCESS_PER_CORE = 100
+"""The lease every process of a run announces grows with the processes sharing a core: a process
+starved of CPU for a lease is dropped by the router (and its liveliness token with it). Measured on
+2 loaded cores, `up --topology ring --agents 100`: with 1 s the router dropped agents' and the
+orchestrator's links (start-up and run), with 5 s the run finished; 30 agents held 1 s."""
+
+
+def lease_ms(processes: int) -> int:
+    """The run's lease (ms): ``$SWARM_LEASE_MS`` if the user set it, else 1 s, or 0.1 s per process
+    sharing a core of this machine when that is more (101 agents on 2 cores: ~5 s)."""
+    if os.environ.get(session_mod.LEASE_ENV, "").strip():
+        return session_mod.lease_from_env()
+    per_core = processes / len(os.sched_getaffinity(0))
+    return max(session_mod.DEFAULT_LEASE_MS, round(LEASE_MS_PER_PROCESS_PER_CORE * per_core))
 
 
 # Zenoh runtime of the agent processes (environment; see shared notes): overridable for experiments.
@@ -92,7 +110,9 @@ class SwarmRun:
         self.record: Path | None = (
             Path(args.record) if args.record else (self.out / "run.mcap" if self.own_recorder else None)
         )
-        self.procs = Processes(self.out / "logs")
+        # Every process started here (agents, router, recorder, view) and this one announce one lease.
+        self.lease_ms = lease_ms(len(scenario.agents) * (not args.join) + 3)
+        self.procs = Processes(self.out / "logs", env={session_mod.LEASE_ENV: str(self.lease_ms)})
         self.session: zenoh.Session | None = None
         self.conductor: Conductor | None = None
         self.token: zenoh.LivelinessToken | None = None
@@ -280,7 +300,9 @@ class SwarmRun:
     ) -> zenoh.Config:
         """The orchestrator's own session: its role's credential (if any) and fixed session id."""
         folder = str(self.security.folder) if self.security.folder else None
-        return session_mod.for_role(acl.ORCHESTRATOR, self.run_id, folder, mode, connect, listen, gossip)[0]
+        return session_mod.for_role(
+            acl.ORCHESTRATOR, self.run_id, folder, mode, connect, listen, gossip, lease_ms=self.lease_ms
+        )[0]
 
     def _start_live_view(self, endpoint: str, scenario_file: Path, mesh: bool) -> None:
         """The live Rerun view: a process of its own, niced, fed by ring channels (never slows the swarm)."""

@@ -47,8 +47,9 @@ class Child:
 class Processes:
     """The children of one run."""
 
-    def __init__(self, log_dir: Path) -> None:
+    def __init__(self, log_dir: Path, env: dict[str, str] | None = None) -> None:
         self.log_dir = log_dir
+        self.env = dict(env or {})  # given to every child (under the ``env`` of each start)
         self.children: dict[str, Child] = {}
         # The children's lifeline: they read the end-of-file of this pipe when this process is gone.
         self._lifeline_r, self._lifeline_w = os.pipe()
@@ -69,7 +70,7 @@ class Processes:
                 stderr=subprocess.STDOUT,
                 start_new_session=True,
                 pass_fds=(self._lifeline_r,),
-                env={**os.environ, **(env or {}), **lifeline, "PYTHONUNBUFFERED": "1"},
+                env={**os.environ, **self.env, **(env or {}), **lifeline, "PYTHONUNBUFFERED": "1"},
             )
             child = Child(name, proc, log)
             self.children[name] = child
