@@ -53,7 +53,7 @@ from agents.wire.admission import Admission
 from agents.wire.inbox import Inbox
 from agents.wire.state_batch import StateBatch
 from agents.wire.state_intake import CLOSED, OVERFLOW, LinkIntake, StateIntake
-from agents.wire.telemetry import TELEMETRY_BATCH, TelemetryBuffer
+from agents.wire.telemetry import TelemetryBuffer
 from swarm.control import Neighbour
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.model import Scenario
@@ -371,7 +371,7 @@ class AgentNode:
         prof.lap("controller")
         prof.steps += 1
         self.telemetry.add(rec, self.sigma)
-        if self.telemetry.count >= TELEMETRY_BATCH:
+        if self.telemetry.due:
             self.flush_telemetry()
         prof.lap("telemetry")
 

@@ -139,7 +139,7 @@ class Conductor:
             self._changed.notify_all()
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
-        """Every agent's telemetry batches tell how far it got (every 100 steps)."""
+        """Every agent's telemetry batches tell how far it got (every 100 steps, or 0.5 s)."""
         msg = wire.decode(pb.Telemetry, sample.payload.to_bytes())
         agent = keys.agent_of(str(sample.key_expr))
         if msg is None or agent not in self.agents:
