@@ -24,6 +24,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--realtime-duration", type=float, default=10.0, help="simulated seconds of the realtime case")
     p.add_argument("--ring", type=int, default=30, help="followers of the ring case (default 30)")
     p.add_argument(
+        "--big-ring",
+        type=int,
+        default=100,
+        metavar="N",
+        help="followers of the big ring cases, lockstep and realtime (default 100; 0 = none)",
+    )
+    p.add_argument(
         "--helics-core",
         action="append",
         default=[],
@@ -52,7 +59,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.soak > 0:
         return soak.soak(args.soak, args.soak_agents, args.soak_growth, args.soak_up)
-    cases = default_cases(args.duration, args.realtime_duration, args.ring, args.helics_core or ["tcpss"])
+    cases = default_cases(
+        args.duration, args.realtime_duration, args.ring, args.helics_core or ["tcpss"], args.big_ring
+    )
     if args.only:
         cases = [c for c in cases if any(text in c.label for text in args.only)]
     if importlib.util.find_spec("helics") is None:

@@ -39,6 +39,7 @@ import scenarios
 from orchestrator.conduct import reference
 from orchestrator.launch import procfs, scenario_flags
 from orchestrator.measure import helics_swarm
+from orchestrator.measure.memory import RunMemory
 from swarm import command_line
 from swarm.analysis.trajectory import Trajectory
 from swarm.scenario.model import Scenario
@@ -62,6 +63,7 @@ class Case:
     compare_with: str = ""  # label of the case whose steps/s this one is divided by
     runner: str = "up"  # or "helics": the same scenario as a HELICS federation (orchestrator.measure.helics_swarm)
     helics_core: str = "tcpss"
+    memory_vs: str = ""  # label of the (lockstep) case whose agents' RSS this one's is divided by
 
 
 @dataclass
@@ -73,8 +75,7 @@ class Result:
     ref_cpu_us: float  # reference CPU per step
     swarm_steps_per_s: float
     swarm_cpu_us: float  # CPU per step of every process of the run
-    rss_mb: dict[str, float]  # peak per role
-    pss_agent_mb: float
+    memory: RunMemory  # peaks per role and per agent process
     recorded: str
     shares: dict[str, float]  # mean over the followers, % of loop wall time
     loop_over_run: float  # mean agent loop wall time / the run's wall time
@@ -122,21 +123,16 @@ def measure(case: Case, workdir: Path) -> Result:
         "--no-figures",
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    peak: dict[str, float] = {"agent": 0.0, "recorder": 0.0, "router": 0.0}
-    pss = 0.0
+    memory = RunMemory()
     while proc.poll() is None:
-        for pid, name in procfs.run_processes(run_id).items():
-            role = "agent" if name.startswith("agent") else name
-            peak[role] = max(peak[role], procfs.memory_mb(pid))
-            if role == "agent":
-                pss = max(pss, procfs.memory_mb(pid, "Pss:", "smaps_rollup"))
+        memory.sample({proc.pid: "orchestrator", **procfs.run_processes(run_id)})
         time.sleep(0.25)
     text = proc.communicate()[0]
     doc_path = out / "metrics.json"
     if not doc_path.exists():
         raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {text[-800:]}")
     doc = json.loads(doc_path.read_text())
-    if proc.returncode != 0 and doc.get("clock") != "realtime":
+    if doc.get("started") is False or (proc.returncode != 0 and doc.get("clock") != "realtime"):
         raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {text[-800:]}")
     rec, pub = sum(doc["recorded_states"].values()), sum(doc["published_states"].values())
     return Result(
@@ -147,8 +143,7 @@ def measure(case: Case, workdir: Path) -> Result:
         ref_cpu,
         float(doc["steps_per_s"]),
         float(doc["cpu_per_step_us"] or 0.0),
-        peak,
-        pss,
+        memory,
         f"{rec}/{pub}",
         *_profile_figures(doc, sc),
     )
@@ -170,8 +165,7 @@ def _measure_helics(
         ref_cpu,
         res.steps_per_s,
         res.cpu_us,
-        {"agent": 0.0, "recorder": 0.0, "router": 0.0},
-        0.0,
+        RunMemory(),
         "not recorded (= reference)",
         {},
         0.0,
@@ -204,6 +198,36 @@ def _table(head: Sequence[str], rows: list[list[str]]) -> str:
     return "\n".join([line, sep, *body])
 
 
+MEMORY_HEAD = (
+    "case",
+    "max RSS MB (process)",
+    "agent RSS MB (peak)",
+    "agent RSS MB (mean)",
+    "agent PSS MB (mean)",
+    "agents' PSS MB (sum)",
+    "router RSS MB",
+    "recorder RSS MB",
+    "agent RSS vs lockstep",
+)
+"""The memory table: peaks per process; an agent's mean is over the agents of its peak each."""
+
+
+def _memory_row(r: Result, lockstep: Result | None) -> list[str]:
+    m = r.memory
+    vs = f"{m.agent_rss_mean / lockstep.memory.agent_rss_mean:.2f}x {lockstep.case.label}" if lockstep else ""
+    return [
+        r.case.label,
+        f"{m.max_rss:.0f} ({m.max_rss_of})",
+        f"{m.rss['agent']:.0f}",
+        f"{m.agent_rss_mean:.0f}",
+        f"{m.agent_pss_mean:.0f}",
+        f"{m.agent_pss_sum:,.0f}",
+        f"{m.rss['router']:.0f}",
+        f"{m.rss['recorder']:.0f}" if m.rss["recorder"] else "in router",
+        vs,
+    ]
+
+
 def format_results(results: list[Result]) -> str:
     by_label = {r.case.label: r for r in results}
     speed = []
@@ -227,16 +251,7 @@ def format_results(results: list[Result]) -> str:
             ]
         )
     ours = [r for r in results if r.case.runner == "up"]  # HELICS federates have no profile, their RSS no sample
-    memory = [
-        [
-            r.case.label,
-            f"{r.rss_mb['agent']:.0f}",
-            f"{r.pss_agent_mb:.0f}",
-            f"{r.rss_mb['router']:.0f}",
-            f"{r.rss_mb['recorder']:.0f}" if r.rss_mb["recorder"] else "in router",
-        ]
-        for r in ours
-    ]
+    memory = [_memory_row(r, by_label.get(r.case.memory_vs)) for r in ours]
     profile = [
         [
             r.case.label,
@@ -264,17 +279,28 @@ def format_results(results: list[Result]) -> str:
                 ),
                 speed,
             ),
-            _table(("case", "agent RSS MB (peak)", "agent PSS MB", "router RSS MB", "recorder RSS MB"), memory),
+            _table(MEMORY_HEAD, memory),
             "where the followers' time went (% of their loop wall time, mean over followers):\n"
             + _table(("case", *(g for g, _ in SHARE_GROUPS), "loop wall / run wall %", "agent CPU µs/step"), profile),
         ]
     )
 
 
+BIG_RING_DURATION = 0.3
+"""Simulated seconds of the big ring (300 steps: its start-up of 101 processes dominates anyway)."""
+BIG_RING_RTF = 0.05
+"""Real-time factor of the big ring's realtime case: 101 agents on 2 cores step at tens of steps/s."""
+
+
 def default_cases(
-    duration: float, realtime_duration: float, ring: int, helics_cores: Sequence[str] = ("tcpss",)
+    duration: float,
+    realtime_duration: float,
+    ring: int,
+    helics_cores: Sequence[str] = ("tcpss",),
+    big_ring: int = 100,
 ) -> list[Case]:
     paper = ["--topology", "paper"]
+    big = ["--topology", "ring", "--agents", str(big_ring)]
     return [
         Case("paper", paper, duration),
         *(
@@ -285,6 +311,19 @@ def default_cases(
         Case("paper mesh", [*paper, "--network", "mesh"], duration, "paper"),
         Case("paper delay-20ms", [*paper, "--delay", "20ms"], duration, "paper"),
         Case(f"ring-{ring}", ["--topology", "ring", "--agents", str(ring)], max(0.5, duration / 3)),
-        Case("paper realtime", [*paper, "--clock", "realtime"], realtime_duration),
+        Case("paper realtime", [*paper, "--clock", "realtime"], realtime_duration, memory_vs="paper"),
+        *(
+            [
+                Case(f"ring-{big_ring}", big, BIG_RING_DURATION),
+                Case(
+                    f"ring-{big_ring} realtime",
+                    [*big, "--clock", "realtime", "--rtf", str(BIG_RING_RTF)],
+                    BIG_RING_DURATION,
+                    memory_vs=f"ring-{big_ring}",
+                ),
+            ]
+            if big_ring
+            else []
+        ),
         Case("radio-8", ["--scenario", str(Path(scenarios.__file__).parent / "radio.toml")], duration),
     ]
