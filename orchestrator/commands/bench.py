@@ -69,10 +69,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         if skipped:
             print(f"skipping {', '.join(skipped)}: no helics package (pip install -e '.[bench]')", file=sys.stderr)
         cases = [c for c in cases if c.runner != "helics"]
-    results = []
+    results, failed = [], []
     with tempfile.TemporaryDirectory(prefix="swarm-bench-") as tmp:
         for case in cases:
             print(f"measuring {case.label} ...", file=sys.stderr, flush=True)
-            results.append(measure(case, Path(tmp)))
+            try:
+                results.append(measure(case, Path(tmp)))
+            except RuntimeError as exc:  # one failed case does not cost the others' figures
+                print(f"error: {exc}", file=sys.stderr, flush=True)
+                failed.append(case.label)
     print(format_results(results))
-    return 0
+    if failed:
+        print(f"error: not measured (the run failed): {', '.join(failed)}", file=sys.stderr)
+    return 1 if failed else 0

@@ -132,7 +132,8 @@ def measure(case: Case, workdir: Path) -> Result:
     if not doc_path.exists():
         raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {text[-800:]}")
     doc = json.loads(doc_path.read_text())
-    if doc.get("started") is False or (proc.returncode != 0 and doc.get("clock") != "realtime"):
+    # A realtime run may be invalid (late steps, exit 4) and still measured; not one that faulted.
+    if doc.get("started") is False or doc.get("steps_per_s") is None or proc.returncode not in (0, 4):
         raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {text[-800:]}")
     rec, pub = sum(doc["recorded_states"].values()), sum(doc["published_states"].values())
     return Result(
