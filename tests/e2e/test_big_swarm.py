@@ -20,9 +20,9 @@ pytestmark = pytest.mark.slow
 
 def test_a_ring_of_30_starts_paced_runs_to_the_end_and_equals_the_reference(tmp_path: Path) -> None:
     out = tmp_path / "ring30"
-    # A window of 4 makes the launch wait for agents to be ready (31 processes, 4 starting at once).
+    # A window of 8 makes the launch wait for agents to be ready (31 processes, 8 starting at once).
     res = up(
-        *("--topology", "ring", "--agents", "30", "--duration", "0.1", "--launch-window", "4"),
+        *("--topology", "ring", "--agents", "30", "--duration", "0.1", "--launch-window", "8"),
         *("--run", "t-ring30", "--out", str(out), "--no-figures"),
     )
     assert res.returncode == 0, res.stdout + res.stderr
