@@ -134,7 +134,7 @@ def measure(case: Case, workdir: Path) -> Result:
     doc = json.loads(doc_path.read_text())
     # A realtime run may be invalid (late steps, exit 4) and still measured; not one that faulted.
     if doc.get("started") is False or doc.get("steps_per_s") is None or proc.returncode not in (0, 4):
-        raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {text[-800:]}")
+        raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {_up_error(text)}")
     rec, pub = sum(doc["recorded_states"].values()), sum(doc["published_states"].values())
     return Result(
         case,
@@ -148,6 +148,12 @@ def measure(case: Case, workdir: Path) -> Result:
         f"{rec}/{pub}",
         *_profile_figures(doc, sc),
     )
+
+
+def _up_error(text: str) -> str:
+    """What ``up`` said went wrong (its ``error:`` lines), else the end of its output."""
+    errors = [line for line in text.splitlines() if line.startswith("error:")]
+    return " | ".join(errors)[:800] if errors else text[-800:]
 
 
 def _measure_helics(
