@@ -8,12 +8,16 @@ the agents × steps, and the bytes the outputs will take against the free disk o
 first shortfall is a one-line error naming the flag or limit (exit 2); ``--force`` launches anyway. A
 soft descriptor limit below the need but within the hard one is raised instead (the children inherit it).
 
-The per-process figures are measured, not guessed (``/proc`` during ``up --agents 3 --topology
-paper`` on the 2-core machine, and the RSS columns of ``python -m orchestrator bench`` at 4 and 31
-agents, with Zenoh's shared memory off): an agent process ~74-77 MB RSS, ~11 threads, ~21
-descriptors; the router (with the recorder inside) ~58 MB at 4 agents and ~66 MB at 31; a
-recorder process of its own about as much; the router holds one socket per client, a peer of a
-full mesh one per other peer. Re-measure and update them when the processes shrink or grow.
+The per-process figures are measured, not guessed: ``python -m orchestrator bench --only paper --only
+ring-100 --duration 1`` on the 2-core machine (2026-12-19; memory sampled from ``/proc`` during the
+runs, Zenoh's shared memory off). The memory a launch takes is what its processes add up to with
+every shared page counted once: each agent's PSS (32 MB at 4 and at 101 agents; RSS 81-82 MB, ~50 MB
+of which are the libraries every agent maps, Zenoh's, numpy's, Python's) plus those libraries once;
+the router with the recorder inside 73 MB at 4 agents and 112 MB at 101; a recorder process of its
+own 71 MB at 4; the orchestrator (``up`` itself) 121 MB at 4 and 164 MB at 101. Threads and
+descriptors: ``/proc`` during ``up --agents 3 --topology paper``, ~11 threads and ~21 descriptors
+an agent; the router holds one socket per client, a peer of a full mesh one per other peer.
+Re-measure and update them when the processes shrink or grow.
 """
 
 from __future__ import annotations
@@ -29,10 +33,16 @@ from pathlib import Path
 from swarm.files import size_text
 
 MIB = 1024 * 1024
-AGENT_RSS = 90 * MIB
-"""Resident memory of one agent process (measured 74-77 MB), with a margin."""
-ROUTER_RSS, ROUTER_RSS_PER_AGENT = 80 * MIB, 5 * MIB
-RECORDER_RSS, RECORDER_RSS_PER_AGENT = 80 * MIB, 5 * MIB
+AGENT_PSS = 40 * MIB
+"""Memory of one agent process of its own (PSS, measured 32 MB at 4 and at 101 agents), with a margin."""
+SHARED_LIBRARIES = 50 * MIB
+"""The libraries every agent maps, counted once (agent RSS 81-82 MB minus its PSS)."""
+ROUTER_RSS, ROUTER_RSS_PER_AGENT = 80 * MIB, MIB // 2
+"""The router with the recorder inside (measured 73 MB at 4 agents, 112 MB at 101)."""
+RECORDER_RSS, RECORDER_RSS_PER_AGENT = 80 * MIB, MIB // 2
+"""A recorder process of its own (measured 71 MB at 4 agents)."""
+ORCHESTRATOR_RSS, ORCHESTRATOR_RSS_PER_AGENT = 130 * MIB, MIB // 2
+"""``up`` itself (measured 121 MB at 4 agents, 164 MB at 101)."""
 VIEW_RSS = 300 * MIB
 """The live Rerun view (``--view``)."""
 THREADS_PER_PROCESS = 16
@@ -80,7 +90,8 @@ class Launch:
         return self.agents + self.router + self.recorder + self.view + 1  # + this orchestrator
 
     def memory(self) -> int:
-        need = self.agents * AGENT_RSS + (VIEW_RSS if self.view else 0)
+        need = self.agents * AGENT_PSS + (SHARED_LIBRARIES if self.agents else 0) + (VIEW_RSS if self.view else 0)
+        need += ORCHESTRATOR_RSS + self.run_agents * ORCHESTRATOR_RSS_PER_AGENT
         if self.router:
             need += ROUTER_RSS + self.run_agents * ROUTER_RSS_PER_AGENT
         if self.recorder:
@@ -145,8 +156,9 @@ def problems(launch: Launch, machine: Machine) -> list[str]:
     mem = launch.memory()
     if machine.mem_available is not None and mem > machine.mem_available:
         out.append(
-            f"{launch.agents} agent processes need about {_gib(mem)} of memory ({AGENT_RSS // MIB} MiB "
-            f"each, plus the router and the recorder) but {_gib(machine.mem_available)} is available "
+            f"{launch.agents} agent processes need about {_gib(mem)} of memory ({AGENT_PSS // MIB} MiB "
+            f"each, plus their shared libraries, the router, the recorder and this process) but "
+            f"{_gib(machine.mem_available)} is available "
             "(MemAvailable in /proc/meminfo)"
         )
     fds = launch.descriptors()
