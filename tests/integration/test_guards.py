@@ -141,8 +141,8 @@ def test_the_docs_quote_the_guards_as_the_code_words_them() -> None:
     quoted = [
         f"`{memory}; use fewer agents, or --force to launch anyway`",
         f"`{steps.value}`",
-        f"({guards.AGENT_RSS // guards.MIB} MiB: ",
-        f"grow by {guards.ROUTER_RSS_PER_AGENT // guards.MIB} MiB per agent",
+        f"({guards.AGENT_PSS // guards.MIB} MiB: ",
+        f"growing by {guards.ROUTER_RSS_PER_AGENT / guards.MIB:g} MiB per agent",
         f"at most {guards.MAX_STEPS:,} steps and {guards.MAX_AGENT_STEPS:,}",
         f"(~{guards.RECORDING_BYTES_PER_AGENT_STEP} B of recording and ~{guards.CSV_BYTES_PER_AGENT_STEP} B",
     ]
