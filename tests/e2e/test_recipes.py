@@ -103,13 +103,24 @@ def shortened(line: str, duration: str) -> str:
     return command
 
 
-def script_of(blocks: list[Block]) -> str:
+def script_of(blocks: list[Block], compose_tool: str = "docker compose") -> str:
+    """The blocks as one script; ``docker compose`` becomes ``compose_tool`` (``docker-compose``, v1, takes
+    the same arguments, as the Containers page says)."""
     lines = []
     for block in blocks:
         duration = block.options.get("duration", QUICK_DURATION)
         lines.append(f"# {block.page}:{block.line}")
-        lines += [cmd for cmd in (shortened(line, duration) for line in logical_lines(block.text)) if cmd]
+        for line in logical_lines(block.text):
+            command = shortened(line, duration)
+            if command:
+                lines.append(re.sub(r"\bdocker compose\b", compose_tool, command) if block.docker else command)
     return "\n".join(lines) + "\n"
+
+
+def compose_tool() -> str:
+    """``docker compose`` where the v2 plugin works, else ``docker-compose`` (v1)."""
+    v2 = subprocess.run(["docker", "compose", "version"], capture_output=True, text=True)
+    return "docker compose" if v2.returncode == 0 or shutil.which("docker-compose") is None else "docker-compose"
 
 
 def docker_missing() -> str | None:
@@ -119,6 +130,10 @@ def docker_missing() -> str | None:
     info = subprocess.run(["docker", "info", "--format", "{{.ServerVersion}}"], capture_output=True, text=True)
     if info.returncode != 0:
         return f"no Docker engine reachable: {info.stderr.strip()[:200]}"
+    if subprocess.run(["docker", "compose", "version"], capture_output=True).returncode != 0 and not shutil.which(
+        "docker-compose"
+    ):
+        return "neither `docker compose` nor `docker-compose` is installed"
     image = subprocess.run(["docker", "image", "inspect", "swarm"], capture_output=True, text=True)
     if image.returncode != 0:
         return "no image 'swarm' (tests/test_docker.py or the Containers recipe's build makes it)"
@@ -174,7 +189,7 @@ def test_recipe_commands_run(page: Path, tmp_path: Path) -> None:
             pytest.skip(skipped)
     for folder in ("scenarios", "examples"):
         shutil.copytree(ROOT / folder, tmp_path / folder, ignore=shutil.ignore_patterns("__pycache__", "*.fmu"))
-    script = script_of(blocks)
+    script = script_of(blocks, compose_tool() if any(b.docker for b in blocks) else "docker compose")
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
     env["NO_COLOR"] = "1"
     done = subprocess.run(
