@@ -4,7 +4,7 @@ docs_dir: docs
 strict: true
 exclude_docs: |
   gen/
-  _generated/*.py
+  _generated/
 
 theme:
   name: material

@@ -136,7 +136,7 @@ def docker_missing() -> str | None:
         return "neither `docker compose` nor `docker-compose` is installed"
     image = subprocess.run(["docker", "image", "inspect", "swarm"], capture_output=True, text=True)
     if image.returncode != 0:
-        return "no image 'swarm' (tests/test_docker.py or the Containers recipe's build makes it)"
+        return "no image 'swarm' (tests/e2e/test_docker.py or the Containers recipe's build makes it)"
     return None
 
 
