@@ -23,10 +23,10 @@ services:
     init: true
     networks: [swarm]
     command: [python, -m, orchestrator, router, --listen, 'tcp/0.0.0.0:7447', --run, '${SWARM_RUN:-compose}', --exit-after-stop, '15', --record, /data/run.mcap, --scenario, /scenario/scenario.toml, --meta, security=insecure]
+    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro', '${SWARM_OUT:-../runs/compose}:/data']
     environment:
       MALLOC_ARENA_MAX: '2'
       SWARM_TERM_GRACE: '10'
-    volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro', '${SWARM_OUT:-../runs/compose}:/data']
     stop_grace_period: 30s
   orchestrator:
     image: ${SWARM_IMAGE:-swarm}
@@ -37,8 +37,8 @@ services:
     environment:
       SWARM_ROUTER: ${SWARM_ROUTER:-}
       SWARM_TERM_GRACE: '25'
-    depends_on: [router]
     stop_grace_period: 30s
+    depends_on: [router]
   leader:
     image: ${SWARM_IMAGE:-swarm}
     init: true
@@ -54,9 +54,9 @@ services:
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}
       NETEM_MODE: ${NETEM_MODE:-auto}
+    stop_grace_period: 10s
     cap_add: [NET_ADMIN, SYS_NICE]
     depends_on: [router]
-    stop_grace_period: 10s
   follower-1:
     image: ${SWARM_IMAGE:-swarm}
     init: true
@@ -72,9 +72,9 @@ services:
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}
       NETEM_MODE: ${NETEM_MODE:-auto}
+    stop_grace_period: 10s
     cap_add: [NET_ADMIN, SYS_NICE]
     depends_on: [router]
-    stop_grace_period: 10s
   follower-2:
     image: ${SWARM_IMAGE:-swarm}
     init: true
@@ -90,9 +90,9 @@ services:
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}
       NETEM_MODE: ${NETEM_MODE:-auto}
+    stop_grace_period: 10s
     cap_add: [NET_ADMIN, SYS_NICE]
     depends_on: [router]
-    stop_grace_period: 10s
   follower-3:
     image: ${SWARM_IMAGE:-swarm}
     init: true
@@ -108,9 +108,9 @@ services:
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}
       NETEM_MODE: ${NETEM_MODE:-auto}
+    stop_grace_period: 10s
     cap_add: [NET_ADMIN, SYS_NICE]
     depends_on: [router]
-    stop_grace_period: 10s
 networks:
   swarm:
     driver: bridge

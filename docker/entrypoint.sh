@@ -30,7 +30,9 @@
 # `swarm` (uid 1000; /data is then handed to it), with no capabilities. SWARM_RUN_AS=root keeps root.
 #
 # Credentials: SWARM_CREDENTIALS=<dir> names this container's role's credentials (compose mounts
-# them read-only at /credentials, files 0600 owned by whoever generated them). Before dropping root
+# them read-only at /credentials, files 0600 owned by whoever generated them); SWARM_CREDENTIALS=<file>
+# names them as one tar archive (a Docker secret is one file: `stack` mounts each role's at
+# /run/secrets/<role>, readable by root only), unpacked first into a private folder. Before dropping root
 # they are copied to /run/swarm-credentials (0700, files 0600, owned by the user the command runs
 # as) and SWARM_CREDENTIALS points there.
 set -euo pipefail
@@ -173,6 +175,16 @@ run() {
   exec setpriv --reuid="$uid" --regid="$gid" --clear-groups --inh-caps=-all --bounding-set=-all -- "$@"
 }
 
+unpack_credentials() {
+  [ -n "${SWARM_CREDENTIALS:-}" ] && [ -f "$SWARM_CREDENTIALS" ] || return 0
+  local dir
+  dir=$(mktemp -d) # 0700, this user's
+  tar -xf "$SWARM_CREDENTIALS" -C "$dir" --no-same-owner --no-same-permissions ||
+    die "SWARM_CREDENTIALS=$SWARM_CREDENTIALS is not a credentials archive (tar)"
+  UNPACKED_CREDENTIALS=$dir
+  export SWARM_CREDENTIALS=$dir
+}
+
 own_credentials() {
   [ -n "${SWARM_CREDENTIALS:-}" ] || return 0
   [ -d "$SWARM_CREDENTIALS" ] || die "SWARM_CREDENTIALS=$SWARM_CREDENTIALS is not a folder"
@@ -182,6 +194,7 @@ own_credentials() {
   cp -r "$SWARM_CREDENTIALS"/. "$copy"/
   chmod 0600 "$copy"/*
   chown -R "$1:$2" "$copy"
+  [ -z "${UNPACKED_CREDENTIALS:-}" ] || rm -rf "$UNPACKED_CREDENTIALS"
   export SWARM_CREDENTIALS=$copy
 }
 
@@ -197,6 +210,7 @@ wait_for() {
 
 impair
 route
+unpack_credentials
 wait_for
 if [ -n "${SWARM_TERM_GRACE:-}" ]; then
   graceful "$SWARM_TERM_GRACE" "$@"

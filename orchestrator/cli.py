@@ -23,6 +23,7 @@ COMMANDS = {
     "sweep": ("orchestrator.commands.sweep", "the delay study: a grid of lockstep runs in parallel"),
     "report": ("orchestrator.commands.report", "metrics and paper-style figures of a recording or a sweep"),
     "compose": ("orchestrator.commands.compose", "generate a docker compose file for a scenario"),
+    "stack": ("orchestrator.commands.stack", "generate a Docker Swarm stack: the swarm across hosts"),
     "credentials": ("orchestrator.commands.credentials", "make a run's credentials for processes started by hand"),
 }
 

@@ -22,6 +22,26 @@ from swarm.scenario.model import ScenarioError
 from swarm.security.credentials import generate_per_role
 
 
+def add_run_arguments(group: argparse._ArgumentGroup) -> None:
+    """The flags of the run that ``compose`` and ``stack`` share: run id, image, the work guard's
+    override, clock, security."""
+    group.add_argument("--run", default=None, help="run id (default: <scenario name>)")
+    group.add_argument("--image", default="swarm", help="image of every service (default swarm)")
+    group.add_argument("--force", action="store_true", help=guards.FORCE_HELP)
+    group.add_argument(
+        "--clock",
+        choices=["realtime", "lockstep"],
+        default="lockstep",
+        help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
+        "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)",
+    )
+    group.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no credentials: plain TCP, no authentication, no access control (experiments only)",
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     p = command_line.ArgumentParser(
         prog="python -m orchestrator compose",
@@ -32,9 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     scenario_flags.add_arguments(p)
     c = p.add_argument_group("compose")
     c.add_argument("--out", required=True, help="the compose file to write (the scenario goes next to it)")
-    c.add_argument("--run", default=None, help="run id (default: <scenario name>)")
-    c.add_argument("--image", default="swarm", help="image of every service (default swarm)")
-    c.add_argument("--force", action="store_true", help=guards.FORCE_HELP)
+    add_run_arguments(c)
     c.add_argument(
         "--data",
         default=None,
@@ -47,22 +65,10 @@ def _parser() -> argparse.ArgumentParser:
         help="who records the run: the router's own process (default, as in up) or a container of its own",
     )
     c.add_argument(
-        "--clock",
-        choices=["realtime", "lockstep"],
-        default="lockstep",
-        help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
-        "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)",
-    )
-    c.add_argument(
         "--publish-router",
         default=None,
         metavar="[IP:]PORT",
         help="publish the router's port on the host, for agents on other hosts",
-    )
-    c.add_argument(
-        "--insecure",
-        action="store_true",
-        help="no credentials: plain TCP, no authentication, no access control (experiments only)",
     )
     c.add_argument(
         "--no-variables",

@@ -44,43 +44,16 @@ from typing import Any
 
 import yaml
 
-from orchestrator.launch import child_commands as children
-from orchestrator.launch.child_commands import zenoh_flags
+from orchestrator.containers.compose_yaml import to_yaml
+from orchestrator.containers.roles import DATA, ROUTER_PORT, SCENARIO, ContainerError, Role, SwarmRoles, check_run_id
 
-ROUTER_PORT = 7447
 CREDENTIALS = "/credentials"  # where a container finds its role's credentials (read-only)
 _NETEM_TIME = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*(us|usec|ms|msec|s|sec)?\s*$")
 _NETEM_PERCENT = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*%?\s*$")
 _NETEM_KEYS = ("delay", "jitter", "loss")
 
 
-class ComposeError(ValueError):
-    """Bad input to the compose generator (the message names the culprit)."""
-
-
-# ---- YAML ---------------------------------------------------------------------------------------------
-
-
-class _ComposeDumper(yaml.SafeDumper):
-    """PyYAML's safe dumper; a list of scalars (a command, a port list) on one line, and every
-    value written out where it is used (no anchors)."""
-
-    def ignore_aliases(self, data: Any) -> bool:
-        return True
-
-
-def _represent_list(dumper: yaml.SafeDumper, value: list[Any]) -> yaml.Node:
-    flat = not any(isinstance(v, Mapping | list) for v in value)
-    return dumper.represent_sequence("tag:yaml.org,2002:seq", value, flow_style=flat)
-
-
-_ComposeDumper.add_representer(list, _represent_list)
-
-
-def to_yaml(doc: Mapping[str, Any]) -> str:
-    """YAML text of nested dicts, lists and scalars: block mappings in their order, flow lists of
-    scalars, no line folded."""
-    return yaml.dump(doc, Dumper=_ComposeDumper, sort_keys=False, default_flow_style=False, width=1 << 20)
+ComposeError = ContainerError  # bad input to the compose generator (the message names the culprit)
 
 
 # ---- netem -------------------------------------------------------------------------------------------
@@ -160,144 +133,60 @@ def generate(
     mounted read-only at ``/credentials`` in that role's container; None: an insecure swarm.
     ``recorder``: ``"router"`` (the router's process records) or ``"process"`` (a container of its own).
     """
-    if n_followers < 1:
-        raise ComposeError(f"n_followers must be at least 1, got {n_followers}")
-    if clock not in ("realtime", "lockstep"):
-        raise ComposeError(f"clock must be realtime or lockstep, got {clock!r}")
-    if recorder not in ("router", "process"):
-        raise ComposeError(f"recorder must be router or process, got {recorder!r}")
-    if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", run_id):
-        raise ComposeError(f"run id {run_id!r} must be 1-64 characters of A-Z a-z 0-9 _ -")
+    check_run_id(run_id)
     netem = check_netem(netem)
-    var = _env_default if variables else (lambda _name, default: default)
-    img = var("SWARM_IMAGE", image)
-    # The credentials' access rules name the run: a secure file fixes its run id.
-    run = run_id if secrets_dir else var("SWARM_RUN", run_id)
-    data = var("SWARM_OUT", out_dir)
-    scheme = "tls" if secrets_dir else "tcp"
-    endpoint = f"{scheme}/router:{router_port}"
-    scenario = "/scenario/scenario.toml"
-    scenario_mount = f"{scenario_path}:{scenario}:ro"
-    data_mount = f"{data}:/data"
-    router_env = {"SWARM_ROUTER": var("SWARM_ROUTER", "")} if variables else {}
-    common: dict[str, Any] = {"image": img, "init": True, "networks": ["swarm"]}
-
-    def secured(service: dict[str, Any], role: str) -> dict[str, Any]:
-        """The service with its role's credentials (a read-only folder), or unchanged when insecure."""
-        if secrets_dir:
-            service["volumes"] = [*service.get("volumes", []), f"{secrets_dir}/{role}:{CREDENTIALS}:ro"]
-            service["environment"] = {**service.get("environment", {}), "SWARM_CREDENTIALS": CREDENTIALS}
-        return service
-
-    services: dict[str, Any] = {}
-    security = "mtls+usrpwd+acl" if secrets_dir else "insecure"
-    # A recording process finalizes the MCAP by itself 0.5 s after the run's stop; a SIGTERM from an
-    # abort that lands while it exits must not turn a finished recording into exit code 143.
-    recording: dict[str, Any] = {"volumes": [scenario_mount, data_mount], "stop_grace_period": f"{stop_grace_s}s"}
-    recording_env = {"MALLOC_ARENA_MAX": children.MALLOC_ARENAS, "SWARM_TERM_GRACE": "10"}
-    in_router = children.router_recording("/data/run.mcap", scenario, security) if recorder == "router" else []
-    router: dict[str, Any] = {
-        **common,
-        "command": [
-            "python",
-            *children.router(f"{scheme}/0.0.0.0:{router_port}", run, "--exit-after-stop", "15", *in_router),
-        ],
-        "environment": {"MALLOC_ARENA_MAX": children.MALLOC_ARENAS},
-        **(recording if in_router else {}),
-    }
-    if in_router:
-        router["environment"] = recording_env
     if publish_router and not re.fullmatch(r"(\d{1,3}(\.\d{1,3}){3}:)?\d{1,5}", publish_router):
         raise ComposeError(f"publish_router {publish_router!r} must be PORT or IP:PORT, e.g. 7447 or 0.0.0.0:7447")
-    if publish_router:
-        # "7447" or "127.0.0.1:7447": the host side of the mapping.
-        router["ports"] = [f"{publish_router}:{router_port}"]
-    services["router"] = secured(router, "router")
+    var = _env_default if variables else (lambda _name, default: default)
+    # The credentials' access rules name the run: a secure file fixes its run id.
+    run = run_id if secrets_dir else var("SWARM_RUN", run_id)
+    swarm = SwarmRoles(n_followers, run, clock, bool(secrets_dir), recorder, router_port, stop_grace_s)
+    scenario_mount = f"{scenario_path}:{SCENARIO}:ro"
+    data_mount = f"{var('SWARM_OUT', out_dir)}:{DATA}"
+    router_env = {"SWARM_ROUTER": var("SWARM_ROUTER", "")} if variables else {}
+    in_router = recorder == "router"
+
+    def service(role: Role) -> dict[str, Any]:
+        """The compose service of one role: the shared part, the mounts, its credentials folder."""
+        env = {**({} if role.service == "router" else router_env), **role.environment}
+        volumes = [scenario_mount] if role.reads_scenario else []
+        volumes += [data_mount] if role.writes_outputs else []
+        if secrets_dir:
+            volumes.append(f"{secrets_dir}/{role.credential}:{CREDENTIALS}:ro")
+            env["SWARM_CREDENTIALS"] = CREDENTIALS
+        out: dict[str, Any] = {"image": var("SWARM_IMAGE", image), "init": True, "networks": ["swarm"]}
+        out["command"] = role.command
+        out |= {"volumes": volumes} if volumes else {}
+        out["environment"] = env
+        out |= {"stop_grace_period": f"{role.stop_grace_s}s"} if role.stop_grace_s is not None else {}
+        return out
 
     # Start-up: the router first; the orchestrator (and a recorder of its own) connect as soon as it
-    # listens (their sessions wait for it); each agent waits in its entrypoint until the recording's
-    # subscription to swarm/<run>/** reaches the router (docker/wait_for_subscriber.py, on a key that
-    # only the recording matches; at once when the router records), so the recording holds every
-    # agent from its first message.
-    # No healthchecks: they would `docker exec` into the containers every second of the run.
-    services["orchestrator"] = secured(
-        {
-            **common,
-            "command": [
-                "python",
-                "-m",
-                "orchestrator",
-                "up",
-                "--join",
-                "--no-record",
-                "--record",
-                "/data/run.mcap",
-                "--run",
-                run,
-                "--scenario",
-                scenario,
-                "--connect",
-                endpoint,
-                "--clock",
-                clock,
-                "--out",
-                "/data",
-                *([] if secrets_dir else ["--insecure"]),
-            ],
-            "volumes": [scenario_mount, data_mount],
-            # `compose up --abort-on-container-exit` stops every container once the first one exits (an agent,
-            # at the run's stop): the orchestrator still waits for the recording and writes its outputs
-            # (docker/entrypoint.sh, SWARM_TERM_GRACE), the other agents still end by themselves.
-            "environment": {**router_env, "SWARM_TERM_GRACE": str(stop_grace_s - 5)},
-            "depends_on": ["router"],
-            "stop_grace_period": f"{stop_grace_s}s",
-        },
-        "orchestrator",
-    )
-    if not in_router:
-        services["recorder"] = secured(
-            {
-                **common,
-                "command": [
-                    "python",
-                    *children.recorder(run, zenoh_flags([endpoint]), "/data/run.mcap", scenario, security),
-                ],
-                **recording,
-                "environment": {**router_env, **recording_env},
-                "depends_on": ["router"],
-            },
-            "recorder",
-        )
-    wait_env = {"SWARM_WAIT_FOR": f"swarm/{run}/event/compose-probe", "SWARM_WAIT_CONNECT": endpoint}
+    # listens (their sessions wait for it); each agent waits for the recording (roles.SwarmRoles.agents).
+    services: dict[str, Any] = {}
+    for role in swarm.all():
+        svc = services[role.service] = service(role)
+        if role.service == "router" and publish_router:
+            svc["ports"] = [f"{publish_router}:{router_port}"]  # "7447" or "127.0.0.1:7447": the host side
+        elif role.service in ("orchestrator", "recorder"):
+            svc["depends_on"] = ["router"]
+        elif role.agent is not None:
+            impaired = netem and ("agents" not in netem or role.agent in netem["agents"])
+            env = svc["environment"]
+            if clock == "realtime":
+                env["SWARM_NICE"] = "-10"  # the entrypoint raises the agent's priority (see agents.priority)
+            for key in _NETEM_KEYS:
+                default = str(netem.get(key, "")) if impaired else ""
+                if variables or default:
+                    env[f"NETEM_{key.upper()}"] = var(f"NETEM_{key.upper()}", default)
+            if variables:
+                env["NETEM_MODE"] = var("NETEM_MODE", "auto")
+            # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.priority;
+            # Docker's cgroups allow no SCHED_FIFO here, so the loop runs at nice -10).
+            svc["cap_add"] = ["NET_ADMIN", "SYS_NICE"]
+            svc["depends_on"] = ["router"] if in_router else ["router", "recorder"]
 
-    for agent in range(n_followers + 1):
-        role = "leader" if agent == 0 else "follower"
-        name = "leader" if agent == 0 else f"follower-{agent}"
-        impaired = netem and ("agents" not in netem or agent in netem["agents"])
-        env: dict[str, Any] = {**router_env, **wait_env, "SWARM_TERM_GRACE": "5"}
-        if clock == "realtime":
-            env["SWARM_NICE"] = "-10"  # the entrypoint raises the agent's priority (see agents.clocks.priority)
-        for key in _NETEM_KEYS:
-            default = str(netem.get(key, "")) if impaired else ""
-            if variables or default:
-                env[f"NETEM_{key.upper()}"] = var(f"NETEM_{key.upper()}", default)
-        if variables:
-            env["NETEM_MODE"] = var("NETEM_MODE", "auto")
-        services[name] = secured(
-            {
-                **common,
-                "command": ["python", *children.agent(role, agent, run, scenario, zenoh_flags([endpoint]), clock)],
-                "volumes": [scenario_mount],
-                "environment": env,
-                # NET_ADMIN: the netem egress; SYS_NICE: the realtime clock's loop priority (agents.clocks.priority;
-                # Docker's cgroups allow no SCHED_FIFO here, so the loop runs at nice -10).
-                "cap_add": ["NET_ADMIN", "SYS_NICE"],
-                "depends_on": ["router"] if in_router else ["router", "recorder"],
-                "stop_grace_period": "10s",
-            },
-            f"agent-{agent}",
-        )
-
+    scheme = swarm.scheme
     header = [
         f"# A swarm run in containers: Zenoh router{' (recording the run)' if in_router else ', recorder'}, leader, "
         f"{n_followers} follower(s), orchestrator.",

@@ -16,7 +16,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
-import shutil
 import statistics
 import subprocess
 import sys
@@ -29,9 +28,9 @@ import yaml
 from orchestrator.commands import compose as compose_cli
 from orchestrator.containers import compose
 from orchestrator.containers.compose import ComposeError, generate, paper_compose
+from tests.support.docker import say
 
 REPO = Path(__file__).resolve().parents[2]
-IMAGE = os.environ.get("SWARM_DOCKER_IMAGE", "swarm")
 H, DURATION = 0.01, 3.0
 N_STEPS = round(DURATION / H)
 NETEM_DELAY_MS = 20.0
@@ -273,55 +272,12 @@ def _run(cmd: list[str], timeout: float, **kw) -> subprocess.CompletedProcess[st
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, **kw)
 
 
-def _say(text: str) -> None:
-    print(f"[test_docker] {text}", file=sys.stderr, flush=True)
-
-
 @pytest.fixture(scope="module")
-def docker_image() -> str:
-    """The swarm image, built from this checkout (cached layers make a rebuild quick)."""
-    if shutil.which("docker") is None:
-        pytest.skip("no docker command on this machine")
-    info = _run(["docker", "info", "--format", "{{.ServerVersion}}"], 60)
-    if info.returncode != 0:
-        pytest.skip(f"no Docker engine reachable: {info.stderr.strip()[:300]}")
+def docker_image(docker_image: str) -> str:
+    """The session's image (tests/e2e/conftest.py); the compose tests also need a compose tool."""
     if compose.compose_command() is None:
         pytest.skip("neither `docker compose` nor `docker-compose` is installed")
-    base = os.environ.get("SWARM_DOCKER_BASE")
-    if base is None and _run(["docker", "image", "inspect", "python:3.11-slim"], 60).returncode == 0:
-        base = "python:3.11-slim"
-    build = ["docker", "build", "-f", "docker/Dockerfile", "-t", IMAGE]
-    t0 = time.monotonic()
-    if base is None:
-        # No registry is asked: the offline base (debootstrap + wheels), cached between runs.
-        if os.geteuid() != 0:
-            pytest.skip("python:3.11-slim is not on this machine and the offline base needs root (debootstrap)")
-        offline = _run([str(REPO / "docker" / "build-offline-base.sh")], 1200, cwd=REPO)
-        if offline.returncode != 0:
-            pytest.skip(f"cannot build the offline base image: {offline.stderr.strip()[-600:]}")
-        _say(f"offline base ready in {time.monotonic() - t0:.0f} s")
-        build += ["--build-arg", "BASE=swarm-base:offline", "--build-arg", "WHEELS=docker/_offline/wheels"]
-    elif base != "python:3.11-slim":
-        build += ["--build-arg", f"BASE={base}"]
-    t1 = time.monotonic()
-    built = _run([*build, "."], 1500, cwd=REPO)
-    assert built.returncode == 0, f"docker build failed:\n{built.stdout[-3000:]}\n{built.stderr[-3000:]}"
-    _say(f"image {IMAGE} built in {time.monotonic() - t1:.0f} s (base {base or 'swarm-base:offline'})")
-    smoke = _run(
-        [
-            "docker",
-            "run",
-            "--rm",
-            IMAGE,
-            "python",
-            "-c",
-            "import zenoh, fmpy, plant_fmu, orchestrator, agents; "
-            "from plant_fmu import resolve_fmu; print(resolve_fmu('builtin:wmr'))",
-        ],
-        120,
-    )
-    assert smoke.returncode == 0, smoke.stderr
-    return IMAGE
+    return docker_image
 
 
 class ComposeRun:
@@ -433,7 +389,7 @@ def compose_run(docker_image, tmp_path_factory):
 def test_paper_swarm_runs_in_containers_and_is_recorded(compose_run):
     done, wall = compose_run.up()
     medians = _check_run(compose_run, done)
-    _say(
+    say(
         f"compose run ({DURATION:g} s lockstep, h = {H:g} s): {wall:.1f} s wall; "
         f"latency per agent (10th percentile / median) "
         f"{', '.join(f'{a}: {p:.2f} / {m:.2f} ms' for a, (p, m) in medians.items())}"
@@ -464,7 +420,7 @@ def test_the_checked_in_compose_file_reproduces_the_paper(docker_image, tmp_path
         assert f["ex"]["steady_max"] <= 0.03 and f["ey"]["steady_max"] <= 0.03, (i, f["ex"], f["ey"])
         assert f["consensus_reached"], i
     worst = max(max(f["ex"]["steady_max"], f["ey"]["steady_max"]) for f in doc["followers"].values())
-    _say(
+    say(
         f"docker/compose.yaml: the paper in {wall:.0f} s wall ({doc['steps_per_s']:,.0f} steps/s); worst settle "
         f"{max(f['position']['settle_time'] for f in doc['followers'].values()):.3f} s, worst steady {worst:.3f}"
     )
@@ -501,7 +457,7 @@ def test_netem_delay_on_every_agent_shows_in_the_recorded_latency(compose_run, d
     for agent in ("leader", "follower-1", "follower-2", "follower-3"):
         assert f"delay={NETEM_DELAY_MS:g}ms" in compose_run.logs(agent) or "netem delay" in compose_run.logs(agent)
     grown = {a: medians[a][0] - baseline[a][0] for a in medians}
-    _say(
+    say(
         f"netem {NETEM_DELAY_MS:g} ms via {mode}: {wall:.1f} s wall; 10th percentile of the latency grew by "
         f"{', '.join(f'{a}: {g:.1f} ms' for a, g in grown.items())}"
     )
@@ -579,7 +535,7 @@ def test_an_agent_on_another_network_joins_by_configuration_alone(compose_run, d
 
         states = recording.per_agent_states(run.data / "run.mcap")
         assert {a: len(v) for a, v in states.items()} == dict.fromkeys(range(4), N_STEPS)
-        _say(f"follower 3 on network {hostb} joined through tls/{ip}:7447 (ZENOH_CONFIG_OVERRIDE)")
+        say(f"follower 3 on network {hostb} joined through tls/{ip}:7447 (ZENOH_CONFIG_OVERRIDE)")
     finally:
         _run(["docker", "rm", "-f", follower], 60)
         _run([*run.tool, "stop", "-t", "5"], 120)

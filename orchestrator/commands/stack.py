@@ -1,0 +1,85 @@
+"""``python -m orchestrator stack``: a stack for ``docker stack deploy`` (:mod:`orchestrator.containers.stack`).
+
+python -m orchestrator stack --agents 3 --topology paper --out runs/stack
+docker stack deploy --resolve-image never -c runs/stack/stack.yaml paper
+docker service ps paper_orchestrator        # Complete: outputs in runs/stack/outputs
+docker stack rm paper
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from orchestrator.commands.compose import add_run_arguments
+from orchestrator.containers import stack
+from orchestrator.containers.roles import ContainerError
+from orchestrator.launch import guards, scenario_flags
+from swarm import command_line
+from swarm.scenario import ScenarioError
+
+
+def _parser() -> command_line.ArgumentParser:
+    p = command_line.ArgumentParser(
+        prog="python -m orchestrator stack",
+        description="Generate a stack for Docker Swarm mode (docker stack deploy): the Zenoh router, the "
+        "orchestrator and one service per robot on an overlay network, across the swarm's nodes; each "
+        "role's credentials a Docker secret of its own.",
+        epilog="Then, on a manager: docker stack deploy --resolve-image never -c DIR/stack.yaml NAME",
+    )
+    scenario_flags.add_arguments(p)
+    s = p.add_argument_group("stack")
+    s.add_argument(
+        "--out", required=True, metavar="DIR", help="folder of the stack (stack.yaml, scenario, secrets, outputs)"
+    )
+    add_run_arguments(s)
+    s.add_argument(
+        "--place",
+        action="append",
+        default=[],
+        metavar="AGENT=NODE",
+        help="run agent AGENT (0 = the leader) on NODE: a node's hostname or a constraint such as "
+        "node.labels.site==lab; home=NODE: the node of the router and the orchestrator, which holds "
+        "DIR/outputs (default: a manager). Repeatable; unplaced agents spread over the nodes",
+    )
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Write the stack's folder; print how to get the image onto the nodes, deploy and clean up."""
+    args = _parser().parse_args(argv)
+    folder = Path(args.out)
+    try:
+        if folder.suffix in (".yaml", ".yml"):
+            raise ContainerError(f"--out {args.out}: give the stack's folder (stack.yaml is written into it)")
+        scenario = scenario_flags.resolve(args)
+        run_id = args.run or scenario.name
+        outputs = folder / stack.OUTPUTS
+        work = guards.Work(len(scenario.agents), scenario.h, scenario.duration, outputs / "run.mcap", outputs)
+        guards.warn_forced(guards.check_work(work, force=args.force))
+        file = stack.write(
+            folder,
+            scenario,
+            run_id=run_id,
+            image=args.image,
+            clock=args.clock,
+            secure=not args.insecure,
+            placement=stack.parse_place(args.place, len(scenario.agents)),
+            topology=args.topology or "paper",
+        )
+    except (ScenarioError, ContainerError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {file} ({len(scenario.agents)} agents, run {run_id}, clock {args.clock})")
+    for step in stack.image_steps(args.image):
+        print(f"image:    {step}")
+    print(f"deploy:   docker stack deploy --resolve-image never -c {file} {run_id}     (on a manager)")
+    print(f"wait:     docker service ps {run_id}_orchestrator     (Complete: the run is over)")
+    print(f"outputs:  {outputs}/run.mcap, metrics.json, trajectories.csv, figures")
+    print(f"clean up: docker stack rm {run_id}")
+    print(
+        "security: "
+        + ("NONE (--insecure)" if args.insecure else f"one Docker secret per role, from {folder / stack.SECRETS}")
+    )
+    return 0
