@@ -58,16 +58,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         outputs = folder / stack.OUTPUTS
         work = guards.Work(len(scenario.agents), scenario.h, scenario.duration, outputs / "run.mcap", outputs)
         guards.warn_forced(guards.check_work(work, force=args.force))
-        file = stack.write(
-            folder,
-            scenario,
-            run_id=run_id,
-            image=args.image,
-            clock=args.clock,
-            secure=not args.insecure,
-            placement=stack.parse_place(args.place, len(scenario.agents)),
-            topology=args.topology or "paper",
+        options = stack.StackOptions(
+            run_id,
+            args.image,
+            args.clock,
+            not args.insecure,
+            stack.parse_place(args.place, len(scenario.agents)),
+            args.topology or "paper",
         )
+        file = stack.write(folder, scenario, options)
     except (ScenarioError, ContainerError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

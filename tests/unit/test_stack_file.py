@@ -15,6 +15,7 @@ import yaml
 from orchestrator.commands.stack import main
 from orchestrator.containers import stack
 from orchestrator.containers.roles import ContainerError
+from orchestrator.containers.stack import StackOptions
 from swarm.security.credentials import files_of
 from tests.support import REPO
 
@@ -27,7 +28,7 @@ def _doc(text: str) -> dict:
 
 
 def test_every_role_is_one_task_reached_by_dns_that_ends_by_itself():
-    doc = _doc(stack.generate(3, run_id="r1", image="img"))
+    doc = _doc(stack.generate(3, StackOptions("r1", image="img")))
     assert doc["version"] == "3.8" and list(doc["services"]) == ROLES
     assert doc["networks"] == {"swarm": {"driver": "overlay", "attachable": True}}
     assert doc["configs"] == {"scenario": {"file": "./scenario.toml"}}
@@ -47,7 +48,7 @@ def test_every_role_is_one_task_reached_by_dns_that_ends_by_itself():
 
 
 def test_each_role_gets_its_own_secret_and_only_the_outputs_are_mounted():
-    doc = _doc(stack.generate(3, run_id="r1"))
+    doc = _doc(stack.generate(3, StackOptions("r1")))
     assert doc["secrets"] == {c: {"file": f"./secrets/{c}.tar"} for c in CREDENTIALS}
     for name, credential in zip(ROLES, CREDENTIALS, strict=True):
         svc = doc["services"][name]
@@ -57,20 +58,20 @@ def test_each_role_gets_its_own_secret_and_only_the_outputs_are_mounted():
     assert mounts == {"router": ["./outputs:/data"], "orchestrator": ["./outputs:/data"]} | dict.fromkeys(
         ROLES[2:], None
     )
-    text = stack.generate(3, run_id="r1", secure=False)
+    text = stack.generate(3, StackOptions("r1", secure=False))
     assert "secrets" not in _doc(text) and "tls/" not in text and "SWARM_CREDENTIALS" not in text
     assert "--insecure" in _doc(text)["services"]["orchestrator"]["command"]
 
 
 def test_placement_pins_the_outputs_to_home_and_agents_where_asked():
-    doc = _doc(stack.generate(3, run_id="r1"))
+    doc = _doc(stack.generate(3, StackOptions("r1")))
     where = {name: svc["deploy"].get("placement") for name, svc in doc["services"].items()}
     assert where == {
         "router": {"constraints": ["node.role == manager"]},
         "orchestrator": {"constraints": ["node.role == manager"]},
     } | dict.fromkeys(ROLES[2:], None)  # the agents: wherever the scheduler spreads them
     placement = stack.parse_place(["home=nodea", "2=node-b", "3=node.labels.site == lab"], 4)
-    doc = _doc(stack.generate(3, run_id="r1", placement=placement))
+    doc = _doc(stack.generate(3, StackOptions("r1", placement=placement)))
     where = {name: svc["deploy"].get("placement") for name, svc in doc["services"].items()}
     assert where == {
         "router": {"constraints": ["node.hostname == nodea"]},
@@ -130,4 +131,4 @@ def test_in_container_netem_and_a_file_as_out_are_refused(tmp_path, capsys):
     assert "give the stack's folder" in capsys.readouterr().err
     assert not (tmp_path / "s").exists() and not (tmp_path / "stack.yaml").exists()
     with pytest.raises(ContainerError, match="run id"):
-        stack.generate(3, run_id="no spaces")
+        stack.generate(3, StackOptions("no spaces"))
