@@ -43,6 +43,14 @@ def _parser() -> command_line.ArgumentParser:
         "node.labels.site==lab; home=NODE: the node of the router and the orchestrator, which holds "
         "DIR/outputs (default: a manager). Repeatable; unplaced agents spread over the nodes",
     )
+    s.add_argument(
+        "--hang-timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="seconds without progress that the orchestrator calls a hung run (default: up's, 5 s); "
+        "more for slow or loaded nodes",
+    )
     return p
 
 
@@ -65,6 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             not args.insecure,
             stack.parse_place(args.place, len(scenario.agents)),
             args.topology or "paper",
+            args.hang_timeout,
         )
         file = stack.write(folder, scenario, options)
     except (ScenarioError, ContainerError, ValueError) as exc:

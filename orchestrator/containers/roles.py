@@ -75,6 +75,7 @@ class SwarmRoles:
     recorder: str = "router"
     router_port: int = ROUTER_PORT
     stop_grace_s: int = 30
+    hang_timeout_s: float | None = None  # the orchestrator's --hang-timeout (None: up's default)
 
     def __post_init__(self) -> None:
         if self.n_followers < 1:
@@ -83,6 +84,8 @@ class SwarmRoles:
             raise ContainerError(f"clock must be realtime or lockstep, got {self.clock!r}")
         if self.recorder not in ("router", "process"):
             raise ContainerError(f"recorder must be router or process, got {self.recorder!r}")
+        if self.hang_timeout_s is not None and not self.hang_timeout_s > 0:
+            raise ContainerError(f"hang timeout must be a positive number of seconds, got {self.hang_timeout_s!r}")
 
     @property
     def scheme(self) -> str:
@@ -121,6 +124,8 @@ class SwarmRoles:
         command = ["python", "-m", "orchestrator", "up", "--join", "--no-record", "--record", RECORDING]
         command += ["--run", self.run, "--scenario", SCENARIO, "--connect", self.endpoint, "--clock", self.clock]
         command += ["--out", DATA, *([] if self.secure else ["--insecure"])]
+        if self.hang_timeout_s is not None:
+            command += ["--hang-timeout", f"{self.hang_timeout_s:g}"]
         # Compose's --abort-on-container-exit stops every container once the first one exits (an agent,
         # at the run's stop): the orchestrator still waits for the recording and writes its outputs
         # (docker/entrypoint.sh, SWARM_TERM_GRACE), the other agents still end by themselves.

@@ -127,7 +127,8 @@ def _deploy(role: Role, placement: Placement) -> dict[str, Any]:
 @dataclass(frozen=True)
 class StackOptions:
     """What a stack is made of besides its scenario: the run id, the image, the clock, security,
-    placement (and the topology's name, for the file's header)."""
+    placement, the topology's name (for the file's header) and the orchestrator's hang timeout
+    (seconds without progress that are a fault; None: ``up``'s default)."""
 
     run_id: str
     image: str = "swarm"
@@ -135,9 +136,11 @@ class StackOptions:
     secure: bool = True
     placement: Placement = field(default_factory=Placement)
     topology: str = "paper"
+    hang_timeout_s: float | None = None
 
     def roles(self, n_followers: int) -> SwarmRoles:
-        return SwarmRoles(n_followers, check_run_id(self.run_id), self.clock, self.secure)
+        run = check_run_id(self.run_id)
+        return SwarmRoles(n_followers, run, self.clock, self.secure, hang_timeout_s=self.hang_timeout_s)
 
 
 def generate(n_followers: int, options: StackOptions) -> str:

@@ -155,6 +155,7 @@ def test_the_paper_on_a_swarm_matches_the_paper_and_reference_to_the_bit(swarm_m
     name = f"swarmstack{os.getpid()}"
     run = StackRun(tmp_path / "stack", name)
     args = ["--agents", "3", "--topology", "paper", "--run", name, "--image", swarm_manager, "--out", str(run.folder)]
+    args += ["--hang-timeout", "30"]  # a machine loaded by other work may pause a container for seconds
     assert main(args) == 0
     t0 = time.monotonic()
     try:

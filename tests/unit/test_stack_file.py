@@ -45,6 +45,9 @@ def test_every_role_is_one_task_reached_by_dns_that_ends_by_itself():
     orchestrator = doc["services"]["orchestrator"]["command"]
     assert orchestrator[orchestrator.index("--join") :][:4] == ["--join", "--no-record", "--record", "/data/run.mcap"]
     assert "tls/router:7447" in orchestrator and "--insecure" not in orchestrator
+    assert "--hang-timeout" not in orchestrator  # up's default unless asked for
+    doc = _doc(stack.generate(3, StackOptions("r1", hang_timeout_s=30)))
+    assert doc["services"]["orchestrator"]["command"][-2:] == ["--hang-timeout", "30"]
 
 
 def test_each_role_gets_its_own_secret_and_only_the_outputs_are_mounted():
@@ -132,3 +135,5 @@ def test_in_container_netem_and_a_file_as_out_are_refused(tmp_path, capsys):
     assert not (tmp_path / "s").exists() and not (tmp_path / "stack.yaml").exists()
     with pytest.raises(ContainerError, match="run id"):
         stack.generate(3, StackOptions("no spaces"))
+    assert main(["--hang-timeout", "0", "--out", str(tmp_path / "s")]) == 2
+    assert "hang timeout must be a positive number of seconds, got 0.0" in capsys.readouterr().err
