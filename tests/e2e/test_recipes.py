@@ -31,7 +31,7 @@ FENCE = re.compile(r'^```sh title="Run it( \(Docker\))?"\s*$')
 DIRECTIVE = re.compile(r"^<!-- recipe-test: (.*) -->$")
 SHORTENED = ("up", "reference", "sweep", "compose")
 QUICK_DURATION = "0.3"
-QUICK_COMMANDS = ("compose", "credentials")  # pages with only these are in the fast tier; the others are slow
+QUICK_COMMANDS = ("compose", "stack", "credentials")  # pages with only these are in the fast tier; the others are slow
 PAGE_TIMEOUT_S = 900
 
 
