@@ -196,7 +196,8 @@ def test_each_service_sees_its_own_secret_and_no_other(swarm_manager, tmp_path):
     assert main(["--agents", "3", "--run", name, "--image", swarm_manager, "--out", str(run.folder)]) == 0
     doc = yaml.safe_load(run.file.read_text())
     for svc in doc["services"].values():
-        svc["entrypoint"] = ["sh", "-c", 'cd /run/secrets && for f in *; do echo "$f $(sha256sum < $f)"; done']
+        # $$: docker stack deploy interpolates ${...} and $NAME like compose does.
+        svc["entrypoint"] = ["sh", "-c", 'cd /run/secrets && for f in *; do echo "$$f $$(sha256sum < $$f)"; done']
         svc.pop("command")
     probe = run.folder / "probe.yaml"
     probe.write_text(yaml.safe_dump(doc))
