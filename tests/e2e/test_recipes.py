@@ -141,7 +141,7 @@ def docker_missing() -> str | None:
 
 
 def _is_quick(line: str) -> bool:
-    """A command that runs no scenario and starts no process of a swarm (compose files, credentials)."""
+    """A command that runs no scenario and starts no process of a swarm (compose and stack files, credentials)."""
     command, _ = split_comment(line)
     argv = shlex.split(command)
     return argv[:3] == ["python", "-m", "orchestrator"] and len(argv) > 3 and argv[3] in QUICK_COMMANDS
