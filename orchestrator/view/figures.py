@@ -32,11 +32,22 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from swarm.analysis.metrics import PAPER_BAND
-from swarm.analysis.trajectory import Trajectory
+from swarm.analysis.metrics import PAPER_BAND, reversed_followers
+from swarm.analysis.trajectory import Trajectory, unwrap_angle
 
 MAX_POINTS = 4000  # per plotted series after decimation
 DPI = 110
+# One dash pattern per follower (with its colour), so followers whose errors coincide (a symmetric
+# formation) stay visible on top of each other: solid, dashed, dash-dot, dotted, long dash, ...
+FOLLOWER_STYLES: tuple[str | tuple[float, tuple[float, ...]], ...] = (
+    "-",
+    (0, (5.0, 2.5)),
+    (0, (6.0, 2.0, 1.5, 2.0)),
+    (0, (1.5, 1.5)),
+    (0, (10.0, 3.0)),
+    (0, (3.0, 1.5, 1.5, 1.5, 1.5, 1.5)),
+)
+REVERSED_NOTE = "reversed"  # appended to the legend label of a follower driving backwards
 
 
 @dataclass
@@ -48,7 +59,7 @@ class Series:
     y: np.ndarray
     index: np.ndarray
     step: bool = False  # drawn as a staircase (switching signals)
-    style: str = "-"
+    style: str | tuple[float, tuple[float, ...]] = "-"  # a matplotlib line style
 
 
 @dataclass
@@ -107,6 +118,7 @@ class PlaneData:
     starts: dict[int, tuple[float, float]]
     ends: dict[int, tuple[float, float]]
     snapshots: list[Snapshot] = field(default_factory=list)
+    headings: dict[int, float] = field(default_factory=dict)  # heading phi at the end (WMRs), drawn as an arrow
 
     def has_data(self) -> bool:
         """True if some path has a finite point."""
@@ -148,7 +160,13 @@ def stride_indices(n: int, max_points: int = MAX_POINTS) -> np.ndarray:
     return np.unique(np.concatenate([np.arange(0, n, math.ceil(n / max_points)), [n - 1]]))
 
 
-def series(label: str, t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS, style: str = "-") -> Series:
+def series(
+    label: str,
+    t: np.ndarray,
+    y: np.ndarray,
+    max_points: int = MAX_POINTS,
+    style: str | tuple[float, tuple[float, ...]] = "-",
+) -> Series:
     """A :class:`Series` of ``y(t)`` decimated with :func:`envelope_indices`."""
     idx = envelope_indices(y, max_points)
     return Series(label=label, t=t[idx], y=y[idx], index=idx, style=style)
@@ -157,16 +175,47 @@ def series(label: str, t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINT
 # ---------------------------------------------------------------------- what is plotted
 
 
-def agent_label(i: int) -> str:
-    """Legend label of an agent."""
-    return "leader" if i == 0 else f"i = {i}"
+def agent_label(i: int, reversed_: bool = False) -> str:
+    """Legend label of an agent (``i = 5 (reversed)`` for a follower driving backwards)."""
+    label = "leader" if i == 0 else f"i = {i}"
+    return f"{label} ({REVERSED_NOTE})" if reversed_ else label
 
 
-def _error_panels(traj: Trajectory, columns: Sequence[tuple[int, str]], bands: tuple[float, ...]) -> list[Panel]:
+def settled_branch(angle: np.ndarray) -> np.ndarray:
+    """A wrapped angle error unwrapped (continuous in time) and shifted by whole turns so that its last
+    finite value is in ``[-pi, pi]``: a robot that turned a full circle ends near 0, one driving
+    backwards is a line near ``+-pi`` (not a block of wrap-arounds between the two)."""
+    y = unwrap_angle(angle)
+    finite = y[np.isfinite(y)]
+    if finite.size:
+        y = y - 2.0 * math.pi * round(float(finite[-1]) / (2.0 * math.pi))
+    return y
+
+
+def follower_style(i: int) -> str | tuple[float, tuple[float, ...]]:
+    """The line style of follower ``i`` (:data:`FOLLOWER_STYLES`; the leader is solid)."""
+    return "-" if i == 0 else FOLLOWER_STYLES[(i - 1) % len(FOLLOWER_STYLES)]
+
+
+def _error_panels(
+    traj: Trajectory,
+    columns: Sequence[tuple[int, str]],
+    bands: tuple[float, ...],
+    unwrap: bool = False,
+) -> list[Panel]:
     panels = []
     errs = {i: traj.errors(i) for i in traj.followers}
+    backwards = set(reversed_followers(traj))
     for col, ylabel in columns:
-        lines = [series(agent_label(i), traj.t, errs[i][:, col]) for i in traj.followers]
+        lines = [
+            series(
+                agent_label(i, i in backwards),
+                traj.t,
+                settled_branch(errs[i][:, col]) if unwrap else errs[i][:, col],
+                style=follower_style(i),
+            )
+            for i in traj.followers
+        ]
         panels.append(Panel(ylabel=ylabel, series=lines, bands=bands))
     return panels
 
@@ -194,8 +243,12 @@ def velocity_errors(traj: Trajectory) -> FigureData:
 
 
 def yaw_errors(traj: Trajectory) -> FigureData:
-    """Fig. 5: heading error ``ephi`` (wrapped to (-pi, pi]) of every follower."""
-    panels = _error_panels(traj, ((3, "yaw error ephi (rad)"),), ())
+    """Fig. 5: heading error ``ephi`` of every follower, unwrapped on the branch of its last value
+    (:func:`settled_branch`: a robot driving backwards is a line at ``+-pi``, not a block of
+    wrap-arounds), with levels at ``+-pi`` when a follower is reversed."""
+    panels = _error_panels(traj, ((3, "yaw error ephi, unwrapped (rad)"),), (), unwrap=True)
+    if reversed_followers(traj):
+        panels[0].levels = ((math.pi, "±π: heading reversed (driving backwards)"), (-math.pi, ""))
     return FigureData("fig5_yaw_errors", "Yaw angle errors of the followers", panels)
 
 
@@ -226,7 +279,11 @@ def paths(traj: Trajectory, snapshots: int = 4) -> PlaneData:
     """Fig. 6: ``(px, py)`` of every agent, start/end points and the formation at a few instants."""
     poses = {i: traj.pose(i) for i in traj.agents}
     idx = stride_indices(traj.n_steps)
-    lines = {i: Series(agent_label(i), p[idx, 0], p[idx, 1], idx) for i, p in poses.items()}
+    backwards = set(reversed_followers(traj))
+    lines = {
+        i: Series(agent_label(i, i in backwards), p[idx, 0], p[idx, 1], idx, style=follower_style(i))
+        for i, p in poses.items()
+    }
 
     def point(i: int, k: int) -> tuple[float, float]:
         return (float(poses[i][k, 0]), float(poses[i][k, 1]))
@@ -243,6 +300,9 @@ def paths(traj: Trajectory, snapshots: int = 4) -> PlaneData:
         starts={i: point(i, 0) for i in traj.agents} if traj.n_steps else {},
         ends={i: point(i, last) for i in traj.agents} if traj.n_steps else {},
         snapshots=shots,
+        headings={i: float(poses[i][last, 3]) for i in traj.agents if traj.plant_models[i] == "wmr"}
+        if traj.n_steps
+        else {},
     )
 
 
@@ -281,7 +341,7 @@ def _color(i: int) -> str:
 
 def _draw_lines(ax: Any, panel: Panel) -> None:
     for j, s in enumerate(panel.series):
-        kw = {"label": s.label, "linewidth": 1.0, "linestyle": s.style, "color": _color(j + 1)}
+        kw = {"label": s.label, "linewidth": 1.1, "linestyle": s.style, "color": _color(j + 1), "alpha": 0.9}
         if s.step:
             ax.step(s.t, s.y, where="post", **kw)
         else:
@@ -289,8 +349,10 @@ def _draw_lines(ax: Any, panel: Panel) -> None:
     for b in panel.bands:
         for y in (b, -b):
             ax.axhline(y, color="0.4", linewidth=0.8, linestyle=":")
-    for n, (y, label) in enumerate(panel.levels):
-        ax.axhline(y, color="k", linewidth=0.9, linestyle=("--", ":", "-.")[n % 3], label=label)
+    n = -1
+    for y, label in panel.levels:  # an unlabelled level continues the one before (e.g. -pi after +pi)
+        n += 1 if label or n < 0 else 0
+        ax.axhline(y, color="k", linewidth=0.9, linestyle=("--", ":", "-.")[n % 3], label=label or None)
 
 
 def _draw_spans(ax: Any, spans: Sequence[Span], with_labels: bool) -> None:
@@ -330,12 +392,37 @@ def _draw_time_figure(fig: Figure, data: FigureData) -> None:
 
 def _draw_plane_figure(fig: Figure, data: PlaneData) -> None:
     ax = fig.subplots()
-    for i, s in data.paths.items():
-        ax.plot(s.t, s.y, label=s.label, color=_color(i), linewidth=1.6 if i == 0 else 1.1)
+    for i, s in data.paths.items():  # the leader last, on top
+        ax.plot(
+            s.t,
+            s.y,
+            label=s.label,
+            color=_color(i),
+            linestyle=s.style,
+            linewidth=1.8 if i == 0 else 1.2,
+            alpha=0.9,
+            zorder=3 if i == 0 else 2,
+        )
     for i, (x, y) in data.starts.items():
-        ax.plot(x, y, marker="o", color=_color(i), markersize=5, linestyle="none")
+        ax.plot(x, y, marker="o", color=_color(i), markersize=5, linestyle="none", zorder=4)
     for i, (x, y) in data.ends.items():
-        ax.plot(x, y, marker="s" if i else "*", color=_color(i), markersize=6 if i else 9, linestyle="none")
+        ax.plot(x, y, marker="s" if i else "*", color=_color(i), markersize=6 if i else 9, linestyle="none", zorder=4)
+    if data.headings:  # the heading at the end: against the path's direction for a robot driving backwards
+        ids = [i for i in data.headings if all(map(math.isfinite, (*data.ends[i], data.headings[i])))]
+        ends = np.array([data.ends[i] for i in ids]).reshape(-1, 2)
+        phi = np.array([data.headings[i] for i in ids])
+        ax.quiver(
+            ends[:, 0],
+            ends[:, 1],
+            np.cos(phi),
+            np.sin(phi),
+            color=[_color(i) for i in ids],
+            angles="xy",
+            scale_units="inches",
+            scale=2.5,
+            width=0.004,
+            zorder=5,
+        )
     for shot in data.snapshots:
         pts = np.array([shot.points[i] for i in sorted(shot.points)])
         ring = np.vstack([pts, pts[:1]])
@@ -346,7 +433,9 @@ def _draw_plane_figure(fig: Figure, data: PlaneData) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, linewidth=0.3)
     ax.legend(loc="best", fontsize="small")
-    ax.set_title(data.title + " (o start, square/star end, dashed: formation)", fontsize="small")
+    ax.set_title(
+        data.title + " (o start, square/star end, arrow: heading at the end, grey dashed: formation)", fontsize="small"
+    )
 
 
 def render(data: FigureData | PlaneData, path: str | Path, dpi: int = DPI) -> Path:

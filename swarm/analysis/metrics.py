@@ -25,13 +25,16 @@ Definitions
     lie in the window (input units per step).
 ``consensus_reached(t, ex, ey, band, hold)``
     True iff the position errors enter the band and stay there to the end, for at least ``hold``
-    seconds (``settle_time <= t_end - hold``; ``hold`` is clipped to the run's duration).
+    seconds (``settle_time <= t_end - hold``; ``hold`` is clipped to the run's duration). In a
+    summary this is ``position_consensus``; the summary's ``consensus_reached`` and ``verdict`` ask
+    for the speed and heading too and name a robot driving backwards (:mod:`swarm.analysis.verdict`).
 
 Defaults used by :func:`summarize` (and by the reproduction's acceptance criteria):
 position band 0.05, velocity band 0.3 m/s, yaw band 0.35 rad, sliding band 0.1 (:data:`DEFAULT_BANDS`),
 steady window ``(3.0, 10.0)`` s and ``hold`` 1.0 s. The window is clipped to the run; if the run
 ends before it starts, the second half of the run is used. The effective values are written into
-the summary.
+the summary, and a run that ends before the window's start plus ``hold`` is marked short
+(``steady_window.short``, a note under the table, verdicts ``too short``: :class:`swarm.analysis.verdict.RunLength`).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from swarm.analysis import verdict
 from swarm.analysis.trajectory import Trajectory
 
 PAPER_BAND = 0.02  # the +-0.02 steady-state bound of the paper's Fig. 3 (m)
@@ -164,11 +168,9 @@ def signal_stats(t: np.ndarray, e: np.ndarray, band: float, window: tuple[float,
     }
 
 
-def follower_summary(
-    traj: Trajectory, i: int, bands: Mapping[str, float], window: tuple[float, float], hold: float
-) -> dict[str, Any]:
-    """Metrics of follower ``i`` (see :func:`summarize` for the layout)."""
-    t, err = traj.t, traj.errors(i)
+def follower_summary(traj: Trajectory, i: int, bands: Mapping[str, float], length: verdict.RunLength) -> dict[str, Any]:
+    """Metrics and verdict of follower ``i`` (see :func:`summarize` for the layout)."""
+    t, err, window, hold = traj.t, traj.errors(i), length.used, length.hold
     out: dict[str, Any] = {}
     for j, name in enumerate(ERROR_NAMES):
         out[name] = signal_stats(t, err[:, j], bands[_BAND_OF[name]], window)
@@ -176,10 +178,42 @@ def follower_summary(
     out["S"] = signal_stats(t, traj.s[i], bands["sliding"], window)
     out["S"]["reach_time"] = reach_time(t, traj.s[i], bands["sliding"])
     out["chattering"] = chattering(traj.u[i], t, window)
-    out["consensus_reached"] = consensus_reached(t, err[:, 0], err[:, 1], bands["position"], hold)
+    out["position_consensus"] = consensus_reached(t, err[:, 0], err[:, 1], bands["position"], hold)
     x = traj.x[i]
     out["out_at_end"] = bool(np.isfinite(x).all(axis=1).any() and not np.isfinite(x[-1]).all())  # a fault took it out
+    backwards = backwards_fraction(traj, i, window)
+    out["backwards_fraction"] = backwards
+    out["reversed"] = verdict.is_reversed(backwards)
+    settle = {
+        "position": out["position"]["settle_time"],
+        "ev": out["ev"]["settle_time"],
+        "ephi": out["ephi"]["settle_time"],
+    }
+    defined = {
+        "position": verdict.finite_any(err[:, :2]),
+        "ev": verdict.finite_any(err[:, 2]),
+        "ephi": verdict.finite_any(err[:, 3]),
+    }
+    t_end = float(t[-1]) if t.size else 0.0
+    out["verdict"] = verdict.follower_verdict(settle, defined, t_end, length, out["reversed"], out["out_at_end"])
+    out["consensus_reached"] = out["verdict"] == verdict.YES
     return out
+
+
+def backwards_fraction(traj: Trajectory, i: int, window: tuple[float, float]) -> float | None:
+    """The share of ``window``'s samples in which follower ``i`` drives against the leader's direction
+    (:func:`swarm.analysis.verdict.backwards_fraction`); ``None`` unless it is a WMR: only a WMR's speed and
+    heading are states that can disagree with its consensus coordinates (eq. 31), an integrator's
+    are derived from them."""
+    if traj.plant_models[i] != "wmr":
+        return None
+    return verdict.backwards_fraction(traj.pose(i)[:, 2], traj.pose(0)[:, 2], _window_mask(traj.t, window))
+
+
+def reversed_followers(traj: Trajectory, window: tuple[float, float] = DEFAULT_WINDOW) -> tuple[int, ...]:
+    """The followers that drive backwards over the (effective) steady window, as :func:`summarize` says."""
+    win = effective_window(traj.t, window)
+    return tuple(i for i in traj.followers if verdict.is_reversed(backwards_fraction(traj, i, win)))
 
 
 def _worst(values: Sequence[float | None], none_wins: bool) -> float | None:
@@ -204,7 +238,10 @@ def swarm_summary(per_follower: Mapping[str, Mapping[str, Any]]) -> dict[str, An
     out["chattering"] = [
         _worst([r["chattering"][j] for r in rows if j < len(r["chattering"])], False) for j in range(width)
     ]
-    out["consensus_reached"] = bool(rows) and all(r["consensus_reached"] for r in rows)
+    out["position_consensus"] = bool(rows) and all(r["position_consensus"] for r in rows)
+    out["verdict"] = verdict.swarm_verdict([r["verdict"] for r in per_follower.values()])
+    out["consensus_reached"] = out["verdict"] == verdict.YES
+    out["reversed"] = [i for i, r in per_follower.items() if r["reversed"] and not r.get("out_at_end")]
     return out
 
 
@@ -219,17 +256,28 @@ def summarize(
     ``bands`` overrides entries of :data:`DEFAULT_BANDS`. Layout::
 
         {"bands": {...}, "window": [t_a, t_b], "hold": s, "h": s, "duration": s, "n_steps": K,
+         "steady_window": {"nominal", "used", "clipped", "short", "min_duration", "note"},
+         "notes": [sentences for the reader: a short run, robots driving backwards],
          "followers": {"1": {"ex"|"ey"|"ev"|"ephi"|"position"|"S":
                                  {"settle_time", "steady_max", "rms", "iae"} (+ "reach_time" for S),
-                             "chattering": [per input], "consensus_reached": bool,
+                             "chattering": [per input],
+                             "verdict": "yes" | "no" | "reversed" | "too short" | "out",
+                             "consensus_reached": verdict == "yes" (position, speed and heading),
+                             "position_consensus": bool (positions only),
+                             "reversed": bool, "backwards_fraction": share of the steady window
+                                 driving against the leader (None for a non-WMR),
                              "out_at_end": bool (no state at the last step: a fault took it out)}, ...},
-         "swarm": same keys, worst follower of those not out at the end}
+         "swarm": same keys, worst follower of those not out at the end
+                  ("reversed": the ids of the reversed followers)}
 
-    ``position`` is ``max(|ex|, |ey|)`` and ``S`` the largest ``|S_i|`` component.
+    ``position`` is ``max(|ex|, |ey|)`` and ``S`` the largest ``|S_i|`` component. The verdicts are
+    those of :mod:`swarm.analysis.verdict`.
     """
     b = {**DEFAULT_BANDS, **(dict(bands) if bands else {})}
     win = effective_window(traj.t, window)
-    followers = {str(i): follower_summary(traj, i, b, win, hold) for i in traj.followers}
+    length = verdict.RunLength(traj.duration, (float(window[0]), float(window[1])), win, hold)
+    followers = {str(i): follower_summary(traj, i, b, length) for i in traj.followers}
+    swarm = swarm_summary(followers)
     summary = {
         "bands": b,
         "window": list(win),
@@ -237,10 +285,25 @@ def summarize(
         "h": traj.h,
         "duration": traj.duration,
         "n_steps": traj.n_steps,
+        "steady_window": length.as_json(),
+        "notes": notes(length, swarm["reversed"]),
         "followers": followers,
-        "swarm": swarm_summary(followers),
+        "swarm": swarm,
     }
     return to_jsonable(summary)
+
+
+def notes(length: verdict.RunLength, reversed_ids: Sequence[str]) -> list[str]:
+    """What a reader of the table must know besides the numbers: a short run, robots driving backwards."""
+    out = [n for n in [length.note()] if n]
+    if reversed_ids:
+        many = len(reversed_ids) > 1
+        out.append(
+            f"reversed: follower{'s' if many else ''} {', '.join(reversed_ids)} drive{'' if many else 's'} "
+            "backwards (speed against the leader's, heading error ~pi): in place in the consensus coordinates "
+            "of eq. (31), which cannot tell (v, phi) from (-v, phi + pi), but not in speed and heading"
+        )
+    return out
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -293,7 +356,7 @@ def table_rows(summary: Mapping[str, Any]) -> list[list[str]]:
     entries.append(("swarm", summary["swarm"]))
     for label, entry in entries:
         cells = [label] + [_fmt(entry[sig][key]) for _, sig, key in TABLE_COLUMNS]
-        cells += [_fmt(entry["chattering"], 3), _fmt(entry["consensus_reached"])]
+        cells += [_fmt(entry["chattering"], 3), verdict.describe(entry["verdict"])]
         rows.append(cells)
     return rows
 
@@ -309,6 +372,8 @@ def format_table(summary: Mapping[str, Any], width: int = 150) -> str:
         f"bands: pos {b['position']}, v {b['velocity']}, yaw {b['yaw']} rad, S {b['sliding']}"
         f" | steady window [{w[0]:g}, {w[1]:g}] s"
     )
+    if summary.get("steady_window", {}).get("short"):
+        title += " (SHORT RUN: see the note below)"
     table = Table(title=title, box=box.ASCII2, show_lines=False)
     table.add_column("agent")
     for name, _, _ in TABLE_COLUMNS:
@@ -320,4 +385,6 @@ def format_table(summary: Mapping[str, Any], width: int = 150) -> str:
     buf = io.StringIO()
     console = Console(file=buf, width=width, force_terminal=False, color_system=None, highlight=False)
     console.print(table)
+    for note in summary.get("notes", ()):
+        console.print(f"note: {note}", soft_wrap=False, overflow="fold")
     return buf.getvalue()

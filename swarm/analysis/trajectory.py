@@ -76,6 +76,16 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     return math.pi - np.mod(math.pi - np.asarray(a, dtype=float), 2.0 * math.pi)
 
 
+def unwrap_angle(a: np.ndarray) -> np.ndarray:
+    """A wrapped angle signal made continuous (jumps of more than pi taken as a wrap), NaN kept:
+    the finite samples are unwrapped as one sequence, so a gap does not restart the branch."""
+    arr = np.asarray(a, dtype=float)
+    out = arr.copy()
+    ok = np.isfinite(arr)
+    out[ok] = np.unwrap(arr[ok])
+    return out
+
+
 def meta_path_for(csv_path: str | Path) -> Path:
     """The sidecar path of a trajectory CSV: ``run/trajectories.csv`` -> ``run/trajectories.meta.json``."""
     p = Path(csv_path)
