@@ -60,6 +60,7 @@ from orchestrator.study.sweep_grid import Point, Task
 from orchestrator.study.sweep_run import failed_row, run_task
 from orchestrator.study.sweep_store import FAILED, ResultFile, as_bool, row_key
 from orchestrator.study.sweep_swarm import SwarmPoints, run_swarm_task
+from swarm.analysis import metrics, verdict
 from swarm.scenario.model import Scenario, ScenarioError, from_dict
 
 
@@ -318,7 +319,22 @@ def critical_document(study: Study, searches: Sequence[critical.Search]) -> dict
                 relative_error=critical.relative_error(est, pred.tau_star),
             )
         groups.append(rec)
-    doc: dict[str, Any] = {"criterion": study.criterion, "uniform_delay": study.uniform, "h": h, "groups": groups}
+    duration = max(sc.duration for sc in study.bases.values())
+    need = verdict.min_duration(metrics.DEFAULT_WINDOW, metrics.DEFAULT_HOLD)
+    doc: dict[str, Any] = {
+        "criterion": study.criterion,
+        "uniform_delay": study.uniform,
+        "h": h,
+        "duration_s": duration,
+        # a criterion judged on the transient: the steady window (3-10 s) starts after the run's end, or
+        # nearly so; the band criterion only asks the errors to stay in for the hold (1 s) to the end
+        "short_run": (
+            f"the runs last {duration:g} s, less than the steady window's start plus the hold ({need:g} s)"
+            if duration < need
+            else None
+        ),
+        "groups": groups,
+    }
     if pred is not None:
         doc["theory"] = {
             "tau_star_ms": pred.tau_star * 1e3,

@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 from orchestrator.study.sweep_store import as_bool, as_float
 
 METRICS: dict[str, str] = {
-    "consensus": "consensus reached (fraction of seeds)",
+    "consensus": "position consensus reached (fraction of seeds)",
     "decaying": "error envelope decays (fraction of seeds)",
     "settling_time": "settling time into the band (s)",
     "steady_state_error": "steady-state error max |e| (m)",
@@ -289,6 +289,7 @@ def summary_rows(rows: Sequence[Mapping[str, str]]) -> list[list[str]]:
             f"{delay:g}",
             f"{reached}/{len(members)}",
             f"{decays}/{len(members)}",
+            verdict_counts(members),
         ]
         for metric in (
             "settling_time",
@@ -305,6 +306,17 @@ def summary_rows(rows: Sequence[Mapping[str, str]]) -> list[list[str]]:
     return out
 
 
+def verdict_counts(members: Sequence[Mapping[str, str]]) -> str:
+    """The verdicts of a grid point's runs, e.g. ``3 yes``, ``2 no, 1 reversed``; ``(short run)``
+    appended when a run ended before its steady window (``-``: rows of an earlier version)."""
+    counts: dict[str, int] = {}
+    for r in members:
+        if r.get("verdict"):
+            counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+    text = ", ".join(f"{n} {v}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1])) or "-"
+    return text + (" (short run)" if any(as_bool(r.get("short_run")) for r in members) else "")
+
+
 def _fmt(v: float | None) -> str:
     if v is None:
         return "-"
@@ -316,8 +328,9 @@ HEADERS = (
     "loss",
     "jitter ms",
     "delay ms",
-    "consensus",
+    "pos. consensus",
     "decaying",
+    "verdicts",
     "t_settle s",
     "steady |e| m",
     "RMS m",
@@ -342,8 +355,9 @@ def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
 
     bands = sorted({r.get("band", "") for r in rows})
     table = Table(
-        title=f"sweep: medians over seeds (consensus: runs in the {'/'.join(bands)} m band for >= 1 s; "
-        "decaying: runs whose error envelope decays)",
+        title=f"sweep: medians over seeds (pos. consensus: runs whose position errors are in the {'/'.join(bands)} m "
+        "band for >= 1 s; decaying: runs whose error envelope decays; verdicts: position, speed and heading, "
+        "docs/verdicts.md)",
         box=box.ASCII2,
     )
     for n, h in enumerate(summary_headers(rows)):
@@ -358,7 +372,10 @@ def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
 def format_critical(doc: Mapping[str, Any]) -> str:
     """The critical-delay results of ``critical.json`` (with the theory's numbers when present)."""
     where = " and on the own measurement" if doc.get("uniform_delay") else ", own measurement undelayed"
-    lines = [f"critical delay (criterion: {doc.get('criterion')}; delay on every link{where})"]
+    runs = f"{doc['duration_s']:g} s runs; " if doc.get("duration_s") is not None else ""
+    lines = [f"critical delay (criterion: {doc.get('criterion')}; {runs}delay on every link{where})"]
+    if doc.get("short_run"):
+        lines.append(f"  SHORT RUNS: {doc['short_run']} (the delays below may not hold for longer runs)")
     theory = doc.get("theory")
     for g in doc.get("groups", []):
         if g["outcome"] == "found":

@@ -35,11 +35,14 @@ def final_error(traj: Trajectory) -> float | None:
 
 def metrics_row(traj: Trajectory, band: float = metrics.DEFAULT_BANDS["position"]) -> dict[str, Any]:
     """The metric columns of :mod:`orchestrator.study.sweep_store` for one trajectory (position band ``band``)."""
-    sm = metrics.summarize(traj, bands={"position": band})["swarm"]
+    summary = metrics.summarize(traj, bands={"position": band})
+    sm = summary["swarm"]
     chatter = [c for c in sm["chattering"] if c is not None]
     gamma = theory.error_growth_rate(traj)
     return {
-        "consensus": bool(sm["consensus_reached"]),
+        "consensus": bool(sm["position_consensus"]),
+        "verdict": sm["verdict"],
+        "short_run": bool(summary["steady_window"]["short"]),
         "decaying": theory.decays(gamma),
         "growth_rate": gamma,
         "settling_time": sm["position"]["settle_time"],

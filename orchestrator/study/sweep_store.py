@@ -7,9 +7,9 @@ the ``failed`` ones, which it runs again and appends; the last row of a run is t
 counts, :meth:`ResultFile.current`). A partly written last line is dropped on resume. Empty
 fields are undefined metrics (e.g. the settling time of a run that never settles).
 
-A CSV written by an earlier version, without the columns :data:`ADDED` (``range_m``,
-``without_spanning_tree_s``), still loads (those cells empty); when rows are appended to it, it
-is first rewritten with the current header.
+A CSV written by an earlier version, without some of the columns :data:`ADDED` (``range_m``,
+``without_spanning_tree_s``; later ``verdict``, ``short_run``), still loads (those cells empty);
+when rows are appended to it, it is first rewritten with the current header.
 
 ``DIR/sweep.json`` records the settings that every row shares (the scenario and the overrides that
 are not grid axes); resuming into a directory made with other settings is refused, since the rows
@@ -30,7 +30,13 @@ band                  position band of ``consensus`` and ``settling_time`` (m; `
 status                ``ok``; ``error`` (the run itself failed, e.g. diverged: a result) or ``failed``
                       (no result: a swarm run's fault, an invalid realtime run, a lost worker;
                       ``error`` says why, and a re-run of the sweep runs the point again)
-consensus             position errors enter the band and stay for >= 1 s (practical consensus)
+consensus             position errors enter the band and stay for >= 1 s (practical consensus in
+                      position; the criterion of ``--critical --criterion band``)
+verdict               the run's consensus verdict (:mod:`swarm.analysis.verdict`): ``yes`` (position, speed
+                      and heading in their bands for >= 1 s), ``no``, ``reversed`` (a robot drives
+                      backwards), ``too short`` (see ``short_run``), ``out``
+short_run             ``true`` when the run ends before the steady window's start plus the hold
+                      (3 + 1 s): its steady numbers come from the transient, its verdict is ``too short``
 decaying              the error envelope decays over the last half (asymptotic consensus, theory.py)
 growth_rate           that envelope's growth rate gamma (1/s)
 settling_time         time to enter the band for good (s)
@@ -72,6 +78,8 @@ COLUMNS = (
     "band",
     "status",
     "consensus",
+    "verdict",
+    "short_run",
     "decaying",
     "growth_rate",
     "settling_time",
@@ -85,7 +93,12 @@ COLUMNS = (
     "wall_time_s",
     "error",
 )
-ADDED = ("range_m", "without_spanning_tree_s")  # columns an earlier version did not write
+ADDED_BY_VERSION = (("range_m", "without_spanning_tree_s"), ("verdict", "short_run"))  # columns each version added
+ADDED = tuple(c for added in ADDED_BY_VERSION for c in added)  # the columns the first version did not write
+EARLIER_HEADERS = tuple(  # the headers of the earlier versions, oldest first
+    tuple(c for c in COLUMNS if c not in {c for later in ADDED_BY_VERSION[n:] for c in later})
+    for n in range(len(ADDED_BY_VERSION))
+)
 KEY_COLUMNS = ("controller", "delay_ms", "jitter_ms", "loss", "seed", "range_m")
 SETTINGS = "sweep.json"
 FAILED = "failed"
@@ -130,7 +143,7 @@ class ResultFile:
             return
         reader = csv.DictReader(io.StringIO(text))
         found = tuple(reader.fieldnames or ())
-        self._legacy = found == tuple(c for c in COLUMNS if c not in ADDED)
+        self._legacy = found in EARLIER_HEADERS
         if found != COLUMNS and not self._legacy:
             raise StoreError(
                 f"{self.path}: its columns {reader.fieldnames} are not those of this version; use another --out"

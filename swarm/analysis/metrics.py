@@ -275,7 +275,7 @@ def summarize(
     """
     b = {**DEFAULT_BANDS, **(dict(bands) if bands else {})}
     win = effective_window(traj.t, window)
-    length = verdict.RunLength(traj.duration, (float(window[0]), float(window[1])), win, hold)
+    length = verdict.RunLength(traj.duration, traj.h, (float(window[0]), float(window[1])), win, hold)
     followers = {str(i): follower_summary(traj, i, b, length) for i in traj.followers}
     swarm = swarm_summary(followers)
     summary = {

@@ -44,28 +44,40 @@ JUDGED = ("position", "ev", "ephi")  # the errors a "yes" needs settled (positio
 _SWARM_ORDER = (REVERSED, NO, TOO_SHORT, YES)  # the first present wins
 
 
+def min_duration(nominal: tuple[float, float], hold: float) -> float:
+    """The shortest run that can give a verdict: the nominal steady window's start plus ``hold``."""
+    return float(nominal[0]) + float(hold)
+
+
 @dataclass(frozen=True)
 class RunLength:
     """A run's duration against the steady window its metrics need.
 
-    ``nominal`` is the steady window asked for (``(3, 10)`` s by default), ``used`` the one the
-    metrics were computed over (clipped to the run, or its second half when the run ends first).
+    ``duration`` is the time of the last step and ``h`` the step (the run covers ``duration + h``
+    seconds); ``nominal`` is the steady window asked for (``(3, 10)`` s by default), ``used`` the one
+    the metrics were computed over (clipped to the run, or its second half when the run ends first).
     """
 
     duration: float
+    h: float
     nominal: tuple[float, float]
     used: tuple[float, float]
     hold: float
 
     @property
     def min_duration(self) -> float:
-        """The shortest run that can give a verdict: the nominal window's start plus ``hold``."""
-        return float(self.nominal[0]) + self.hold
+        """:func:`min_duration` of this run's window and hold."""
+        return min_duration(self.nominal, self.hold)
+
+    @property
+    def covered(self) -> float:
+        """The simulated time the run covers (``n_steps * h``)."""
+        return self.duration + self.h
 
     @property
     def short(self) -> bool:
         """The run ends before :attr:`min_duration`: its "steady" numbers come from the transient."""
-        return self.duration < self.min_duration - 1e-9
+        return self.covered < self.min_duration - 1e-9
 
     @property
     def clipped(self) -> bool:
@@ -78,7 +90,7 @@ class RunLength:
             return None
         a, b = self.used
         return (
-            f"run too short: it ends at {self.duration:g} s, before the steady window "
+            f"run too short: it ends at {self.covered:g} s, before the steady window "
             f"[{self.nominal[0]:g}, {self.nominal[1]:g}] s starts plus the {self.hold:g} s hold "
             f"(a verdict needs >= {self.min_duration:g} s); steady numbers are over [{a:g}, {b:g}] s"
         )
