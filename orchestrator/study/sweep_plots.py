@@ -29,6 +29,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from orchestrator.study.sweep_store import as_bool, as_float
+from swarm import metrics, verdict
+
+MIN_DURATION = verdict.min_duration(metrics.DEFAULT_WINDOW, metrics.DEFAULT_HOLD)  # shorter runs are short_run
 
 METRICS: dict[str, str] = {
     "consensus": "position consensus reached (fraction of seeds)",
@@ -290,6 +293,7 @@ def summary_rows(rows: Sequence[Mapping[str, str]]) -> list[list[str]]:
             f"{reached}/{len(members)}",
             f"{decays}/{len(members)}",
             verdict_counts(members),
+            short_runs(members),
         ]
         for metric in (
             "settling_time",
@@ -307,14 +311,19 @@ def summary_rows(rows: Sequence[Mapping[str, str]]) -> list[list[str]]:
 
 
 def verdict_counts(members: Sequence[Mapping[str, str]]) -> str:
-    """The verdicts of a grid point's runs, e.g. ``3 yes``, ``2 no, 1 reversed``; ``(short run)``
-    appended when a run ended before its steady window (``-``: rows of an earlier version)."""
+    """The verdicts of a grid point's runs, e.g. ``3 yes``, ``2 no, 1 reversed`` (``-``: rows of an
+    earlier version, which had none)."""
     counts: dict[str, int] = {}
     for r in members:
         if r.get("verdict"):
             counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
-    text = ", ".join(f"{n} {v}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1])) or "-"
-    return text + (" (short run)" if any(as_bool(r.get("short_run")) for r in members) else "")
+    return ", ".join(f"{n} {v}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1])) or "-"
+
+
+def short_runs(members: Sequence[Mapping[str, str]]) -> str:
+    """``yes`` when every run of a grid point ended before its steady window (``n/m`` when some did)."""
+    short = sum(1 for r in members if as_bool(r.get("short_run")))
+    return "" if short == 0 else "yes" if short == len(members) else f"{short}/{len(members)}"
 
 
 def _fmt(v: float | None) -> str:
@@ -331,6 +340,7 @@ HEADERS = (
     "pos. consensus",
     "decaying",
     "verdicts",
+    "short run",
     "t_settle s",
     "steady |e| m",
     "RMS m",
@@ -356,8 +366,8 @@ def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
     bands = sorted({r.get("band", "") for r in rows})
     table = Table(
         title=f"sweep: medians over seeds (pos. consensus: runs whose position errors are in the {'/'.join(bands)} m "
-        "band for >= 1 s; decaying: runs whose error envelope decays; verdicts: position, speed and heading, "
-        "docs/verdicts.md)",
+        "band for >= 1 s; decaying: runs whose error envelope decays; verdicts: position, speed and heading; "
+        f"short run: it ends before the steady window's start + hold, {MIN_DURATION:g} s)",
         box=box.ASCII2,
     )
     for n, h in enumerate(summary_headers(rows)):

@@ -14,6 +14,7 @@ import tomli_w
 from orchestrator.conduct import reference
 from orchestrator.record import recording
 from orchestrator.view import planned_data, radio_data, view_data
+from swarm.analysis import metrics
 from swarm.analysis.trajectory import Trajectory
 from swarm.network import radio, rewiring
 from swarm.network.impairments import LinkParams
@@ -98,6 +99,14 @@ def test_radio_reference_rewires_from_positions_and_converges() -> None:
     )
     for i in sc.agents[1:]:
         assert np.linalg.norm(traj.z_errors(i.id)[-1, :2]) < 0.05  # in place in the formation
+    # ... and driving forward, every robot at every step (the coordinates of eq. (31) would take a robot
+    # backing into its place for one in consensus): the table calls each converged, none reversed.
+    summary = metrics.summarize(traj)
+    for i in sc.agents[1:]:
+        assert np.all(traj.pose(i.id)[:, 2] > 0), f"follower {i.id} drives backwards"
+        assert summary["followers"][str(i.id)]["verdict"] == "yes", i.id
+    assert summary["swarm"]["verdict"] == "yes" and summary["swarm"]["reversed"] == []
+    assert "REVERSED" not in metrics.format_table(summary)
     # The same run from the same planner is the same (the planner is deterministic).
     assert reference.run(sc).trajectory.equals(traj)
 
