@@ -15,8 +15,10 @@ from swarm.scenario.model import Scenario
 
 
 def realised(conductor: Conductor, traj: Trajectory) -> dict[str, Any]:
-    """For ``metrics.json``: when each agent was out (an agent lost without a plan: from the first
-    step it did not compute, as recorded) and the out/back events applied."""
+    """For ``metrics.json``: when each agent was out (an agent lost without a plan: ``from_step`` is
+    the first step it did not compute, as recorded, and ``seen_step`` the step of its ``out`` event,
+    the swarm's progress when the orchestrator saw its liveliness token go: the agent had computed
+    ahead of that by up to the lookahead, so ``from_step`` is the later) and the out/back events applied."""
     sc, desk = conductor.scenario, conductor.faults
     out = []
     planned = conductor.planner.faults
@@ -27,11 +29,13 @@ def realised(conductor: Conductor, traj: Trajectory) -> dict[str, Any]:
             done = np.flatnonzero(np.isfinite(traj.z[f.agent]).all(axis=1))
             f = replace(f, start=int(done[-1]) + 1 if done.size else 0)
         out.append(f)
-    return {
-        "on_agent_loss": sc.on_agent_loss,
-        "out": faults.out_intervals(out, len(sc.agents), sc.h, sc.n_steps),
-        "events": desk.events,
-    }
+    intervals = faults.out_intervals(out, len(sc.agents), sc.h, sc.n_steps)
+    for e in desk.events:  # when the orchestrator saw the loss; the agent may have computed ahead of that
+        if e["event"] == "out" and e["kind"] == faults.LOST:
+            for o in intervals[str(e["agent"])]:
+                if o["kind"] == faults.LOST:
+                    o.update(seen_step=e["step"], seen_s=e["t"])
+    return {"on_agent_loss": sc.on_agent_loss, "out": intervals, "events": desk.events}
 
 
 def kills(events: Sequence[Mapping[str, Any]]) -> dict[int, list[int]]:

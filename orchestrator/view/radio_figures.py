@@ -1,11 +1,14 @@
-"""The figures of a run with radio links or agents out (``fig11_radio_plan.png``, ``fig12_radio_links.png``).
+"""The figures of a run with radio links or agents out (``fig11_radio_plan.png``, ``fig12_radio_links.png``;
+without radio links ``fig11_agents_out_plan.png``, ``fig12_agents_out.png``).
 
 As :mod:`orchestrator.view.figures`, each is data first (tests check it), then drawn with Agg:
 
 - :func:`plan` -> :class:`RadioPlan`: the paths of the robots and, at a few instants (one panel
   each), where they were, the radio range drawn as a circle around each robot (and the range
   plus the hysteresis, beyond which a link that is up breaks, dashed), and the links in force then
-  coloured by the packet loss announced for them; agents out at that instant are grey crosses.
+  coloured by the packet loss announced for them; agents out at that instant are grey crosses at the
+  last position they reported. Axes in metres, one legend for the marks. A run without radio links
+  but with agents out gets the same plan of the graph's links, named ``fig11_agents_out_plan``.
 - :func:`link_quality` -> :class:`~orchestrator.view.figures.FigureData`: over time, the
   distance of every radio pair that was ever linked (with the range and the range plus hysteresis
   as levels) and the packet loss announced for each link while it was up (:mod:`orchestrator.view.
@@ -20,6 +23,7 @@ but with agents out, the link figure shows the out intervals over the followers'
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -128,15 +132,25 @@ def plan(data: RunData, instants: int = 4) -> RadioPlan:
         links = {p: radio_data.loss_at(loss, p, shot.k) for p in sorted(radio_data.pairs_of(edges))}
         gone = tuple(a for a, ivs in out.items() if any(iv.start <= shot.k < iv.stop for iv in ivs))
         tree = not any(g.start <= shot.k < g.stop for g in gaps)
-        shots.append(RadioSnapshot(shot.t, shot.k, shot.points, links, gone, tree))
+        points = {**shot.points, **{a: last_position(traj, a, shot.k) for a in gone}}  # a lost robot has no state
+        shots.append(RadioSnapshot(shot.t, shot.k, points, links, gone, tree))
+    if radio is None:  # agents out without radio links: the graph's links, not a radio plan
+        return RadioPlan("fig11_agents_out_plan", "Links in force and agents out", base.paths, shots, None)
     return RadioPlan(
         "fig11_radio_plan",
         "Radio range and links in force",
         base.paths,
         shots,
-        None if radio is None else radio.range,
-        None if radio is None or radio.hysteresis <= 0 else radio.range_off,
+        radio.range,
+        None if radio.hysteresis <= 0 else radio.range_off,
     )
+
+
+def last_position(traj: Trajectory, agent: int, k: int) -> tuple[float, float]:
+    """Where ``agent`` was last seen at or before step ``k`` (NaN if never): an agent out has no state."""
+    pos = traj.pose(agent)[: k + 1, :2]
+    seen = np.flatnonzero(np.isfinite(pos).all(axis=1))
+    return (float(pos[seen[-1], 0]), float(pos[seen[-1], 1])) if seen.size else (math.nan, math.nan)
 
 
 def radio_figure_data(data: RunData) -> list[RadioPlan | FigureData]:
@@ -188,13 +202,39 @@ def _draw_snapshot(ax: Any, data: RadioPlan, shot: RadioSnapshot, norm: Normaliz
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, linewidth=0.3)
     ax.tick_params(labelsize="x-small")
+    ax.set_xlabel("X (m)", fontsize="small")
+    ax.set_ylabel("Y (m)", fontsize="small")
+
+
+def _legend_handles(data: RadioPlan) -> list[Any]:
+    """What the marks of the plan mean (one legend for all panels)."""
+    from matplotlib.lines import Line2D
+
+    def mark(marker: str, label: str, color: str = "0.2", size: float = 6) -> Any:
+        return Line2D([], [], marker=marker, color=color, markersize=size, linestyle="none", label=label)
+
+    handles = [mark("*", "leader", "C0", 9), mark("o", "follower (colour: its path)", "C1")]
+    if any(shot.out for shot in data.snapshots):
+        handles.append(mark("x", "agent out (last position)", "0.5", 7))
+    link = "radio link in force" if data.range is not None else "graph link in force"
+    handles.append(Line2D([], [], color="tab:green", linewidth=1.6, label=f"{link} (colour: announced loss)"))
+    if data.range is not None:
+        handles.append(Line2D([], [], color="0.3", linewidth=0.7, label=f"radio range {data.range:g} m"))
+    if data.range_off is not None:
+        handles.append(
+            Line2D([], [], color="0.3", linewidth=0.5, linestyle="--", label=f"range + hysteresis {data.range_off:g} m")
+        )
+    handles.append(Line2D([], [], color="0.5", linewidth=0.6, alpha=0.5, label="paths over the whole run"))
+    return handles
 
 
 def render_plan(data: RadioPlan, path: Path, dpi: int = DPI) -> Path:
     cols = min(2, len(data.snapshots))
     rows = -(-len(data.snapshots) // cols)
-    fig = Figure(figsize=(5.2 * cols + 0.8, 4.8 * rows + 0.6))
-    fig.subplots_adjust(left=0.07, right=0.88, bottom=0.06, top=0.92, hspace=0.25, wspace=0.18)
+    height = 4.8 * rows + 1.2
+    fig = Figure(figsize=(5.2 * cols + 0.8, height))
+    # fixed margins in inches: the title above, the legend below
+    fig.subplots_adjust(left=0.08, right=0.88, bottom=1.0 / height, top=1 - 0.8 / height, hspace=0.3, wspace=0.22)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     norm = Normalize(0.0, 1.0)
     for ax, shot in zip(axes, data.snapshots, strict=False):
@@ -203,10 +243,8 @@ def render_plan(data: RadioPlan, path: Path, dpi: int = DPI) -> Path:
         ax.set_visible(False)
     bar = fig.colorbar(_scalar_mappable(norm), ax=list(axes), fraction=0.03, pad=0.02)
     bar.set_label("announced packet loss of the link")
-    what = f"circles: range {data.range:g} m" if data.range is not None else "no radio links"
-    if data.range_off is not None:
-        what += f", dashed: + hysteresis ({data.range_off:g} m)"
-    fig.suptitle(f"{data.title} ({what}; x: agent out)", fontsize="medium")
+    fig.legend(handles=_legend_handles(data), loc="lower center", ncol=4, fontsize="small", frameon=False)
+    fig.suptitle(data.title, fontsize="medium")
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=dpi)
     return path

@@ -105,6 +105,9 @@ def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on
     assert doc["outcome"] == "ok"
     (lost,) = doc["faults"]["out"]["4"]
     assert lost["kind"] == "lost" and lost["until_step"] is None and 3000 <= lost["from_step"] < 8000
+    # its out event is when the orchestrator saw the loss; the agent had computed ahead of the swarm until then
+    (seen,) = [e for e in doc["faults"]["events"] if e["event"] == "out" and e["agent"] == 4]
+    assert lost["seen_step"] == seen["step"] <= lost["from_step"] and lost["seen_s"] == seen["t"]
     assert all(not doc["faults"]["out"][str(i)] for i in range(4))
     traj = Trajectory.from_csv(out / "trajectories.csv")
     assert np.isnan(traj.x[4][lost["from_step"] :]).all()

@@ -290,7 +290,7 @@ def test_a_run_without_radio_shows_the_agents_out(tmp_path: Path) -> None:
     assert fig.spans[2].color != fig.spans[3].color  # one shade per agent
     assert [shot.out for shot in plan.snapshots] == [(), (2,), (), (3,)]  # steps 0, 33, 66, 99
     written = radio_figures.write_radio_figures(data, tmp_path, dpi=40)
-    assert [p.name for p in written] == ["fig11_radio_plan.png", "fig12_agents_out.png"]
+    assert [p.name for p in written] == ["fig11_agents_out_plan.png", "fig12_agents_out.png"]
     # and a run with neither radio links nor agents out has none
     assert radio_figures.radio_figure_data(RunData(sc, _trajectory(100), events=_events()[:1])) == []
 
