@@ -27,7 +27,9 @@
 # 0, and the orchestrator still writes its outputs. (stop_grace_period, then SIGKILL, still apply.)
 #
 # User: when started as root, the command runs as the owner of /data if that is not root, else as
-# `swarm` (uid 1000; /data is then handed to it), with no capabilities. SWARM_RUN_AS=root keeps root.
+# SWARM_DATA_OWNER=<uid>:<gid> (the compose file names the user who wrote it, so that the outputs
+# are that user's: root stays root), else as `swarm` (uid 1000; /data is then handed to it); always
+# with no capabilities. SWARM_RUN_AS=root keeps root with its capabilities.
 #
 # Credentials: SWARM_CREDENTIALS=<dir> names this container's role's credentials (compose mounts
 # them read-only at /credentials, files 0600 owned by whoever generated them); SWARM_CREDENTIALS=<file>
@@ -159,7 +161,10 @@ run() {
   local uid gid
   uid=$(stat -c %u /data 2>/dev/null || echo 0)
   gid=$(stat -c %g /data 2>/dev/null || echo 0)
-  if [ "$uid" = 0 ]; then
+  if [ "$uid" = 0 ] && [ -d /data ] && [[ "${SWARM_DATA_OWNER:-}" =~ ^[0-9]+:[0-9]+$ ]]; then
+    uid=${SWARM_DATA_OWNER%%:*} gid=${SWARM_DATA_OWNER##*:}
+    if [ "$uid" != 0 ]; then chown "$uid:$gid" /data; fi
+  elif [ "$uid" = 0 ]; then
     uid=$(id -u swarm) gid=$(id -g swarm)
     # A host folder that the Docker daemon created for the bind mount belongs to root.
     if [ -d /data ]; then chown "$uid:$gid" /data; fi

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -138,6 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             variables=not args.no_variables,
             secrets_dir=None if args.insecure else _relative(secrets, folder),
             recorder=args.recorder,
+            data_owner=f"{os.getuid()}:{os.getgid()}",  # the outputs belong to whoever runs this command
         )
     except (ScenarioError, ComposeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -119,6 +119,7 @@ def generate(
     stop_grace_s: int = 30,
     secrets_dir: str | None = None,
     recorder: str = "router",
+    data_owner: str | None = None,
 ) -> str:
     """The YAML text of a compose file for a swarm of one leader and ``n_followers`` followers.
 
@@ -132,8 +133,14 @@ def generate(
     ``secrets_dir`` (a host path like ``scenario_path``) holds one credentials folder per role,
     mounted read-only at ``/credentials`` in that role's container; None: an insecure swarm.
     ``recorder``: ``"router"`` (the router's process records) or ``"process"`` (a container of its own).
+    ``data_owner`` (``"uid:gid"``, the user writing the file): the containers that write to ``/data``
+    run as that user when the folder belongs to root (``SWARM_DATA_OWNER``, docker/entrypoint.sh), so
+    the outputs belong to whoever made the compose file, root included; None: the folder's owner,
+    else the image's user ``swarm``.
     """
     check_run_id(run_id)
+    if data_owner is not None and not re.fullmatch(r"\d+:\d+", data_owner):
+        raise ComposeError(f"data_owner {data_owner!r} must be UID:GID, e.g. 1000:1000")
     netem = check_netem(netem)
     if publish_router and not re.fullmatch(r"(\d{1,3}(\.\d{1,3}){3}:)?\d{1,5}", publish_router):
         raise ComposeError(f"publish_router {publish_router!r} must be PORT or IP:PORT, e.g. 7447 or 0.0.0.0:7447")
@@ -151,6 +158,8 @@ def generate(
         env = {**({} if role.service == "router" else router_env), **role.environment}
         volumes = [scenario_mount] if role.reads_scenario else []
         volumes += [data_mount] if role.writes_outputs else []
+        if role.writes_outputs and data_owner:
+            env["SWARM_DATA_OWNER"] = var("SWARM_DATA_OWNER", data_owner)
         if secrets_dir:
             volumes.append(f"{secrets_dir}/{role.credential}:{CREDENTIALS}:ro")
             env["SWARM_CREDENTIALS"] = CREDENTIALS
@@ -207,6 +216,11 @@ def generate(
             "# NETEM_DELAY / NETEM_JITTER / NETEM_LOSS / NETEM_MODE (each agent's own egress, needs",
             "# NET_ADMIN; auto = tc netem, or the nfqueue delayer on kernels without sch_netem), and",
             f"# SWARM_ROUTER={scheme}/HOST:7447 to use a router elsewhere (multi-host; with --no-deps).",
+        ]
+    if variables and data_owner:
+        header += [
+            f"# SWARM_DATA_OWNER=UID:GID: whom the outputs belong to when the /data folder is root's (default"
+            f" {data_owner}, who wrote this file; docker/entrypoint.sh).",
         ]
     if secrets_dir:
         header += [

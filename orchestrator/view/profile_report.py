@@ -14,6 +14,10 @@ from typing import Any
 from agents.profile import SHARES
 from swarm.proto import swarm_pb2 as pb
 
+MESSAGES_NOTE = (
+    "Zenoh msgs: state messages an agent sent and took in; one carries one state or a lookahead batch of "
+    "several, so they are fewer than the states metrics.json counts (published_states, received_states)"
+)
 SHORT = {
     "controller": "ctrl",
     "plant": "fmu",
@@ -50,6 +54,7 @@ def summary(msg: pb.Profile) -> dict[str, Any]:
         "cpu_per_step_us": 1e6 * cpu * per,
         "voluntary_switches_per_step": msg.voluntary_switches * per,
         "involuntary_switches_per_step": msg.involuntary_switches * per,
+        # Zenoh state messages, each one state or a lookahead batch of several (states: *_states of metrics.json)
         "messages_published": int(msg.messages_published),
         "messages_received": int(msg.messages_received),
     }
@@ -59,7 +64,7 @@ def format_table(profiles: Mapping[int, pb.Profile]) -> str:
     """One row per agent: the shares (% of its loop wall time), CPU and switches per step."""
     rows = {agent: summary(msg) for agent, msg in sorted(profiles.items())}
     used = [name for name in SHARES if any(r["share_pct"][name] >= 0.05 for r in rows.values())]
-    head = ["agent", *(SHORT[name] for name in used), "sum", "CPU µs/step", "csw/step", "msgs out/in"]
+    head = ["agent", *(SHORT[name] for name in used), "sum", "CPU µs/step", "csw/step", "Zenoh msgs out/in"]
     body = []
     for agent, r in rows.items():
         body.append(
@@ -75,4 +80,5 @@ def format_table(profiles: Mapping[int, pb.Profile]) -> str:
     widths = [max(len(h), *(len(row[c]) for row in body)) if body else len(h) for c, h in enumerate(head)]
     lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
     lines += ["  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in body]
+    lines.append(MESSAGES_NOTE)
     return "where the time went (% of each agent's loop wall time):\n" + "\n".join(lines)

@@ -168,6 +168,16 @@ def test_cli_writes_the_compose_file_its_scenario_and_the_data_folder(tmp_path, 
     assert (len(sc.agents), sc.duration, sc.clock) == (6, 2.0, "lockstep")  # compose's default clock
 
 
+def test_the_containers_writing_the_outputs_run_as_the_user_who_made_the_file(tmp_path):
+    out = tmp_path / "compose.yaml"
+    assert compose_cli.main(["--run", "own", "--recorder", "process", "--out", str(out)]) == 0
+    svc = _services(out.read_text())
+    owner = f"${{SWARM_DATA_OWNER:-{os.getuid()}:{os.getgid()}}}"
+    writers = {s for s, v in svc.items() if v.get("environment", {}).get("SWARM_DATA_OWNER") == owner}
+    assert writers == {s for s, v in svc.items() if any(m.endswith(":/data") for m in v.get("volumes", []))}
+    assert writers == {"orchestrator", "recorder"}
+
+
 def test_cli_makes_one_credentials_folder_per_container_and_mounts_it_read_only(tmp_path):
     out = tmp_path / "sec" / "compose.yaml"
     assert compose_cli.main(["--agents", "2", "--topology", "ring", "--run", "sec", "--out", str(out)]) == 0
@@ -372,6 +382,9 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
     assert metrics["run"] == "paper"
     assert metrics["security"] == "mtls+usrpwd+acl" and metrics["rejected"] == []
     assert (run.data / "trajectories.csv").stat().st_size > 0
+    # the outputs belong to whoever ran the command (root included), not to the image's user
+    owners = {(p.name, p.stat().st_uid, p.stat().st_gid) for p in [run.data, *run.data.rglob("*")]}
+    assert {(u, g) for _, u, g in owners} == {(os.getuid(), os.getgid())}, sorted(owners)
     return {a: (statistics.quantiles(v, n=10)[0], statistics.median(v)) for a, v in latencies.items()}
 
 
