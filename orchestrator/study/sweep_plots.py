@@ -29,7 +29,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from orchestrator.study.sweep_store import as_bool, as_float
-from swarm import metrics, verdict
+from swarm.analysis import metrics, verdict
 
 MIN_DURATION = verdict.min_duration(metrics.DEFAULT_WINDOW, metrics.DEFAULT_HOLD)  # shorter runs are short_run
 
