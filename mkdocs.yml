@@ -79,6 +79,7 @@ nav:
       - Scenario files: reference/scenario.md
       - Commands: reference/commands.md
       - Files a run leaves: reference/outputs.md
+      - "Verdicts: what consensus means": reference/verdicts.md
       - API: reference/api.md
   - Speed: speed.md
   - Tests: tests.md
