@@ -357,7 +357,7 @@ def summary_headers(rows: Sequence[Mapping[str, str]]) -> tuple[str, ...]:
     return RADIO_HEADERS if any(r.get("range_m") for r in rows) else HEADERS
 
 
-def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
+def format_summary(rows: Sequence[Mapping[str, str]], width: int = 240) -> str:
     """The summary as plain text (medians over seeds)."""
     from rich import box
     from rich.console import Console
@@ -371,7 +371,7 @@ def format_summary(rows: Sequence[Mapping[str, str]], width: int = 170) -> str:
         box=box.ASCII2,
     )
     for n, h in enumerate(summary_headers(rows)):
-        table.add_column(h, justify="left" if n == 0 else "right")
+        table.add_column(h, justify="left" if n == 0 else "right", no_wrap=True)
     for cells in summary_rows(rows):
         table.add_row(*cells)
     buf = io.StringIO()
