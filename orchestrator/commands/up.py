@@ -160,7 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     code, reason, wall = 0, "finished", None
     outcome = Outcome("ok")
-    progress = RunProgress(scenario, enabled=sys.stderr.isatty())
+    progress = RunProgress(scenario)  # a bar on a terminal, else a line every few seconds
     try:
         print(
             f"run {run.run_id}: {scenario.name}, {len(scenario.agents)} agents, {scenario.clock}, "
