@@ -24,19 +24,17 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from agents.clocks.priority import DEFAULT_RT_PRIORITY
-from orchestrator.conduct.conductor import RunFault
-from orchestrator.conduct.progress import RunProgress
-from orchestrator.conduct.swarm_run import LAUNCH_WINDOW_PER_CORE, SwarmRun
 from orchestrator.launch import guards, output_paths, scenario_flags, security, signals
-from orchestrator.record import recording
-from orchestrator.results import fault_report
-from orchestrator.results.outcome import DEFAULT_MAX_LATE, Outcome
-from plant_fmu.check import check_plant
-from plant_fmu.errors import PlantError
+from orchestrator.launch.processes import LAUNCH_WINDOW_PER_CORE
+from orchestrator.results.outcome import DEFAULT_MAX_LATE
 from swarm import command_line
-from swarm.scenario.model import ScenarioError
+from swarm.scenario.model import Scenario, ScenarioError
+
+if TYPE_CHECKING:
+    from orchestrator.conduct.swarm_run import SwarmRun
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -141,15 +139,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     signals.stop_on_signals()
     try:
+        # the scenario and the user's controller first: bad input is refused before the run's
+        # machinery (FMI, the conductor, the progress bar, the report) is even imported
         scenario = scenario_flags.resolve(args)
+    except (ScenarioError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    from plant_fmu.check import check_plant
+    from plant_fmu.errors import PlantError
+
+    try:
+        for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
+            # build once here, not in every agent at the same time; a plant that cannot be is bad input
+            check_plant(plant, scenario.source)
+    except PlantError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return _launch(scenario, args)
+
+
+def _launch(scenario: Scenario, args: argparse.Namespace) -> int:
+    """Check what needs the run's machinery (folders, credentials, the machine's limits), then run and report."""
+    from orchestrator.conduct.conductor import RunFault
+    from orchestrator.conduct.progress import RunProgress
+    from orchestrator.conduct.swarm_run import SwarmRun
+    from orchestrator.record import recording
+    from orchestrator.results import fault_report
+    from orchestrator.results.outcome import Outcome
+    from plant_fmu.errors import PlantError
+
+    try:
         fault_report.check_runnable(scenario, bool(args.join))
         if not 0.0 <= args.max_late <= 1.0:
             raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
         run = SwarmRun(scenario, args)
         security.given_folder(args, run.run_id)  # another run's credentials are refused first
-        for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
-            # build once here, not in every agent at the same time; a plant that cannot be is bad input
-            check_plant(plant, scenario.source)
         _guard(run)
         output_paths.check_folder(run.out, "--out")
         if run.record is not None and run.own_recorder:

@@ -21,18 +21,11 @@ from orchestrator.launch import child_commands as children
 from orchestrator.launch import scenario_flags, security
 from orchestrator.launch.child_commands import zenoh_flags
 from orchestrator.launch.impostors import IMPOSTOR, agents_named
-from orchestrator.launch.processes import Child, Processes
+from orchestrator.launch.processes import LAUNCH_WINDOW_PER_CORE, Child, Processes
 from orchestrator.launch.router import RECORDING_FAILED, distinct_free_ports, free_port
 from swarm.scenario.model import Scenario
 from swarm.security import acl
 from swarm.wire import keys
-
-LAUNCH_WINDOW_PER_CORE = 8
-"""Agents starting at once per core (launched, not yet ready): an agent's start (imports, plant,
-TLS session) is ~0.5 s of CPU, and 101 started at once on 2 cores starved processes past the lease.
-Measured on 2 loaded cores (`up --topology ring --agents 100`, the lease scaled): 101 agents ready
-in 44 s all at once, in 181 s two per core (a small window loses the CPU to the machine's other
-load); see docs/speed.md."""
 
 
 def launch_window(requested: int | None, agents: int, mesh: bool) -> int:

@@ -28,6 +28,13 @@ from pathlib import Path
 from agents import parent_watch
 from orchestrator.launch import procfs, signals
 
+LAUNCH_WINDOW_PER_CORE = 8
+"""Agents starting at once per core (launched, not yet ready): an agent's start (imports, plant,
+TLS session) is ~0.5 s of CPU, and 101 started at once on 2 cores starved processes past the lease.
+Measured on 2 loaded cores (`up --topology ring --agents 100`, the lease scaled): 101 agents ready
+in 44 s all at once, in 181 s two per core (a small window loses the CPU to the machine's other
+load); see docs/speed.md."""
+
 
 @dataclass
 class Child:
