@@ -25,9 +25,10 @@ and why:
   reaches a service by its virtual IP. With DNS round robin a service's name resolves to its task's
   own address, which is all a one-task service needs, and it works on every kernel.
 - **Every role ends by itself** (``restart_policy: condition: none``): the agents at the run's stop,
-  the router 15 s after it (``--exit-after-stop``), the orchestrator once the outputs are written;
-  a role whose orchestrator is gone ends too (:mod:`agents.run_watch`). ``docker stack rm`` then
-  removes the services, their containers, the network, the config and the secrets.
+  the router once its recording is finished (``--exit-after-stop``), the orchestrator once the
+  outputs are written; a role whose orchestrator is gone ends too (:mod:`agents.run_watch`).
+  ``docker stack rm`` then removes the services, their containers, the network, the config and the
+  secrets.
 - **No in-container netem.** Swarm services get no extra capability on this engine (``cap_add:
   [NET_ADMIN]`` is not honoured by ``docker stack deploy``), so the compose file's ``tc netem`` on
   each agent's egress is not available here; the scenario's emulated impairments (delays, loss,
