@@ -39,7 +39,10 @@ class ImpostorWatch:
         self.own_zid = own_zid
         self.report = report
         self.seen: set[str] = set()  # impostor session ids reported (one line each)
-        self._listener = session.info.declare_link_events_listener(self._on_link, history=True)
+        # history=False: declared before anyone connects; with history=True, back-to-back sessions of one
+        # role (two `orchestrator fault` commands) were refused (realtime live-fault test: 2 of 2 failed,
+        # 1 of 1 passed with history=False; not understood further).
+        self._listener = session.info.declare_link_events_listener(self._on_link, history=False)
 
     def _on_link(self, event: zenoh.LinkEvent) -> None:
         if event.kind != zenoh.SampleKind.PUT:
