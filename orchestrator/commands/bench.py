@@ -9,9 +9,20 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from orchestrator.commands import scenario_flags
+from orchestrator.launch import scenario_choice
 from orchestrator.measure import bench, soak
-from orchestrator.measure.bench import default_cases, format_results, measure
+from orchestrator.measure.bench import Case, default_cases, format_results, measure
 from swarm import command_line
+from swarm.scenario.model import Scenario
+
+
+def _scenario(case: Case) -> Scenario:
+    """The scenario of a case's ``up`` flags, read as ``up`` reads them."""
+    p = command_line.ArgumentParser()
+    scenario_flags.add_arguments(p)
+    known, _ = p.parse_known_args([*case.flags, "--duration", str(case.duration)])
+    return scenario_choice.resolve(scenario_flags.choice(known))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -74,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for case in cases:
             print(f"measuring {case.label} ...", file=sys.stderr, flush=True)
             try:
-                results.append(measure(case, Path(tmp)))
+                results.append(measure(case, _scenario(case), Path(tmp)))
             except RuntimeError as exc:  # one failed case does not cost the others' figures
                 print(f"error: {exc}", file=sys.stderr, flush=True)
                 failed.append(case.label)

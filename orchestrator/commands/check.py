@@ -11,7 +11,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from orchestrator.launch import scenario_flags
+from orchestrator.commands import scenario_flags
+from orchestrator.launch import scenario_choice
 from swarm import command_line
 from swarm.analysis import conditions
 from swarm.scenario.model import ScenarioError
@@ -24,7 +25,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenario_flags.add_arguments(p)
     args = p.parse_args(argv)
     try:
-        scenario = scenario_flags.resolve(args)
+        scenario = scenario_choice.resolve(scenario_flags.choice(args))
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

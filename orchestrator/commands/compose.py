@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from orchestrator.commands import scenario_flags
 from orchestrator.containers.compose import (
     _NETEM_KEYS,
     ComposeError,
@@ -17,7 +18,7 @@ from orchestrator.containers.compose import (
     generate,
     scenario_netem_from,
 )
-from orchestrator.launch import guards, scenario_flags
+from orchestrator.launch import guards, scenario_choice
 from swarm import command_line
 from swarm.scenario.model import ScenarioError
 from swarm.security.credentials import generate_per_role
@@ -113,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Write the compose file and its scenario; print how to run it."""
     args = _parser().parse_args(argv)
     try:
-        scenario = scenario_flags.resolve(args)
+        scenario = scenario_choice.resolve(scenario_flags.choice(args))
         out = Path(args.out)
         if out.suffix not in (".yaml", ".yml"):
             raise ComposeError(f"--out {args.out}: a compose file ends in .yaml or .yml")
@@ -145,7 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     folder.mkdir(parents=True, exist_ok=True)
-    scenario_flags.write_resolved(scenario, scenario_file)
+    scenario_choice.write_resolved(scenario, scenario_file)
     # Created here (as the invoking user) rather than by the Docker daemon (as root).
     data.mkdir(parents=True, exist_ok=True)
     if not args.insecure:

@@ -19,6 +19,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from orchestrator.commands import flags
 from orchestrator.conduct import request as live_request
 from swarm import command_line
 from swarm.proto import swarm_pb2 as pb
@@ -46,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = command_line.ArgumentParser(
         prog="python -m orchestrator fault", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    live_request.add_arguments(p)
+    flags.add_target(p)
     p.add_argument("--agent", type=int, required=True, help="the agent id (0 is the leader)")
     p.add_argument("--kind", choices=faults.KINDS, default=None, help="what happens to it")
     p.add_argument(
@@ -63,7 +64,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    code = live_request.send(args, "fault-request", msg.SerializeToString())
+    code = live_request.send(flags.target(args), "fault-request", msg.SerializeToString())
     if code == 0:
         until = f" until t = {args.until:g} s" if args.until is not None else ""
         print(

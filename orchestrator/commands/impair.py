@@ -14,8 +14,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from orchestrator.commands import flags, scenario_flags
 from orchestrator.conduct import request as live_request
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
 from swarm import command_line
 from swarm.network.impairments import Burst, ImpairmentError, LinkParams
 from swarm.proto import swarm_pb2 as pb
@@ -25,7 +26,7 @@ from swarm.wire import keys
 
 
 def request(args: argparse.Namespace) -> pb.NetworkUpdate:
-    net = scenario_flags.network_overrides(args)
+    net = scenario_choice.network_overrides(scenario_flags.choice(args))
     burst = Burst(net["burst"]["p_gb"], net["burst"]["p_bg"]) if "burst" in net else None
     default = LinkParams(net.get("delay", 0.0), net.get("jitter", 0.0), net.get("loss", 0.0), burst)
     default.validate("impair")
@@ -41,7 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = command_line.ArgumentParser(
         prog="python -m orchestrator impair", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    live_request.add_arguments(p)
+    flags.add_target(p)
     for flag in ("--delay", "--jitter", "--loss", "--burst", "--self-delay"):
         p.add_argument(flag, default=None)
     p.add_argument("--link", action="append", default=[], metavar="SRC:DST:DELAY[:LOSS]")
@@ -51,7 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, ImpairmentError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    code = live_request.send(args, "impair", msg.SerializeToString())
+    code = live_request.send(flags.target(args), "impair", msg.SerializeToString())
     if code == 0:
         print(
             f"requested for run {args.run}: default {wire.link_params(msg.links[0]).describe()}"

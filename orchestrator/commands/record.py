@@ -18,11 +18,11 @@ from types import FrameType
 
 import zenoh
 
+from agents.cli import add_credentials_flag
 from agents.run_watch import OrchestratorWatch
 from agents.session import for_role
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
 from swarm import command_line, files
-from swarm.security import credentials
 from swarm.security.acl import RECORDER
 from swarm.wire import keys
 
@@ -52,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="extra entry of the 'recording' metadata record (repeatable)",
     )
-    credentials.add_argument(p)
+    add_credentials_flag(p)
     p.add_argument(
         "--check-sources",
         action="store_true",

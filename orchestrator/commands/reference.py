@@ -8,8 +8,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.robot import AgentFault
+from orchestrator.commands import scenario_flags
 from orchestrator.conduct import reference
-from orchestrator.launch import guards, scenario_flags
+from orchestrator.launch import guards, scenario_choice
 from orchestrator.results.outputs import write_run_outputs
 from orchestrator.view import planned_data, radio_figures
 from plant_fmu.errors import PlantError
@@ -30,7 +31,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--force", action="store_true", help=guards.FORCE_HELP)
     args = p.parse_args(argv)
     try:
-        scenario = scenario_flags.resolve(args)
+        scenario = scenario_choice.resolve(scenario_flags.choice(args))
         out = Path(args.out) if args.out else None
         guards.warn_forced(
             guards.check_work(guards.Work(len(scenario.agents), scenario.h, scenario.duration, None, out), args.force)

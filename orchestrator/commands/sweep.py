@@ -3,30 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
-from orchestrator.launch import guards, scenario_flags
-from orchestrator.study import cluster, sweep, sweep_plots
+from orchestrator.commands import scenario_flags
+from orchestrator.launch import guards
+from orchestrator.study import api as study_api
+from orchestrator.study import sweep
 from orchestrator.study.cluster import ClusterError
-from orchestrator.study.sweep import (
-    ProbeFailed,
-    Runner,
-    Study,
-    _pending,
-    critical_document,
-    default_jobs,
-    run_critical,
-    runner_settings,
-    task_runner,
-)
-from orchestrator.study.sweep_grid import Task
-from orchestrator.study.sweep_store import FAILED, ResultFile, StoreError, check_settings, row_key
+from orchestrator.study.sweep import SweepOptions
+from orchestrator.study.sweep_store import StoreError
 from orchestrator.study.sweep_swarm import DEFAULT_TIMEOUT_S
-from plant_fmu import resolve_fmu
 from plant_fmu.errors import PlantError
 from swarm import command_line
 from swarm.analysis import metrics
@@ -120,100 +107,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def options(args: argparse.Namespace) -> SweepOptions:
+    """The sweep of a parsed command line."""
+    return scenario_flags.choice(args, SweepOptions)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.seeds < 1 or not args.band > 0:
-        print("error: --seeds must be >= 1 and --band > 0", file=sys.stderr)
-        return 2
-    out = Path(args.out) if args.out else None
     try:
-        study = Study(args)
-        run_point = task_runner(args.runner, args.clock, out, args.point_timeout, args.force)
-        spec = cluster.parse(args.cluster) if args.cluster else None
-        if spec is not None and args.jobs is not None:
-            raise ClusterError(f"--jobs {args.jobs}: the local pool's size; on --cluster the workers' threads count")
-        for sc in study.bases.values():  # every point has its base's agents, h and duration
-            guards.warn_forced(guards.check_work(guards.Work(len(sc.agents), sc.h, sc.duration), force=args.force))
-            for fmu in sorted({a.plant.fmu for a in sc.agents}):
-                resolve_fmu(fmu)  # build once here, not in every worker at the same time
-        grid = study.grid()
-        if out is not None:
-            check_settings(out, {**study.settings(), **runner_settings(args.runner, study.probe.clock)})
-        store = ResultFile(out / "sweep.csv" if out else None)
-        crit_store = ResultFile(out / "critical.csv" if out else None)
+        result = study_api.sweep(options(args))
     except (ScenarioError, StoreError, PlantError, ValueError, ClusterError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    todo = _pending(grid, store)
-    print(
-        f"sweep {study.probe.name}: {len(grid)} runs ({len(grid) - len(todo)} already in {out / 'sweep.csv'})"
-        if out
-        else f"sweep {study.probe.name}: {len(grid)} runs",
-        flush=True,
-    )
-    code = 0
-    with contextlib.ExitStack() as stack:
-        executor, jobs, where = None, args.jobs or default_jobs(), "local processes"
-        if spec is not None:
-            try:
-                pool = stack.enter_context(cluster.open_cluster(spec))
-            except ClusterError as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
-            executor, jobs, where = pool.executor, pool.workers, pool.describe()
-            print(f"running on {where}", flush=True)
-        runner = Runner(jobs, sys.stderr.isatty(), run_point, executor)
-        stack.callback(runner.close)
-        try:
-            code = _run_study(study, runner, grid, todo, store, crit_store, out)
-            if runner.runs:
-                print(
-                    f"{runner.runs} runs ({runner.failed} failed) in {runner.seconds:.1f} s on {jobs} workers "
-                    f"({where}) = {runner.runs / max(runner.seconds, 1e-9):.2f} runs/s",
-                    file=sys.stderr,
-                )
-        except KeyboardInterrupt:
-            print(f"interrupted: {len(store.rows)} rows kept; the same command resumes", file=sys.stderr)
-            code = 130
-        except ScenarioError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            code = 2
-        except ProbeFailed as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            code = 3
-    return code
-
-
-def _run_study(
-    study: Study,
-    runner: Runner,
-    grid: Sequence[Task],
-    todo: Sequence[Task],
-    store: ResultFile,
-    crit_store: ResultFile,
-    out: Path | None,
-) -> int:
-    """The grid, its summary, the critical search and the plots; 0, or 3 when some run failed."""
-    args = study.args
-    runner.run(todo, store, "grid")
-    wanted = {t.point.key for t in grid}
-    rows = [r for r in store.current() if row_key(r) in wanted]
-    print(sweep_plots.format_summary(rows))
-    doc = None
-    if args.critical:
-        doc = critical_document(study, run_critical(study, runner, crit_store))
-        print(sweep_plots.format_critical(doc), flush=True)
-        if out is not None:
-            (out / "critical.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-    if out is not None and not args.no_plots:
-        written = sweep_plots.write_plots(rows, out / "plots", doc)
-        print(f"files: {out / 'sweep.csv'}, {len(written)} plots in {out / 'plots'}", flush=True)
-    failed = [r for r in rows if r.get("status") == FAILED]
-    if failed:
-        print(
-            f"error: {len(failed)} of {len(rows)} runs gave no result (status failed, reason in the error column), "
-            f"e.g. {', '.join(row_key(failed[0]))}: {failed[0].get('error')}; the same command runs them again",
-            file=sys.stderr,
-        )
-        return 3
-    return 0
+    except KeyboardInterrupt:
+        return 130
+    return result.exit_code

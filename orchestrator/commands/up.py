@@ -21,20 +21,16 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Sequence
-from pathlib import Path
-from typing import TYPE_CHECKING
 
 from agents.clocks.priority import DEFAULT_RT_PRIORITY
-from orchestrator.launch import guards, output_paths, scenario_flags, security, signals
+from orchestrator.commands import scenario_flags
+from orchestrator.commands.flags import security_flags
+from orchestrator.conduct.options import DEFAULT_MAX_LATE, RunOptions
+from orchestrator.launch import guards, scenario_choice, signals
 from orchestrator.launch.processes import LAUNCH_WINDOW_PER_CORE
-from orchestrator.results.outcome import DEFAULT_MAX_LATE
 from swarm import command_line
-from swarm.scenario.model import Scenario, ScenarioError
-
-if TYPE_CHECKING:
-    from orchestrator.conduct.swarm_run import SwarmRun
+from swarm.scenario.model import ScenarioError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -104,31 +100,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="stream a live Rerun view (a native viewer with a display, else OUT/live.rrd)",
     )
-    security.add_arguments(p.add_argument_group("security (default: fresh per-run credentials in OUT/secrets)"))
+    security_flags(p.add_argument_group("security (default: fresh per-run credentials in OUT/secrets)"))
 
 
-def _guard(run: SwarmRun) -> None:
-    """Refuse (GuardError) a launch this machine cannot hold, unless --force."""
-    args, n = run.args, len(run.scenario.agents)
-    mesh = args.network == "mesh" and args.connect is None
-    launch = guards.Launch(
-        agents=0 if args.join else n,
-        run_agents=n,
-        router=args.connect is None and not mesh,
-        recorder=run.own_recorder,
+def options(args: argparse.Namespace) -> RunOptions:
+    """The run options of a parsed ``up`` command line (the scenario is chosen apart)."""
+    return RunOptions(
+        run=args.run,
+        out=args.out,
+        record=args.record,
+        no_record=args.no_record,
+        recorder=args.recorder,
+        connect=args.connect,
+        network=args.network,
+        join=args.join,
+        ready_timeout=args.ready_timeout,
+        launch_window=args.launch_window,
+        hang_timeout=args.hang_timeout,
+        no_figures=args.no_figures,
+        force=args.force,
         view=args.view,
-        mesh=mesh,
+        rt_priority=args.rt_priority,
+        max_late=args.max_late,
+        insecure=args.insecure,
+        credentials=args.credentials,
     )
-    sc = run.scenario
-    work = guards.Work(n, sc.h, sc.duration, run.record if run.own_recorder else None, run.out)
-    guards.warn_forced(guards.check_work(work, force=args.force) + guards.check(launch, force=args.force))
-
-
-def _wait_finished(path: Path, timeout: float) -> None:
-    """Wait for an external recorder to finish ``path`` (it renames PATH.part when done)."""
-    deadline = time.monotonic() + timeout
-    while not path.exists() and time.monotonic() < deadline:
-        time.sleep(0.1)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -141,93 +137,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # the scenario and the user's controller first: bad input is refused before the run's
         # machinery (FMI, the conductor, the progress bar, the report) is even imported
-        scenario = scenario_flags.resolve(args)
+        scenario = scenario_choice.resolve(scenario_flags.choice(args))
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from plant_fmu.check import check_plant
+    from orchestrator import api
     from plant_fmu.errors import PlantError
 
     try:
-        for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
-            # build once here, not in every agent at the same time; a plant that cannot be is bad input
-            check_plant(plant, scenario.source)
-    except PlantError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return _launch(scenario, args)
-
-
-def _launch(scenario: Scenario, args: argparse.Namespace) -> int:
-    """Check what needs the run's machinery (folders, credentials, the machine's limits), then run and report."""
-    from orchestrator.conduct.conductor import RunFault
-    from orchestrator.conduct.progress import RunProgress
-    from orchestrator.conduct.swarm_run import SwarmRun
-    from orchestrator.record import recording
-    from orchestrator.results import fault_report
-    from orchestrator.results.outcome import Outcome
-    from plant_fmu.errors import PlantError
-
-    try:
-        fault_report.check_runnable(scenario, bool(args.join))
-        if not 0.0 <= args.max_late <= 1.0:
-            raise ValueError(f"--max-late {args.max_late:g}: must be a share of the steps between 0 and 1")
-        run = SwarmRun(scenario, args)
-        security.given_folder(args, run.run_id)  # another run's credentials are refused first
-        _guard(run)
-        output_paths.check_folder(run.out, "--out")
-        if run.record is not None and run.own_recorder:
-            output_paths.check_file(run.record, "--record" if args.record else "--out")
-        run.secure()
+        run = api.prepare(scenario, options(args))
     except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    code, reason, wall = 0, "finished", None
-    outcome = Outcome("ok")
-    progress = RunProgress(scenario)  # a bar on a terminal, else a line every few seconds
     try:
-        print(
-            f"run {run.run_id}: {scenario.name}, {len(scenario.agents)} agents, {scenario.clock}, "
-            f"{scenario.duration:g} s at h = {scenario.h:g} s; output in {run.out}",
-            flush=True,
-        )
-        run.start()
-        with progress:
-            wall = run.conduct(progress)
-    except RunFault as fault:
-        code, reason, outcome = 3, str(fault), Outcome.fault(str(fault), fault.agents)
-        print(f"error: {fault}", file=sys.stderr)
-    except PlantError as exc:
-        code, reason = 2, str(exc)
-        print(f"error: {exc}", file=sys.stderr)
+        return api.conduct(run).exit_code
     except KeyboardInterrupt as exc:
-        code = signals.exit_code(exc)
-        reason = "terminated (SIGTERM)" if isinstance(exc, signals.Terminated) else "interrupted (Ctrl-C)"
-        print(f"{reason.split()[0]}: stopping the swarm", file=sys.stderr)
-    finally:
-        with signals.deferred(deliver=False):  # a second signal does not cut the clean-up short
-            run.close(reason, error=code != 0)
-    if code in (130, 143):
-        print(f"stopped; the recording is {run.record}" if run.record else "stopped", file=sys.stderr)
-        return code
-    if run.record is not None and not run.own_recorder:
-        _wait_finished(run.record, 30.0)
-    if run.record is not None and (run.record.exists() or recording.part_path(run.record).exists()):
-        # imported here: the report's figures (matplotlib) are not loaded to refuse bad input
-        from orchestrator.results import summary as up_report
-
-        try:
-            outcome = up_report.report(run, wall if code == 0 else None, outcome)
-        except OSError as exc:  # e.g. the output folder's disk is full
-            print(f"error: cannot write {exc.filename or run.out}: {exc.strerror or exc}", file=sys.stderr)
-            code = code or 3
-        except Exception as exc:  # the run's own error matters more than a failed report
-            print(f"error: could not build the report from {run.record}: {exc}", file=sys.stderr)
-            code = code or 3
-        if code == 0 and outcome.status == "invalid":
-            print(f"error: {outcome.reason}", file=sys.stderr)
-            code = outcome.exit_code
-    elif code == 0 and run.record is not None:
-        print(f"error: the recording {run.record} is missing", file=sys.stderr)
-        code = 3
-    return code
+        return signals.exit_code(exc)

@@ -5,25 +5,27 @@ boundary and announces what it applied."""
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
+from dataclasses import dataclass
 
 import zenoh
 
 from agents import session as session_mod
-from swarm.security import acl, credentials
+from swarm.security import acl
 from swarm.wire import keys
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """``--run``, ``--connect`` and ``--credentials``: where the run is and the right to ask it."""
-    p.add_argument("--run", required=True, help="the run id (printed by up)")
-    p.add_argument("--connect", required=True, help="the run's Zenoh router, e.g. tls/127.0.0.1:22291 (printed by up)")
-    credentials.add_argument(p)
+@dataclass(frozen=True)
+class RunTarget:
+    """A running swarm: its run id, its router's endpoint and the credentials folder to reach it with."""
+
+    run: str
+    connect: str
+    credentials: str | None = None
 
 
-def send(args: argparse.Namespace, what: str, payload: bytes) -> int:
+def send(args: RunTarget, what: str, payload: bytes) -> int:
     """Put ``payload`` on ``ctl/<what>`` of run ``args.run``; the exit code (0 sent, 2 bad
     credentials, 3 no orchestrator of the run reachable), with the reason on stderr."""
     try:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
 import secrets
@@ -16,9 +15,10 @@ import zenoh
 from agents import session as session_mod
 from orchestrator.conduct import clocks
 from orchestrator.conduct.conductor import Conductor, RunFault
+from orchestrator.conduct.options import RunOptions
 from orchestrator.conduct.progress import RunProgress
 from orchestrator.launch import child_commands as children
-from orchestrator.launch import scenario_flags, security
+from orchestrator.launch import scenario_choice, security
 from orchestrator.launch.child_commands import zenoh_flags
 from orchestrator.launch.impostors import IMPOSTOR, agents_named
 from orchestrator.launch.processes import LAUNCH_WINDOW_PER_CORE, Child, Processes
@@ -92,9 +92,10 @@ def _why_not(child: Child, timeout: float) -> str:
 class SwarmRun:
     """Everything one ``up`` owns; :meth:`close` leaves nothing behind."""
 
-    def __init__(self, scenario: Scenario, args: argparse.Namespace) -> None:
+    def __init__(self, scenario: Scenario, options: RunOptions) -> None:
         self.scenario = scenario
-        self.args = args
+        self.options = args = options
+        self.quiet = False  # no lines for the person who started the run (the API's quiet=True)
         self.run_id = args.run or f"{scenario.name}-{secrets.token_hex(3)}"
         keys.check_run_id(self.run_id)
         self.out = Path(args.out or Path("runs") / self.run_id)
@@ -117,9 +118,17 @@ class SwarmRun:
         # Made by secure(), once the guards and the output checks have passed (nothing is written before).
         self.security: security.RunSecurity
 
+    def say(self, line: str) -> None:
+        """A line for the person who started the run (none with ``quiet``)."""
+        if not self.quiet:
+            print(line, flush=True)
+
     def secure(self) -> None:
         """The run's credentials (fresh ones in OUT/secrets unless told otherwise) or --insecure."""
-        self.security = security.prepare(self.args, self.run_id, self.out, len(self.scenario.agents))
+        o = self.options
+        self.security = security.prepare(
+            o.security, self.run_id, self.out, len(self.scenario.agents), mesh=o.mesh, external=o.external
+        )
 
     # --- start-up -------------------------------------------------------------------------------
 
@@ -158,9 +167,9 @@ class SwarmRun:
 
     def start(self) -> None:
         sc = self.scenario
-        resolved = scenario_flags.write_resolved(sc, self.out / "scenario.toml")
-        endpoint = self.args.connect
-        mesh = self.args.network == "mesh" and endpoint is None
+        resolved = scenario_choice.write_resolved(sc, self.out / "scenario.toml")
+        endpoint = self.options.connect
+        mesh = self.options.mesh
         if mesh:
             # A full mesh of peers, gossip off: agent i dials every agent j < i, the recorder and the
             # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
@@ -178,7 +187,7 @@ class SwarmRun:
                 endpoint = f"{self.security.scheme}/127.0.0.1:{free_port()}"
                 # The recorder lives in the router's process: it sees every routed sample by local
                 # delivery (no socket hop, one process fewer; measured with `bench`).
-                in_router = self.own_recorder and self.args.recorder == "router"
+                in_router = self.own_recorder and self.options.recorder == "router"
                 record = (
                     children.router_recording(str(self.record), str(resolved), self.security.metadata())
                     if in_router
@@ -203,21 +212,19 @@ class SwarmRun:
         self.endpoint = endpoint
         self._agent_net, self._resolved = agent_net, resolved
         creds = " ".join(self.security.flags())
-        print(
-            f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else ""),
-            flush=True,
+        self.say(
+            f"security: {self.security.describe()}" + (f"; credentials in {self.security.folder}" if creds else "")
         )
         # The roles that are not our children (containers, other hosts) end when this token is gone.
         self.token = self.session.liveliness().declare_token(keys.orchestrator_alive(self.run_id))
-        print(
+        self.say(
             f"zenoh {endpoint}: change impairments live with `python -m orchestrator impair --run "
-            f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`",
-            flush=True,
+            f"{self.run_id} --connect {endpoint}{' ' + creds if creds else ''} --delay 20ms ...`"
         )
         self.conductor = Conductor(
-            self.session, sc, self.run_id, check=self._check_children, hang_timeout=self.args.hang_timeout
+            self.session, sc, self.run_id, check=self._check_children, hang_timeout=self.options.hang_timeout
         )
-        if not self.args.join:
+        if not self.options.join:
             self.conductor.faults.processes = self
         if self.recorder_in_router:
             self._wait_recorder(15.0)
@@ -236,13 +243,13 @@ class SwarmRun:
                 env=children.router_env(),
             )
             self._wait_recorder(15.0)
-        if self.args.view:
+        if self.options.view:
             self._start_live_view(endpoint, resolved, mesh)
         started = time.monotonic()
-        if not self.args.join:
-            self._launch_paced(launch_window(self.args.launch_window, len(sc.agents), mesh))
-        self.conductor.wait_ready(self.args.ready_timeout)
-        print(f"{len(sc.agents)} agents ready in {time.monotonic() - started:.1f} s", flush=True)
+        if not self.options.join:
+            self._launch_paced(launch_window(self.options.launch_window, len(sc.agents), mesh))
+        self.conductor.wait_ready(self.options.ready_timeout)
+        self.say(f"{len(sc.agents)} agents ready in {time.monotonic() - started:.1f} s")
 
     def _launch_paced(self, window: int) -> None:
         """Launch every agent, at most ``window`` of them starting at once (the next when one is ready)."""
@@ -253,7 +260,7 @@ class SwarmRun:
             conductor.wait_for(
                 f"one of the agents starting to be ready ({window} start at once)",
                 lambda: conductor.starting(launched) < window,
-                self.args.ready_timeout,
+                self.options.ready_timeout,
             )
             self.launch_agent(agent.id, joins.get(agent.id) or 0)
             launched.append(agent.id)
@@ -274,7 +281,7 @@ class SwarmRun:
                 self._agent_net(agent_id),
                 self.clock,
                 "--rt-priority",
-                str(self.args.rt_priority),
+                str(self.options.rt_priority),
                 *children.late_start(start_step, initial),
                 *self.security.flags(),
             ),

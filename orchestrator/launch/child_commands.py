@@ -76,7 +76,16 @@ def late_start(start_step: int, initial: Sequence[float] | None) -> list[str]:
 
 
 def live_view(run: str, connect: str, scenario: str, *extra: str) -> list[str]:
-    return ["-m", "orchestrator.view.live_view", "--run", run, *zenoh_flags([connect]), "--scenario", scenario, *extra]
+    return [
+        "-m",
+        "orchestrator.commands.live_view",
+        "--run",
+        run,
+        *zenoh_flags([connect]),
+        "--scenario",
+        scenario,
+        *extra,
+    ]
 
 
 MALLOC_ARENAS = "2"

@@ -25,6 +25,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 
@@ -34,7 +35,7 @@ from agents import session as session_mod
 from agents.run_watch import OrchestratorWatch
 from orchestrator.launch.impostors import ImpostorWatch
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
-from swarm import command_line, files
+from swarm import files
 from swarm.security import acl, credentials
 from swarm.wire import keys
 
@@ -74,45 +75,25 @@ def _say(line: str) -> None:
     print(line, flush=True)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    p = command_line.ArgumentParser(prog="python -m orchestrator router", description=__doc__)
-    p.add_argument("--listen", action="append", default=[], help="endpoint(s), default tcp/0.0.0.0:7447")
-    p.add_argument("--run", default="", help="the run this router serves (a label for logs and process lists)")
-    p.add_argument(
-        "--exit-after-stop",
-        type=float,
-        default=0.0,
-        metavar="S",
-        help="with --run: exit S seconds after the run's stop message or after its orchestrator is "
-        "gone (so that `docker compose up` ends by itself), and with --record as soon as the "
-        "recording is finished and the orchestrator is gone; 0 = run until a signal",
-    )
-    p.add_argument(
-        "--record",
-        type=Path,
-        default=None,
-        metavar="PATH",
-        help="with --run: record swarm/<run>/** into this MCAP file from inside the router (state and "
-        "control samples not from their role's session are recorded apart, see the recorder)",
-    )
-    p.add_argument("--scenario", type=Path, default=None, help="with --record: scenario TOML to attach")
-    p.add_argument(
-        "--meta",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="with --record: extra entry of the recording's 'recording' metadata record (repeatable)",
-    )
-    p.add_argument(
-        "--quiet-s",
-        type=float,
-        default=STOP_QUIET_S,
-        help="with --record: finish the recording this long after the last sample once a Stop came",
-    )
-    credentials.add_argument(p)
-    args = p.parse_args(argv)
+@dataclass(frozen=True)
+class RouterOptions:
+    """What a run's router does (the flags of ``python -m orchestrator router``)."""
+
+    listen: Sequence[str] = ()  # endpoints; default tls/ or tcp/0.0.0.0:7447
+    run: str = ""  # the run it serves (a label for logs and process lists)
+    exit_after_stop: float = 0.0  # with run: exit this long after the run's Stop (0 = until a signal)
+    record: Path | None = None  # with run: record swarm/<run>/** into this MCAP file
+    scenario: Path | None = None  # with record: the scenario TOML to attach
+    meta: Sequence[str] = ()  # with record: KEY=VALUE entries of the recording's metadata
+    quiet_s: float = STOP_QUIET_S  # with record: finish this long after the last sample once a Stop came
+    credentials: str | None = None  # the run's credentials folder
+
+
+def serve(args: RouterOptions) -> int:
+    """Route (and record) until a signal, or until the run is over with ``exit_after_stop``; the exit code."""
     if args.record is not None and not args.run:
-        p.error("--record needs --run")
+        print("router: --record needs --run", file=sys.stderr)
+        return 2
     try:
         cred = credentials.from_args(args.credentials, acl.ROUTER)
         listen = args.listen or [f"{'tls' if cred else 'tcp'}/0.0.0.0:7447"]
@@ -125,7 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     bad = [item for item in args.meta if "=" not in item]
     if bad:
-        p.error(f"--meta {bad[0]!r} is not KEY=VALUE")
+        print(f"router: --meta {bad[0]!r} is not KEY=VALUE", file=sys.stderr)
+        return 2
     meta = dict(item.partition("=")[::2] for item in args.meta)
     stop = threading.Event()
 

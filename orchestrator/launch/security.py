@@ -11,34 +11,24 @@ credentials from a folder made beforehand (``python -m orchestrator credentials`
 
 from __future__ import annotations
 
-import argparse
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from swarm.security import credentials
-from swarm.security import credentials as agent_credentials
 
 SECURE = "mutual TLS + user/password + access control (default deny)"
 MESH = "mutual TLS + user/password + access control on every peer's ingress (a mesh, no router)"
 INSECURE = "INSECURE: no authentication, no access control (--insecure)"
 
 
-def add_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    p.add_argument(
-        "--insecure",
-        action="store_true",
-        help="no credentials, no TLS, no access control: anyone who reaches the network may join, "
-        "publish and command (for experiments only)",
-    )
-    p.add_argument(
-        "--credentials",
-        default=None,
-        metavar="DIR",
-        help="use this credentials folder (made by `python -m orchestrator credentials` or `compose`; "
-        f"default ${agent_credentials.ENV}) instead of fresh ones in OUT/secrets; needed with "
-        "--connect or --join",
-    )
+@dataclass(frozen=True)
+class SecurityChoice:
+    """What the user chose: ``insecure`` (no credentials at all), or a ``credentials`` folder made
+    beforehand (default ``$SWARM_CREDENTIALS``), or neither: fresh credentials for the run."""
+
+    insecure: bool = False
+    credentials: str | Path | None = None
 
 
 @dataclass(frozen=True)
@@ -64,36 +54,39 @@ class RunSecurity:
         return "insecure" if self.folder is None else ("mtls+usrpwd+acl-mesh" if self.mesh else "mtls+usrpwd+acl")
 
 
-def given_folder(args: argparse.Namespace, run: str) -> Path | None:
-    """The credentials folder ``up`` was given for ``run`` (None: none given), once it is known to be
-    a readable credential of that very run; checked before anything is written or started."""
-    given = args.credentials or os.environ.get(agent_credentials.ENV)
-    if args.insecure:
-        if args.credentials:
+def given_folder(choice: SecurityChoice, run: str, *, external: bool) -> Path | None:
+    """The credentials folder given for ``run`` (None: none given), once it is known to be a readable
+    credential of that very run; checked before anything is written or started. ``external``: the
+    processes are already running (``--connect``/``--join``), so a folder must be given."""
+    given = choice.credentials or os.environ.get(credentials.ENV)
+    if choice.insecure:
+        if choice.credentials:
             raise ValueError("--insecure and --credentials contradict each other: give one of them")
         return None
     if not given:
-        if args.connect or args.join:
+        if external:
             raise ValueError(
                 "--connect/--join: the processes already running hold a run's credentials; give the "
                 "same folder with --credentials DIR (or run everything with --insecure)"
             )
         return None
     folder = Path(given)
-    agent_credentials.Credential.load(folder, "orchestrator")  # a one-line error if it is not one
+    credentials.Credential.load(folder, "orchestrator")  # a one-line error if it is not one
     made_for = credentials.run_of(folder)
     if made_for != run:
-        flag = "--credentials" if args.credentials else f"${agent_credentials.ENV}"
+        flag = "--credentials" if choice.credentials else f"${credentials.ENV}"
         whose = f"the credentials of run {made_for}" if made_for else "not the credentials of a swarm run"
         hint = f"give --run {made_for} or" if made_for else "give"
         raise ValueError(f"{flag} {folder}: {whose}, not of run {run}; {hint} the folder made for this run")
     return folder
 
 
-def prepare(args: argparse.Namespace, run: str, out: Path, n_agents: int) -> RunSecurity:
-    """The run's security from ``up``'s flags; fresh credentials in ``out/secrets`` unless told otherwise."""
-    mesh = args.network == "mesh" and args.connect is None
-    folder = given_folder(args, run)
-    if folder is None and not args.insecure:
+def prepare(choice: SecurityChoice, run: str, out: Path, n_agents: int, *, mesh: bool, external: bool) -> RunSecurity:
+    """The run's security; fresh credentials in ``out/secrets`` unless told otherwise.
+
+    ``mesh``: the run is a mesh of peers (no router); ``external``: see :func:`given_folder`.
+    """
+    folder = given_folder(choice, run, external=external)
+    if folder is None and not choice.insecure:
         folder = credentials.generate(out / "secrets", run, n_agents)
     return RunSecurity(folder, mesh)

@@ -37,10 +37,9 @@ import numpy as np
 
 import scenarios
 from orchestrator.conduct import reference
-from orchestrator.launch import procfs, scenario_flags
+from orchestrator.launch import procfs
 from orchestrator.measure import helics_swarm
 from orchestrator.measure.memory import RunMemory
-from swarm import command_line
 from swarm.analysis.trajectory import Trajectory
 from swarm.scenario.model import Scenario
 
@@ -87,13 +86,6 @@ class Result:
         return self.swarm_steps_per_s / self.ref_steps_per_s
 
 
-def _scenario(flags: list[str], duration: float) -> Scenario:
-    p = command_line.ArgumentParser()
-    scenario_flags.add_arguments(p)
-    known, _ = p.parse_known_args([*flags, "--duration", str(duration)])
-    return scenario_flags.resolve(known)
-
-
 def _reference(sc: Scenario) -> tuple[float, float, Trajectory]:
     """The reference's steps/s, its CPU µs per step, and its trajectory."""
     cpu = time.process_time()
@@ -101,8 +93,8 @@ def _reference(sc: Scenario) -> tuple[float, float, Trajectory]:
     return sc.n_steps / ref.wall_time, 1e6 * (time.process_time() - cpu) / sc.n_steps, ref.trajectory
 
 
-def measure(case: Case, workdir: Path) -> Result:
-    sc = _scenario(case.flags, case.duration)
+def measure(case: Case, sc: Scenario, workdir: Path) -> Result:
+    """Time ``case`` (its flags run ``up``) beside the reference run of ``sc``, the scenario of those flags."""
     ref_rate, ref_cpu, ref = _reference(sc)
     if case.runner == "helics":
         return _measure_helics(case, sc, ref_rate, ref_cpu, ref, workdir)

@@ -22,26 +22,22 @@ Each federate process writes its z per step, its loop's wall and CPU time into a
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 
-from agents import parent_watch
 from agents.robot import Robot, open_plant
 from agents.wire.inbox import Inbox
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
 from orchestrator.launch.router import free_port
-from swarm import command_line
 from swarm.network import rewiring
-from swarm.scenario.model import Scenario, load
+from swarm.scenario.model import Scenario
 
 
 @dataclass(frozen=True)
@@ -68,7 +64,7 @@ def _helics() -> ModuleType:
     return helics
 
 
-def _federate(scenario: Scenario, agent: int, broker: str, core: str, out: Path) -> None:
+def federate(scenario: Scenario, agent: int, broker: str, core: str, out: Path) -> None:
     """One agent as a HELICS value federate (the process's whole job)."""
     h = _helics()
     plan = rewiring.plan(scenario)
@@ -117,7 +113,7 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
     check_comparable(scenario)
     h = _helics()
     workdir.mkdir(parents=True, exist_ok=True)
-    scenario_file = scenario_flags.write_resolved(scenario, workdir / "scenario.toml")
+    scenario_file = scenario_choice.write_resolved(scenario, workdir / "scenario.toml")
     n_agents = len(scenario.agents)
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
@@ -129,7 +125,7 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
             cmd = [
                 sys.executable,
                 "-m",
-                "orchestrator.measure.helics_swarm",
+                "orchestrator.commands.helics_federate",
                 "--scenario",
                 str(scenario_file),
                 "--agent",
@@ -160,25 +156,3 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
     wall = max(float(d["wall"]) for d in done.values())
     cpu = sum(float(d["cpu"]) for d in done.values()) + broker_cpu
     return HelicsResult(n / wall, 1e6 * cpu / n, {a: d["z"] for a, d in done.items()})
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """A federate process: ``python -m orchestrator.measure.helics_swarm --scenario F --agent I --broker ADDR ...``."""
-    p = command_line.ArgumentParser(
-        prog="python -m orchestrator.measure.helics_swarm",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--scenario", type=Path, required=True)
-    p.add_argument("--agent", type=int, required=True)
-    p.add_argument("--broker", required=True, help="the broker's address, e.g. tcp://127.0.0.1:23500")
-    p.add_argument("--core", default="tcpss")
-    p.add_argument("--out", type=Path, required=True)
-    args = p.parse_args(argv)
-    parent_watch.arm(os.getppid(), pdeathsig=True)  # a federate ends with the run that started it
-    _federate(load(args.scenario), args.agent, args.broker, args.core, args.out)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

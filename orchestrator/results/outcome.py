@@ -24,10 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from orchestrator.conduct.options import DEFAULT_MAX_LATE
 from orchestrator.record.recording import part_path
 
-DEFAULT_MAX_LATE = 0.01
-"""Largest share of late (deadline-missing) steps of any agent for a realtime run to count."""
+__all__ = ["DEFAULT_MAX_LATE", "EXIT_CODES", "Outcome", "existing", "realtime_check"]
 EXIT_CODES = {"ok": 0, "fault": 3, "invalid": 4}
 
 

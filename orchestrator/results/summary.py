@@ -7,12 +7,12 @@ deadlines is judged invalid here (:func:`orchestrator.results.outcome.realtime_c
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
 from orchestrator.conduct.conductor import Conductor
+from orchestrator.conduct.options import RunOptions
 from orchestrator.launch import security
 from orchestrator.record import recording
 from orchestrator.record.replay import from_recording
@@ -30,7 +30,7 @@ class FinishedRun(Protocol):
     """What the report reads of ``up``'s :class:`orchestrator.conduct.swarm_run.SwarmRun`."""
 
     scenario: Scenario
-    args: argparse.Namespace
+    options: RunOptions
     run_id: str
     out: Path
     record: Path | None
@@ -53,7 +53,7 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
     rejected = rejections.from_recording(run.record)
     n = sc.n_steps
     if run.clock == "realtime" and outcome.status == "ok":
-        outcome = realtime_check(replay.deadline_misses, replay.telemetry_steps, run.args.max_late) or outcome
+        outcome = realtime_check(replay.deadline_misses, replay.telemetry_steps, run.options.max_late) or outcome
     in_recording = sum(recording.recorder_stats(run.record)[1].values()) or replay.malformed
     # Published: each agent publishes its state before computing a step, so at least the steps its
     # telemetry reports (the last batch is lost when it is killed) and at least what was recorded.
@@ -78,7 +78,7 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
         "published_states": published,
         "received_states": replay.received,
         "deadline_misses": replay.deadline_misses,
-        "max_late": run.args.max_late if run.clock == "realtime" else None,
+        "max_late": run.options.max_late if run.clock == "realtime" else None,
         "malformed_recorded": in_recording + sum(replay.rejected.values()),
         "malformed": {"in_recording": in_recording, "rejected_by_agents": replay.rejected},
         "recording": str(run.record),
@@ -90,9 +90,9 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
         "faults": fault_report.realised(run.conductor, replay.trajectory) if run.conductor else None,
     }
     written = write_run_outputs(
-        run.out, replay.trajectory, summary, extra, with_figures=not run.args.no_figures, banner=outcome.banner()
+        run.out, replay.trajectory, summary, extra, with_figures=not run.options.no_figures, banner=outcome.banner()
     )
-    if not run.args.no_figures:  # radio range, link quality, agents out
+    if not run.options.no_figures:  # radio range, link quality, agents out
         for path in radio_figures.write_for_recording(run.record, sc, replay.trajectory, run.out / "figures"):
             written[path.stem] = path
     if not quiet:
@@ -112,7 +112,9 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
             line += f"; deadline misses per agent {replay.deadline_misses}"
         print(line)
         files = existing([run.record, written["trajectories"], written["metrics"]])
-        print("files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.args.no_figures else ""))
+        print(
+            "files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.options.no_figures else "")
+        )
     return outcome
 
 

@@ -41,25 +41,26 @@ tau* = pi / (2 lambda_max(L1)) of Olfati-Saber & Murray (2004) next to the delay
 
 from __future__ import annotations
 
-import argparse
 import functools
 import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
+from orchestrator.launch.scenario_choice import ScenarioChoice
 from orchestrator.study import critical, sweep_grid, theory
 from orchestrator.study.sweep_grid import Point, Task
 from orchestrator.study.sweep_run import failed_row, run_task
 from orchestrator.study.sweep_store import FAILED, ResultFile, as_bool, row_key
-from orchestrator.study.sweep_swarm import SwarmPoints, run_swarm_task
+from orchestrator.study.sweep_swarm import DEFAULT_TIMEOUT_S, SwarmPoints, run_swarm_task
 from swarm.analysis import metrics, verdict
 from swarm.scenario.model import Scenario, ScenarioError, from_dict
 
@@ -167,10 +168,33 @@ def _row(future: Future[dict[str, Any]], task: Task) -> dict[str, Any]:
 # --- the study -----------------------------------------------------------------------------------------
 
 
-class Study:
-    """The grid (and the critical search) of one command line."""
+@dataclass(frozen=True)
+class SweepOptions(ScenarioChoice):
+    """A sweep: the scenario chosen as for any run, whose ``delay``, ``jitter``, ``loss``, ``controller``
+    and ``seed`` are the grid's axes (lists and ``START:STOP:STEP`` ranges as text, e.g. ``"0:50ms:5ms"``),
+    and how the study runs (the flags of ``sweep``, field for flag)."""
 
-    def __init__(self, args: argparse.Namespace) -> None:
+    radio_range: str | None = None  # radio ranges, metres, e.g. "2:4:0.5"
+    seeds: int = 1  # seeds per grid point
+    out: str | Path | None = None  # results directory (sweep.csv, plots); resumable
+    jobs: int | None = None  # local worker processes (default: the cores)
+    force: bool = False  # past the resource guards
+    uniform_delay: bool | None = None  # own-measurement delay = link delay (default: the scenario's)
+    band: float = metrics.DEFAULT_BANDS["position"]  # practical consensus band, m
+    no_plots: bool = False
+    cluster: str | None = None  # local:N or a Dask scheduler's address
+    runner: str = "reference"  # or "swarm": a real swarm run per point
+    point_timeout: float = DEFAULT_TIMEOUT_S  # --runner swarm: seconds a point may take
+    critical: bool = False  # bisect the critical delay
+    tol: str = "1ms"  # bisection tolerance
+    max_doublings: int = 2  # times the range is doubled while consensus holds at its top
+    criterion: str | None = None  # "band" (default) or "decay"
+
+
+class Study:
+    """The grid (and the critical search) of one sweep."""
+
+    def __init__(self, args: SweepOptions) -> None:
         self.args = args
         probe = sweep_grid.base_scenario(args, None)
         study = sweep_grid.study_settings(probe)
@@ -264,7 +288,7 @@ def run_critical(study: Study, runner: Runner, store: ResultFile) -> list[critic
     lo, hi = round(min(study.delays) / h), round(max(study.delays) / h)
     if hi <= lo:
         raise ScenarioError("--critical needs a delay range: give --delay with at least two values, e.g. 0:50ms:5ms")
-    tol = max(1, round(scenario_flags.parse_seconds(study.args.tol, "--tol") / h))
+    tol = max(1, round(scenario_choice.parse_seconds(study.args.tol, "--tol") / h))
     groups = [(c, ls, j, r) for c in study.ctrls for r in study.ranges for ls in study.losses for j in study.jitters]
 
     def evaluate(asked: list[tuple[critical.Group, int]]) -> dict[tuple[critical.Group, int], bool]:

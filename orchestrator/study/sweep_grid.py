@@ -20,14 +20,15 @@ scenario's ``[study] uniform_delay``).
 
 from __future__ import annotations
 
-import argparse
 import copy
+import dataclasses
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
+from orchestrator.launch.scenario_choice import ScenarioChoice
 from swarm.analysis import metrics
 from swarm.network.impairments import LinkParams
 from swarm.scenario.model import Scenario, ScenarioError
@@ -115,15 +116,15 @@ def parse_axis(text: str, parse: Callable[[str], float], what: str) -> list[floa
 
 
 def delays(text: str) -> list[float]:
-    return parse_axis(text, lambda s: scenario_flags.parse_seconds(s, "--delay"), "--delay")
+    return parse_axis(text, lambda s: scenario_choice.parse_seconds(s, "--delay"), "--delay")
 
 
 def jitters(text: str) -> list[float]:
-    return parse_axis(text, lambda s: scenario_flags.parse_seconds(s, "--jitter"), "--jitter")
+    return parse_axis(text, lambda s: scenario_choice.parse_seconds(s, "--jitter"), "--jitter")
 
 
 def losses(text: str) -> list[float]:
-    vals = parse_axis(text, lambda s: scenario_flags.parse_fraction(s, "--loss"), "--loss")
+    vals = parse_axis(text, lambda s: scenario_choice.parse_fraction(s, "--loss"), "--loss")
     if any(v > 1 for v in vals):
         raise ScenarioError(f"--loss: probabilities must be <= 1 (got {text!r})")
     return vals
@@ -172,23 +173,19 @@ def controllers(text: str) -> list[str]:
 GRID_DESTS = ("delay", "jitter", "loss", "controller", "seed")
 
 
-def base_args(args: argparse.Namespace, controller: str | None) -> argparse.Namespace:
-    """The command line of one controller's base scenario: grid flags removed, pt30's variant added."""
-    out = copy.copy(args)
-    for dest in GRID_DESTS:
-        setattr(out, dest, None)
-    out.controller = controller
-    out.seed = args.seed
-    out.variant = list(args.variant)
+def base_choice(choice: ScenarioChoice, controller: str | None) -> ScenarioChoice:
+    """The scenario choice of one controller's base scenario: grid axes removed, pt30's variant added."""
+    axes_off: dict[str, object] = {dest: None for dest in GRID_DESTS if dest not in ("controller", "seed")}
+    out = dataclasses.replace(choice, **axes_off, controller=controller)  # the seed stays: it is the first one
     if controller == "pt30" and "pt30" not in out.variant:
-        table, _ = scenario_flags.base_table(out)
+        table, _ = scenario_choice.base_table(out)
         if "pt30" in table.get("variants", {}):
-            out.variant.append("pt30")
+            out = dataclasses.replace(out, variant=(*out.variant, "pt30"))
     return out
 
 
-def base_scenario(args: argparse.Namespace, controller: str | None) -> Scenario:
-    return scenario_flags.resolve(base_args(args, controller))
+def base_scenario(choice: ScenarioChoice, controller: str | None) -> Scenario:
+    return scenario_choice.resolve(base_choice(choice, controller))
 
 
 def study_settings(scenario: Scenario) -> dict[str, Any]:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
 from orchestrator.launch.processes import Processes
 from orchestrator.study.sweep_grid import Point, Task, fmt_float, fmt_ms
 from orchestrator.study.sweep_run import failed_row, metrics_row, point_row
@@ -96,7 +96,7 @@ def run_swarm_task(task: Task, points: SwarmPoints) -> dict[str, Any]:
     out = points.folder / "runs" / point_name(task.point)
     try:
         scenario = from_dict(task.table, task.source)
-        scenario_file = scenario_flags.write_resolved(scenario, out / "point.toml")
+        scenario_file = scenario_choice.write_resolved(scenario, out / "point.toml")
     except Exception as exc:  # bad input reaches the worker only if the client did not see it
         return failed_row(task, f"{type(exc).__name__}: {exc}", time.perf_counter() - started)
     procs = Processes(out)

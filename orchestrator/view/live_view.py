@@ -1,6 +1,8 @@
-"""``python -m orchestrator.view.live_view``: a live Rerun view of a running swarm, in a process of its own.
+"""A live Rerun view of a running swarm, in a process of its own.
 
-    python -m orchestrator.view.live_view --run RUN --connect tcp/127.0.0.1:PORT --scenario OUT/scenario.toml
+Its process is ``python -m orchestrator.commands.live_view``:
+
+    python -m orchestrator.commands.live_view --run RUN --connect tcp/127.0.0.1:PORT --scenario OUT/scenario.toml
         [--spawn | --save PATH.rrd | --viewer URL] [--rate 30] [--series-rate 100] [--trail 2]
 
 It is a Zenoh client of the run's router that subscribes to ``swarm/<run>/state/*``,
@@ -20,15 +22,10 @@ folder) gives the agents, their plants and formation offsets.
 
 from __future__ import annotations
 
-import argparse
-import os
-import signal
-import sys
 import threading
 import time
 import uuid
-from collections.abc import Sequence
-from types import FrameType
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,12 +37,11 @@ from agents.step_log import new_trajectory
 from orchestrator.view import radio_data, rerun_log, rerun_radio, view_data
 from orchestrator.view import rerun_layout as L
 from orchestrator.view.rerun_file import has_display
-from swarm import command_line
 from swarm.analysis.trajectory import Trajectory
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import model as scenario_mod
 from swarm.scenario.model import Scenario
-from swarm.security import acl, credentials
+from swarm.security import acl
 from swarm.wire import codec as wire
 from swarm.wire import keys
 
@@ -269,7 +265,24 @@ def _drain(sub: zenoh.Subscriber[Any], limit: int) -> list[zenoh.Sample]:
     return out
 
 
-def open_sink(rec: rr.RecordingStream, args: argparse.Namespace, bp: Any) -> str:
+@dataclass(frozen=True)
+class LiveViewOptions:
+    """What the live view shows and where it sends it (the flags of its process)."""
+
+    run: str  # the run id
+    connect: str  # the run's Zenoh router
+    scenario: str  # the run's scenario file (up writes OUT/scenario.toml)
+    credentials: str | None = None
+    spawn: bool = False  # a native viewer (needs a display)
+    save: str | None = None  # stream into an .rrd file
+    viewer: str = DEFAULT_VIEWER  # a running viewer's address
+    rate: float = 30.0  # map frames per wall-clock second
+    series_rate: float = 100.0  # time-series samples per simulated second
+    flush: float = 0.5  # send the time series every FLUSH wall seconds
+    trail: float = 2.0  # trails keep the last TRAIL x RATE frames
+
+
+def open_sink(rec: rr.RecordingStream, args: LiveViewOptions, bp: Any) -> str:
     if args.save:
         rec.save(args.save, default_blueprint=bp)
         return f"saving to {args.save}"
@@ -284,7 +297,8 @@ def open_sink(rec: rr.RecordingStream, args: argparse.Namespace, bp: Any) -> str
     return f"streaming to {args.viewer}"
 
 
-def run(args: argparse.Namespace, stop: threading.Event) -> int:
+def run(args: LiveViewOptions, stop: threading.Event) -> int:
+    """View run ``args.run`` until it stops or ``stop`` is set; the exit code."""
     scenario = scenario_mod.load(args.scenario)
     keys.check_run_id(args.run)
     rec = rr.RecordingStream(L.APP_ID, recording_id=uuid.uuid4())
@@ -344,48 +358,3 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
         rec.flush()
         rec.disconnect()
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    p = command_line.ArgumentParser(
-        prog="python -m orchestrator.view.live_view",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--run", required=True, help="the run id (swarm/<run>/...)")
-    p.add_argument("--connect", required=True, help="the run's Zenoh router, e.g. tcp/127.0.0.1:7447")
-    p.add_argument("--scenario", required=True, help="the run's scenario file (up writes OUT/scenario.toml)")
-    credentials.add_argument(p)
-    sink = p.add_mutually_exclusive_group()
-    sink.add_argument("--spawn", action="store_true", help="start a native viewer (needs a display)")
-    sink.add_argument("--save", default=None, metavar="PATH.rrd", help="stream into an .rrd file")
-    sink.add_argument("--viewer", default=DEFAULT_VIEWER, help=f"a running viewer (default {DEFAULT_VIEWER})")
-    p.add_argument("--rate", type=float, default=30.0, help="map frames per wall-clock second (default 30)")
-    p.add_argument("--series-rate", type=float, default=100.0, help="time-series samples per simulated second")
-    p.add_argument("--flush", type=float, default=0.5, help="send the time series every FLUSH wall seconds")
-    p.add_argument("--nice", type=int, default=10, help="lower this process's priority by NICE (default 10)")
-    p.add_argument("--trail", type=float, default=2.0, help="trails keep the last TRAIL x RATE frames (default 2)")
-    args = p.parse_args(argv)
-    if not (0 < args.rate <= 120 and args.series_rate > 0 and args.trail >= 0 and args.flush > 0):
-        p.error("--rate must be in (0, 120], --series-rate and --flush > 0, --trail >= 0")
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
-    if args.nice and hasattr(os, "nice"):
-        os.nice(args.nice)  # the swarm comes first when the cores are busy
-    try:
-        return run(args, stop)
-    except (scenario_mod.ScenarioError, keys.KeyExprError, credentials.CredentialError, zenoh.ZError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    from agents import parent_watch
-
-    parent_watch.arm_from_environment()  # started by `up --view`: end when `up` is gone
-    sys.exit(main())

@@ -33,6 +33,7 @@ from swarm.network.impairments import NetworkSpec
 from swarm.network.radio import RadioSpec
 from swarm.network.schedule import Schedule
 from swarm.scenario import faults as faults_mod
+from swarm.scenario import overrides
 from swarm.scenario import paths as scenario_paths
 from swarm.scenario.agent_spec import BUILTIN_PLANTS, AgentSpec, ControllerSpec, PlantSpec, consensus_size, to_consensus
 from swarm.scenario.faults import Fault
@@ -316,11 +317,16 @@ def read_table(path: str | Path) -> dict[str, Any]:
         raise ScenarioError(f"{Path(path).name}: not valid TOML: {exc}") from None
 
 
+def read_scenario_table(path: str | Path) -> dict[str, Any]:
+    """The table of a scenario file with its ``extends`` chain merged in (:mod:`swarm.scenario.overrides`)."""
+    return overrides.extended(Path(path), read_table, scenario_paths.anchor, merge_tables)
+
+
 def load(path: str | Path, variants: list[str] | None = None) -> Scenario:
-    """Read, merge the selected variants into, and validate a scenario file."""
+    """Read (following ``extends``), merge the selected variants into, and validate a scenario file."""
     path = Path(path)
     source = path.name
-    data = read_table(path)
+    data = read_scenario_table(path)
     table = scenario_paths.anchor(apply_variants(data, variants or [], source), path.resolve().parent)
     scenario = from_dict(table, source)
     return replace(scenario, source=str(path))

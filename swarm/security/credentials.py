@@ -32,7 +32,6 @@ Missing or unreadable files are one-line errors naming the file.
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import hashlib
 import ipaddress
@@ -174,17 +173,6 @@ def from_args(folder: str | None, role: str) -> Credential | None:
     """The credential named by ``--credentials`` (else ``SWARM_CREDENTIALS``), or None for none."""
     folder = folder or os.environ.get(ENV) or None
     return Credential.load(folder, role) if folder else None
-
-
-def add_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """The ``--credentials DIR`` option every process of a run has."""
-    p.add_argument(
-        "--credentials",
-        default=None,
-        metavar="DIR",
-        help=f"the run's credentials folder (default ${ENV}); without it the session is "
-        "unauthenticated, which only a run started with --insecure admits",
-    )
 
 
 VALID_FOR = datetime.timedelta(days=30)

@@ -8,7 +8,7 @@ import pytest
 
 from orchestrator.commands import report, sweep
 from orchestrator.conduct import reference
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
 from orchestrator.record import replay
 from orchestrator.record.recording import read_attachments
 from orchestrator.study import comparison
@@ -64,7 +64,7 @@ def test_the_counterpart_of_a_recorded_paper_run_is_the_pt30_variant(recorded):
     table = tomllib.loads(recording_scenario_text(recorded))
     assert "variants" not in table
     rebuilt = comparison.counterpart_table(table)
-    paper = tomllib.loads(scenario_flags.paper_path().read_text())
+    paper = tomllib.loads(scenario_choice.paper_path().read_text())
     variant = scenario_mod.apply_variants(paper, ["pt30"], "paper.toml")
     for got, want in zip(rebuilt["followers"], variant["followers"], strict=True):
         assert got["plant"] == want["plant"] == "double-integrator"

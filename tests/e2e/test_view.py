@@ -17,7 +17,7 @@ from mcap.reader import SeekingReader
 from rerun.chunk import RrdReader
 
 from orchestrator.commands import view as view_cli
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
 from orchestrator.launch.router import free_port
 from orchestrator.record import recording
 from orchestrator.view import rerun_file as view
@@ -188,7 +188,7 @@ def test_serve_binds_localhost_and_stops_on_ctrl_c(converted):
 
 def test_live_view_streams_a_running_swarm_and_ends_with_it(tmp_path):
     scenario = tmp_path / "scenario.toml"
-    scenario_flags.write_resolved(load(scenario_flags.paper_path()).with_overrides(duration=1.0), scenario)
+    scenario_choice.write_resolved(load(scenario_choice.paper_path()).with_overrides(duration=1.0), scenario)
     rrd = live_view_of("lv", scenario, tmp_path)
     rows, _ = rows_per_entity(rrd)
     assert 0 < rows["/map/robots"] <= 1000 and rows["/map/trails"] == rows["/map/robots"]

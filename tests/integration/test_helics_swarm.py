@@ -4,33 +4,30 @@ for bit, so its speed is a fair yardstick for the Zenoh swarm's."""
 
 from __future__ import annotations
 
-import argparse
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import orchestrator
 from orchestrator.conduct import reference
-from orchestrator.launch import scenario_flags
 from orchestrator.measure import helics_swarm
 from swarm.scenario.model import Scenario
 
 pytest.importorskip("helics")
 
 
-def _scenario(*flags: str) -> Scenario:
-    p = argparse.ArgumentParser()
-    scenario_flags.add_arguments(p)
-    return scenario_flags.resolve(p.parse_args(["--topology", "paper", *flags]))
+def _scenario(**overrides: object) -> Scenario:
+    return orchestrator.load("paper", **overrides)
 
 
 def _federates_left(workdir: Path) -> str:
-    return subprocess.run(["pgrep", "-af", "--", f"helics_swarm .*{workdir}"], capture_output=True, text=True).stdout
+    return subprocess.run(["pgrep", "-af", "--", f"helics_federate .*{workdir}"], capture_output=True, text=True).stdout
 
 
 def test_the_helics_federation_reproduces_the_reference_over_a_switch(tmp_path: Path) -> None:
-    sc = _scenario("--duration", "1.0")  # the paper's graphs switch every 0.8 s
+    sc = _scenario(duration=1.0)  # the paper's graphs switch every 0.8 s
     res = helics_swarm.run(sc, tmp_path)
     ref = reference.run(sc).trajectory
     assert sorted(res.z) == [0, 1, 2, 3]
@@ -42,7 +39,7 @@ def test_the_helics_federation_reproduces_the_reference_over_a_switch(tmp_path: 
     assert _federates_left(tmp_path) == ""
 
 
-@pytest.mark.parametrize("flags", [("--delay", "20ms"), ("--loss", "0.1")])
-def test_an_impaired_scenario_is_refused_by_name(flags: tuple[str, ...], tmp_path: Path) -> None:
+@pytest.mark.parametrize("impairment", [{"delay": "20ms"}, {"loss": "0.1"}])
+def test_an_impaired_scenario_is_refused_by_name(impairment: dict[str, str], tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="ideal links and a fixed schedule only"):
-        helics_swarm.run(_scenario("--duration", "0.1", *flags), tmp_path)
+        helics_swarm.run(_scenario(duration=0.1, **impairment), tmp_path)

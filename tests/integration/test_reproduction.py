@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from orchestrator.conduct import reference
-from orchestrator.launch.scenario_flags import paper_path
+from orchestrator.launch.scenario_choice import paper_path
 from swarm.analysis import metrics
 from swarm.scenario.model import load
 

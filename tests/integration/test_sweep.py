@@ -1,14 +1,13 @@
 """The sweep: grid rows, resuming, settings, plot data, parallel workers, bisection."""
 
-import argparse
 import csv
 
 import numpy as np
 import pytest
 
 from orchestrator.commands import sweep
-from orchestrator.launch import scenario_flags
 from orchestrator.study import critical, sweep_grid, sweep_plots
+from orchestrator.study.sweep import SweepOptions
 from orchestrator.study.sweep_store import COLUMNS, ResultFile, row_key
 from swarm.scenario.model import ScenarioError
 
@@ -136,10 +135,8 @@ def test_parallel_workers_give_the_same_rows(tmp_path, grid_dir):
 
 
 def test_pt30_selects_the_double_integrator_variant():
-    p = argparse.ArgumentParser()
-    scenario_flags.add_arguments(p)
-    args = p.parse_args(["--controller", "smc,pt30"])
-    pt30, smc = sweep_grid.base_scenario(args, "pt30"), sweep_grid.base_scenario(args, "smc")
+    options = SweepOptions(controller="smc,pt30")
+    pt30, smc = sweep_grid.base_scenario(options, "pt30"), sweep_grid.base_scenario(options, "smc")
     assert {a.plant.name for a in pt30.followers} == {"double-integrator"} and pt30.controller.kind == "pt30"
     assert {a.plant.name for a in smc.followers} == {"wmr"} and smc.controller.kind == "smc"
 

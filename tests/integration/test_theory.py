@@ -13,7 +13,7 @@ import pytest
 
 from orchestrator.commands import sweep
 from orchestrator.conduct import reference
-from orchestrator.launch.scenario_flags import scenario_dir
+from orchestrator.launch.scenario_choice import scenario_dir
 from orchestrator.study import theory
 from swarm.scenario.model import load
 

@@ -242,7 +242,7 @@ def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
             [
                 sys.executable,
                 "-m",
-                "orchestrator.view.live_view",
+                "orchestrator.commands.live_view",
                 "--run",
                 run,
                 "--connect",

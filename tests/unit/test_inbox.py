@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from agents.wire.inbox import Inbox
-from orchestrator.launch.scenario_flags import paper_path
+from orchestrator.launch.scenario_choice import paper_path
 from swarm.scenario.model import load
 
 Z0, Z2 = (1.0, 2.0, 3.0, 4.0), (0.5, 0.5, 0.0, 0.0)

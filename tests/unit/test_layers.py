@@ -3,12 +3,14 @@
 Layers: ``swarm`` (nothing of ours) <- ``plant_fmu`` <- ``agents`` <- ``orchestrator``. Inside
 ``orchestrator`` the sub-packages point one way too, read from the imports:
 
-    commands -> containers -> study -> measure -> results -> conduct -> launch -> view -> record
+    commands -> api -> containers -> study -> measure -> results -> conduct -> launch -> view -> record
 
-(``commands`` holds every entry point; ``results`` reads what ``conduct`` ran, ``conduct`` drives what
-``launch`` started; the command table, ``orchestrator.cli`` and ``__main__``, stands above them all and
-reaches the commands by name only). Inside ``swarm`` and ``agents`` only the absence of cycles between
-modules is enforced: their sub-packages (scenario/network/control, clocks/wire and the node) use each other.
+(``commands`` holds every entry point, a thin layer over the public API (``orchestrator.api``,
+re-exported by ``orchestrator/__init__.py``); nothing below the command line imports ``argparse``;
+``results`` reads what ``conduct`` ran, ``conduct`` drives what ``launch`` started; the command table,
+``orchestrator.cli`` and ``__main__``, stands above them all and reaches the commands by name only).
+Inside ``swarm`` and ``agents`` only the absence of cycles between modules is enforced: their
+sub-packages (scenario/network/control, clocks/wire and the node) use each other.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ LAYERS = {
     "agents": {"plant_fmu", "swarm"},
     "orchestrator": {"agents", "plant_fmu", "swarm"},
 }
-ORCHESTRATOR = ("commands", "containers", "study", "measure", "results", "conduct", "launch", "view", "record")
+ORCHESTRATOR = ("commands", "api", "containers", "study", "measure", "results", "conduct", "launch", "view", "record")
 
 
 def module_name(path: Path) -> str:
@@ -121,6 +123,31 @@ def test_no_import_cycle() -> None:
 
 def test_the_graph_is_read() -> None:
     edges = graph()
-    assert "orchestrator.record.recording" in edges["orchestrator.commands.up"]
+    assert "orchestrator.record.recording" in edges["orchestrator.api"]
     assert "orchestrator.launch.processes" in edges["orchestrator.conduct.swarm_run"]
     assert "agents.robot" in edges["agents.node"]
+
+
+# The modules that are command lines: argparse lives here and nowhere else (options are dataclasses below).
+COMMAND_LINES = ("orchestrator.cli", "orchestrator.commands", "agents.cli", "plant_fmu.__main__", "swarm.command_line")
+
+
+def test_nothing_below_the_command_line_sees_argparse() -> None:
+    wrong = []
+    for name, path in modules().items():
+        if name.startswith(COMMAND_LINES):
+            continue
+        tree = ast.parse(path.read_text(), str(path))
+        for node in ast.walk(tree):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            if any(n.split(".")[0] == "argparse" for n in names):
+                wrong.append(f"{name}:{node.lineno} imports argparse")
+            if isinstance(node, ast.Attribute) and node.attr == "Namespace":
+                wrong.append(f"{name}:{node.lineno} takes a Namespace")
+    assert not wrong, "argparse below the command line:\n" + "\n".join(wrong)

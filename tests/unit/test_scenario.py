@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import tomli_w
 
-from orchestrator.launch.scenario_flags import paper_path
+from orchestrator.launch.scenario_choice import paper_path
 from swarm.network import rewiring
 from swarm.network.graphs import GENERATED_TOPOLOGIES
 from swarm.scenario.generate import generated
