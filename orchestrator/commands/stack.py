@@ -12,10 +12,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from orchestrator.commands import scenario_flags
 from orchestrator.commands.compose import add_run_arguments
 from orchestrator.containers import stack
 from orchestrator.containers.roles import ContainerError
-from orchestrator.launch import guards, scenario_flags
+from orchestrator.launch import guards, scenario_choice
 from swarm import command_line
 from swarm.scenario import ScenarioError
 
@@ -61,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if folder.suffix in (".yaml", ".yml"):
             raise ContainerError(f"--out {args.out}: give the stack's folder (stack.yaml is written into it)")
-        scenario = scenario_flags.resolve(args)
+        scenario = scenario_choice.resolve(scenario_flags.choice(args))
         run_id = args.run or scenario.name
         outputs = folder / stack.OUTPUTS
         work = guards.Work(len(scenario.agents), scenario.h, scenario.duration, outputs / "run.mcap", outputs)

@@ -54,7 +54,7 @@ from typing import Any
 from orchestrator.containers.compose import scenario_netem_from
 from orchestrator.containers.compose_yaml import FileMode, to_yaml
 from orchestrator.containers.roles import DATA, SCENARIO, ContainerError, Role, SwarmRoles, check_run_id
-from orchestrator.launch import scenario_flags
+from orchestrator.launch import scenario_choice
 from swarm.scenario import Scenario
 from swarm.security.credentials import generate_per_role
 
@@ -252,7 +252,7 @@ def write(folder: Path, scenario: Scenario, options: StackOptions) -> Path:
     n_followers = len(scenario.agents) - 1
     text = generate(n_followers, options)
     folder.mkdir(parents=True, exist_ok=True)
-    scenario_flags.write_resolved(scenario, folder / SCENARIO_FILE)
+    scenario_choice.write_resolved(scenario, folder / SCENARIO_FILE)
     # Made here, as the user: the router and the orchestrator then run as its owner (docker/entrypoint.sh).
     (folder / OUTPUTS).mkdir(exist_ok=True)
     if options.secure:

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 import tomli_w
-from orchestrator.launch.scenario_flags import paper_path
 
 from agents import session
 from agents.wire.telemetry import TELEMETRY_BATCH, TELEMETRY_WALL_S, TelemetryBuffer
 from orchestrator.conduct import swarm_run
+from orchestrator.launch.scenario_choice import paper_path
 from orchestrator.results.summary import agent_ranges
 from orchestrator.view.view_data import LinkSetting, NetworkChange, with_change
 from swarm.network.rewiring import Planner
