@@ -19,17 +19,6 @@ from swarm.security import acl, credentials
 from swarm.wire import keys
 
 
-def add_credentials_flag(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """The ``--credentials DIR`` option every process of a run has."""
-    p.add_argument(
-        "--credentials",
-        default=None,
-        metavar="DIR",
-        help=f"the run's credentials folder (default ${credentials.ENV}); without it the session is "
-        "unauthenticated, which only a run started with --insecure admits",
-    )
-
-
 def parse(argv: Sequence[str] | None) -> argparse.Namespace:
     p = command_line.ArgumentParser(prog="python -m agents", description="Run one robot of a swarm on Zenoh.")
     p.add_argument("role", choices=["leader", "follower"])
@@ -46,7 +35,7 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--listen", action="append", default=[], help="endpoint(s) to listen on (peer mode)")
     p.add_argument("--clock", choices=["lockstep", "realtime"], help="default: the scenario's run.clock")
-    add_credentials_flag(p)
+    command_line.add_credentials_flag(p)
     p.add_argument(
         "--rt-priority",
         type=int,

@@ -38,7 +38,7 @@ from orchestrator.launch.scenario_choice import ScenarioChoice
 from orchestrator.record import recording as recording_io
 from orchestrator.results import fault_report
 from orchestrator.results.outcome import Outcome
-from plant_fmu.check import check_plant
+from plant_fmu.check import check_plants
 from plant_fmu.errors import PlantError
 from swarm.analysis.trajectory import Trajectory
 from swarm.proto import swarm_pb2 as pb
@@ -147,16 +147,18 @@ def run(scenario: Scenario, out: str | Path | None = None, options: RunOptions |
     return conduct(run_, quiet=quiet)
 
 
-def prepare(scenario: Scenario, options: RunOptions) -> SwarmRun:
-    """Everything that can be refused is refused here, before a single process starts; the run, secured."""
+def prepare(scenario: Scenario, options: RunOptions, *, plants_checked: bool = False) -> SwarmRun:
+    """Everything that can be refused is refused here, before a single process starts; the run, secured.
+
+    ``plants_checked``: the caller already checked the scenario's plants (:func:`plant_fmu.check.check_plants`).
+    """
     fault_report.check_runnable(scenario, bool(options.join))
     if not 0.0 <= options.max_late <= 1.0:
         raise ValueError(f"--max-late {options.max_late:g}: must be a share of the steps between 0 and 1")
     run_ = SwarmRun(scenario, options)
     security.given_folder(options.security, run_.run_id, external=options.external)  # another run's: refused first
-    for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
-        # build once here, not in every agent at the same time; a plant that cannot be is bad input
-        check_plant(plant, scenario.source)
+    if not plants_checked:
+        check_plants(scenario)
     output_paths.check_folder(run_.out, "--out")  # before the guards: a folder that cannot be is named as such
     if run_.record is not None and run_.own_recorder:
         output_paths.check_file(run_.record, "--record" if options.record else "--out")

@@ -25,7 +25,7 @@ from fmpy.validation import validate_fmu
 from plant_fmu.errors import PlantError
 from plant_fmu.resolve import resolve_fmu
 from plant_fmu.unpack import unpack
-from swarm.scenario.model import PlantSpec
+from swarm.scenario.model import PlantSpec, Scenario
 from swarm.scenario.paths import BUILTIN_FMU_PREFIX
 
 
@@ -113,3 +113,10 @@ def check_plant(spec: PlantSpec, source: str = "") -> Path:
                 f"{'; '.join(problems[:3])}; set plants.{spec.name}.validate = false to use it anyway"
             )
     return path
+
+
+def check_plants(scenario: Scenario) -> None:
+    """Check every plant of a scenario once (built here, not in every agent at the same time); a
+    plant that cannot be is bad input (:class:`~plant_fmu.errors.PlantError`)."""
+    for plant in {a.plant.name: a.plant for a in scenario.agents}.values():
+        check_plant(plant, scenario.source)

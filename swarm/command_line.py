@@ -18,6 +18,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+from swarm.security import CREDENTIALS_ENV
+
 
 class ArgumentParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` with one-line errors and values that may begin with ``-``."""
@@ -64,3 +66,14 @@ class ArgumentParser(argparse.ArgumentParser):
             out.append(word)
             i += 1
         return out
+
+
+def add_credentials_flag(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """The ``--credentials DIR`` option every process of a run has."""
+    p.add_argument(
+        "--credentials",
+        default=None,
+        metavar="DIR",
+        help=f"the run's credentials folder (default ${CREDENTIALS_ENV}); without it the session is "
+        "unauthenticated, which only a run started with --insecure admits",
+    )

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 
-from agents.cli import add_credentials_flag
 from orchestrator.conduct.request import RunTarget
+from swarm.command_line import add_credentials_flag
 from swarm.security import credentials
 
 

@@ -13,10 +13,10 @@ from types import FrameType
 
 import zenoh
 
-from agents.cli import add_credentials_flag
 from orchestrator.view import live_view
 from orchestrator.view.live_view import DEFAULT_VIEWER, LiveViewOptions
 from swarm import command_line
+from swarm.command_line import add_credentials_flag
 from swarm.scenario import model as scenario_mod
 from swarm.security import credentials
 from swarm.wire import keys

@@ -18,11 +18,11 @@ from types import FrameType
 
 import zenoh
 
-from agents.cli import add_credentials_flag
 from agents.run_watch import OrchestratorWatch
 from agents.session import for_role
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
 from swarm import command_line, files
+from swarm.command_line import add_credentials_flag
 from swarm.security.acl import RECORDER
 from swarm.wire import keys
 

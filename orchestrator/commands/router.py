@@ -6,10 +6,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.cli import add_credentials_flag
 from orchestrator.launch import router
 from orchestrator.launch.router import STOP_QUIET_S, RouterOptions
 from swarm import command_line
+from swarm.command_line import add_credentials_flag
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -141,11 +141,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from orchestrator import api
+    from plant_fmu.check import check_plants
     from plant_fmu.errors import PlantError
 
     try:
-        run = api.prepare(scenario, options(args))
+        check_plants(scenario)  # before the conductor is loaded: a plant that cannot be is bad input
+    except PlantError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    from orchestrator import api
+
+    try:
+        run = api.prepare(scenario, options(args), plants_checked=True)
     except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -49,10 +49,10 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from swarm import files
-from swarm.security import acl
+from swarm.security import CREDENTIALS_ENV, acl
 from swarm.wire import keys
 
-ENV = "SWARM_CREDENTIALS"
+ENV = CREDENTIALS_ENV
 ACL_FILE = "access_control.json"
 DICTIONARY_FILE = "passwords"
 SALT_FILE = "salt"
