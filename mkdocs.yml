@@ -67,6 +67,7 @@ nav:
       - Containers: recipes/containers.md
       - Across machines: recipes/across-machines.md
       - Security: recipes/security.md
+      - "From Python: the API, overrides": recipes/from-python.md
   - Concepts:
       - Process model: concepts/process-model.md
       - Code layout: layout.md
