@@ -332,7 +332,7 @@ class AgentNode:
 
     # --- publishing -----------------------------------------------------------------------------
 
-    def status(self, kind: int, step: int, epoch: int = 0, message: str = "") -> None:
+    def status(self, kind: pb.AgentStatus.Kind, step: int, epoch: int = 0, message: str = "") -> None:
         z = self.robot.z if kind in (pb.AgentStatus.REACHED, pb.AgentStatus.DONE) else ()
         msg = pb.AgentStatus(
             sender=self.id,

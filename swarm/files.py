@@ -18,11 +18,11 @@ The limits fit any real input with a wide margin (a generated 1000-agent scenari
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import stat
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO
 
 KIB, MIB, GIB = 1024, 1024 * 1024, 1024 * 1024 * 1024
 
@@ -75,7 +75,7 @@ def size_text(n: int) -> str:
     return f"{n} B"  # pragma: no cover
 
 
-def open_regular(path: str | Path, kind: Kind) -> BinaryIO:
+def open_regular(path: str | Path, kind: Kind) -> io.BufferedReader:
     """``path`` opened for reading in binary, once it is known to be a regular file within ``kind``'s limit.
 
     The file is opened without blocking (a FIFO with no writer would hang a plain ``open``) and judged

@@ -19,6 +19,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 from orchestrator.conduct.conductor import Conductor
 from swarm.scenario.faults import FaultEvent
@@ -77,9 +78,7 @@ def run_lockstep(c: Conductor, on_progress: Callable[[int], None] | None = None,
         computing = c.faults.computing(hold - 1)
         c.wait_for(
             f"every agent to reach step {hold}",
-            lambda hold=hold, computing=computing: all(
-                c.agents[i].reached >= hold for i in computing - c.faults.absent
-            ),
+            partial(_all_reached, c, hold, computing),
         )
         c.progress_step = max(c.progress_step, hold)
         if on_progress:
@@ -116,6 +115,11 @@ def run_realtime(c: Conductor, on_progress: Callable[[int], None] | None = None,
         lambda: all(st.done for i, st in c.agents.items() if i not in c.faults.absent),
         timeout=max(c.hang_timeout, 5.0),
     )
+
+
+def _all_reached(c: Conductor, hold: int, computing: set[int]) -> bool:
+    """Every agent still computing (not absent) has reached step ``hold``."""
+    return all(c.agents[i].reached >= hold for i in computing - c.faults.absent)
 
 
 def _pace(c: Conductor, pace: Pacing, on_progress: Callable[[int], None] | None) -> bool:

@@ -64,6 +64,7 @@ class AgentView(Protocol):
 
     ready: bool
     alive: bool
+    reached: int
     x: tuple[float, ...]
 
 

@@ -45,7 +45,7 @@ def send(args: RunTarget, what: str, payload: bytes) -> int:
     with session:
         pub = session.declare_publisher(keys.ctl(args.run, what), congestion_control=zenoh.CongestionControl.BLOCK)
         deadline = time.monotonic() + 5.0
-        while not pub.matching_status.matching:
+        while not pub.matching_status.matching:  # type: ignore[attr-defined]  # zenoh stub: bool, is MatchingStatus
             if time.monotonic() > deadline:
                 print(f"error: no orchestrator of run {args.run} is listening at {args.connect}", file=sys.stderr)
                 return 3

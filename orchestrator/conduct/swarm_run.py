@@ -175,13 +175,14 @@ class SwarmRun:
             # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
             ports = distinct_free_ports(len(sc.agents) + 2)
             scheme = self.security.scheme
-            endpoint, record_ep = f"{scheme}/127.0.0.1:{ports[0]}", f"{scheme}/127.0.0.1:{ports[1]}"
+            own_ep, record_ep = f"{scheme}/127.0.0.1:{ports[0]}", f"{scheme}/127.0.0.1:{ports[1]}"
+            endpoint = own_ep
             agent_eps = [f"{scheme}/127.0.0.1:{p}" for p in ports[2:]]
-            self.session = zenoh.open(self._config("peer", listen=[endpoint], gossip=False))
-            recorder_net = zenoh_flags([endpoint], [record_ep], "peer")
+            self.session = zenoh.open(self._config("peer", listen=[own_ep], gossip=False))
+            recorder_net = zenoh_flags([own_ep], [record_ep], "peer")
 
             def agent_net(i: int) -> list[str]:
-                return zenoh_flags([endpoint, record_ep, *agent_eps[:i]], [agent_eps[i]], "peer")
+                return zenoh_flags([own_ep, record_ep, *agent_eps[:i]], [agent_eps[i]], "peer")
         else:
             if endpoint is None:
                 endpoint = f"{self.security.scheme}/127.0.0.1:{free_port()}"
@@ -254,7 +255,7 @@ class SwarmRun:
     def _launch_paced(self, window: int) -> None:
         """Launch every agent, at most ``window`` of them starting at once (the next when one is ready)."""
         assert self.conductor is not None
-        conductor, launched = self.conductor, []
+        conductor, launched = self.conductor, list[int]()
         joins = {f.agent: f.end for f in self.scenario.faults if f.kind == "join"}
         for agent in self.scenario.agents:
             conductor.wait_for(
@@ -328,7 +329,7 @@ class SwarmRun:
         probe = self.session.declare_publisher(keys.event(self.run_id, "orchestrator-probe"))
         try:
             deadline = time.monotonic() + timeout
-            while not probe.matching_status.matching:
+            while not probe.matching_status.matching:  # type: ignore[attr-defined]  # zenoh stub: bool, is MatchingStatus
                 self._check_children()
                 if time.monotonic() > deadline:
                     raise RunFault(f"the recorder did not subscribe within {timeout:g} s")

@@ -22,6 +22,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -45,7 +46,7 @@ def paper_path() -> Path:
     return scenario_dir() / "paper.toml"
 
 
-def parse_seconds(text: str, what: str) -> float:
+def parse_seconds(text: str | float, what: str) -> float:
     """``"20ms"``, ``"0.02"``, ``"0.02s"`` -> seconds."""
     m = _DURATION.match(str(text))
     if not m and _DURATION.match(str(text).strip().removeprefix("-")):
@@ -56,7 +57,7 @@ def parse_seconds(text: str, what: str) -> float:
     return float(m.group(1)) * scale
 
 
-def parse_fraction(text: str, what: str) -> float:
+def parse_fraction(text: str | float, what: str) -> float:
     """``"0.1"`` or ``"10%"`` -> 0.1."""
     s = str(text).strip()
     try:
@@ -198,11 +199,11 @@ def _flags(choice: ScenarioChoice, run: dict[str, Any], network: dict[str, Any])
     out: list[tuple[str, Change]] = []
     for key, value in choice.setting_pairs():
         text = value if isinstance(value, str) else tomli_w.dumps({"v": _tomlable(value)}).strip()[4:]
-        out.append((f"--set {key}={text}", lambda t, kv=(key, value): overrides.apply_settings(t, [kv])))
+        out.append((f"--set {key}={text}", partial(overrides.apply_settings, settings=[(key, value)])))
     for key, value in run.items():
         if value is not None:
             typed = f"--{key} {value:g}" if isinstance(value, float) else f"--{key} {value}"
-            out.append((typed, lambda t, kv={key: value}: scenario_mod.with_overrides(t, run=kv)))
+            out.append((typed, partial(scenario_mod.with_overrides, run={key: value})))
     if choice.controller is not None:
         out.append(
             (
@@ -214,12 +215,7 @@ def _flags(choice: ScenarioChoice, run: dict[str, Any], network: dict[str, Any])
         flag = _NETWORK_FLAGS[key]
         typed = getattr(choice, flag)
         shown = " ".join(typed) if isinstance(typed, list | tuple) else typed
-        out.append(
-            (
-                f"--{flag.replace('_', '-')} {shown}",
-                lambda t, kv={key: value}: scenario_mod.with_overrides(t, network=kv),
-            )
-        )
+        out.append((f"--{flag.replace('_', '-')} {shown}", partial(scenario_mod.with_overrides, network={key: value})))
     return out
 
 

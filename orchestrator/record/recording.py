@@ -48,6 +48,8 @@ _TRUNCATION_ERRORS: tuple[type[BaseException], ...] = (
     MemoryError,
 )
 _TRUNCATION_ERRORS += (zstandard.ZstdError,)  # not a ValueError
+# and what a tiny file raises when the reader seeks before its start
+_UNFINISHED_ERRORS: tuple[type[BaseException], ...] = (*_TRUNCATION_ERRORS, OSError)
 
 
 class RecordedMessage(NamedTuple):
@@ -117,7 +119,7 @@ def _seeking(f: IO[bytes]) -> SeekingReader | None:
         reader = SeekingReader(f)
         if reader.get_summary() is not None:
             return reader
-    except (*_TRUNCATION_ERRORS, OSError):  # OSError: seeking before the start of a tiny file
+    except _UNFINISHED_ERRORS:
         pass
     f.seek(0, io.SEEK_SET)
     return None

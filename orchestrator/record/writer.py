@@ -295,7 +295,7 @@ class RecordingWriter:
         if self.error:
             return
         try:
-            writer.add_message(channel, recv_ns, payload, publish_ns, info.seq - 1)
+            writer.add_message(channel, recv_ns, payload or b"", publish_ns, info.seq - 1)
         except Exception as exc:
             self.fail(exc)
 

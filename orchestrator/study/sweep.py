@@ -208,10 +208,10 @@ class Study:
         net = probe.network.default
         delay_text = args.delay or study.get("delays")
         self.delays = sweep_grid.delays(str(delay_text)) if delay_text else [net.delay]
-        self.jitters = sweep_grid.jitters(args.jitter) if args.jitter else [net.jitter]
-        self.losses = sweep_grid.losses(args.loss) if args.loss else [net.loss]
+        self.jitters = sweep_grid.jitters(str(args.jitter)) if args.jitter else [net.jitter]
+        self.losses = sweep_grid.losses(str(args.loss)) if args.loss else [net.loss]
         own_range = sweep_grid.radio_range(probe, swept=bool(args.radio_range))
-        self.ranges: list[float | None] = sweep_grid.ranges(args.radio_range) if args.radio_range else [own_range]
+        self.ranges: list[float | None] = [*sweep_grid.ranges(args.radio_range)] if args.radio_range else [own_range]
         self.base_seed = probe.seed
         self.seeds = sweep_grid.seeds_for(self.base_seed, args.seeds)
         self.probe = probe

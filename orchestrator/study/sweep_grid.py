@@ -175,7 +175,7 @@ GRID_DESTS = ("delay", "jitter", "loss", "controller", "seed")
 
 def base_choice(choice: ScenarioChoice, controller: str | None) -> ScenarioChoice:
     """The scenario choice of one controller's base scenario: grid axes removed, pt30's variant added."""
-    axes_off: dict[str, object] = {dest: None for dest in GRID_DESTS if dest not in ("controller", "seed")}
+    axes_off: dict[str, Any] = {dest: None for dest in GRID_DESTS if dest not in ("controller", "seed")}
     out = dataclasses.replace(choice, **axes_off, controller=controller)  # the seed stays: it is the first one
     if controller == "pt30" and "pt30" not in out.variant:
         table, _ = scenario_choice.base_table(out)

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -189,7 +190,7 @@ def metric_plot(
     return MetricPlot(metric, METRICS.get(metric, metric), curves, log=metric in LOG_SCALE, markers=markers, axis=axis)
 
 
-def _draw(ax: object, plot: MetricPlot) -> None:
+def _draw(ax: Axes, plot: MetricPlot) -> None:
     for n, c in enumerate(plot.curves):
         color = f"C{n % 10}"
         ax.plot(c.x, c.median, marker="o", markersize=3, linewidth=1.2, color=color, label=c.label)

@@ -151,8 +151,10 @@ class LiveView:
             for path, value in rerun_radio.status_point(row):
                 self._buffer(path, np.array([row.step]), np.array([value]))
         elif isinstance(msg, pb.Topology):
-            change = view_data.topology_change(msg)
-            self.topology = sorted([t for t in self.topology if t.step != change.step] + [change], key=lambda t: t.step)
+            topology = view_data.topology_change(msg)
+            self.topology = sorted(
+                [t for t in self.topology if t.step != topology.step] + [topology], key=lambda t: t.step
+            )
         elif isinstance(msg, pb.NetworkUpdate):
             view_data.with_change(self.network, view_data.network_change(msg))
             change = self.network[-1]
@@ -256,7 +258,7 @@ class LiveView:
 
 
 def _drain(sub: zenoh.Subscriber[Any], limit: int) -> list[zenoh.Sample]:
-    out = []
+    out: list[zenoh.Sample] = []
     while len(out) < limit:
         s = sub.try_recv()
         if s is None:
@@ -330,9 +332,9 @@ def run(args: LiveViewOptions, stop: threading.Event) -> int:
                 for s in _drain(sub, 4096):
                     view.control(str(s.key_expr), s.payload.to_bytes())
             for s in _drain(tel, 16 * n):
-                msg = wire.decode(pb.Telemetry, s.payload.to_bytes())
-                if msg is not None:
-                    view.telemetry(msg)
+                tel_msg = wire.decode(pb.Telemetry, s.payload.to_bytes())
+                if tel_msg is not None:
+                    view.telemetry(tel_msg)
             for sub in states:
                 for s in _drain(sub, 4 * STATES_PER_AGENT):
                     msg = wire.decode(pb.StateSample, s.payload.to_bytes())

@@ -115,7 +115,9 @@ def pairs_ever_up(topology: Sequence[TopologyChange]) -> list[Pair]:
 
 def announced(network: Sequence[NetworkChange]) -> tuple[list[int], list[dict[tuple[int, int], float]]]:
     """The steps of the impairment changes and, from each on, the loss of every directed link."""
-    steps, losses, current = [], [], {}
+    steps: list[int] = []
+    losses: list[dict[tuple[int, int], float]] = []
+    current: dict[tuple[int, int], float] = {}
     for change in sorted(network, key=lambda c: c.step):
         current = {**current, **{(x.src, x.dst): x.loss for x in change.links}}
         steps.append(change.step)

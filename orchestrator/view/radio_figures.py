@@ -101,7 +101,7 @@ def link_quality(data: RunData) -> FigureData:
     loss = radio_data.link_loss(data.topology, data.network)
     pairs = sorted(loss.values)
     dist = [figures.series(_pair_label(p), traj.t, radio_data.distance(data, p)) for p in pairs]
-    levels = ((radio.range, f"range {radio.range:g} m"),)
+    levels: tuple[tuple[float, str], ...] = ((radio.range, f"range {radio.range:g} m"),)
     if radio.hysteresis > 0:
         levels += ((radio.range_off, f"range + hysteresis {radio.range_off:g} m"),)
     end = traj.n_steps - 1

@@ -15,7 +15,7 @@ Errors are those of the paper's section 6 (:meth:`swarm.analysis.trajectory.Traj
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import rerun as rr
@@ -29,7 +29,7 @@ from swarm.analysis.trajectory import Trajectory
 from swarm.scenario.model import Scenario
 
 Edge = tuple[int, int, float]  # (i, j, a_ij): i receives from j
-_AGG = "MinMax"  # keep the envelope of chattering signals when the plot zooms out
+_AGG: Literal["MinMax"] = "MinMax"  # keep the envelope of chattering signals when the plot zooms out
 
 
 def view_spec(scenario: Scenario, trajectory: Trajectory | None = None, events: Sequence[EventRow] = ()) -> L.ViewSpec:
@@ -290,13 +290,13 @@ def log_map_styles(rec: rr.RecordingStream, agents: Sequence[int]) -> None:
             radii=[-7.0 if i == 0 else -6.0 for i in ids],
             colors=colors,
             labels=[L.agent_name(i) for i in ids],
-            show_labels=[True],
+            show_labels=True,
         ),
         static=True,
     )
     rec.log(L.HEADINGS, rr.Arrows2D.from_fields(colors=colors, radii=[-1.5]), static=True)
     rec.log(L.TRAILS, rr.LineStrips2D.from_fields(colors=[(*c, 200) for c in colors], radii=[-1.5]), static=True)
-    rec.log(L.MAP_LINKS, rr.LineStrips2D.from_fields(radii=[-1.0], draw_order=[5.0]), static=True)
+    rec.log(L.MAP_LINKS, rr.LineStrips2D.from_fields(radii=[-1.0], draw_order=5.0), static=True)
     rec.log(L.TARGETS, rr.Points2D.from_fields(radii=[-3.0]), static=True)
     rec.log(L.FORMATION, rr.LineStrips2D.from_fields(colors=[(200, 200, 200, 120)], radii=[-0.8]), static=True)
 
@@ -395,7 +395,9 @@ def log_profiles(
     last = dict(previous or {})
     for agent, rows in by_agent.items():
         rows.sort(key=lambda r: r.step)
-        steps, pct, cpu = [], {name: [] for name in L.PROFILE_SHARES}, []
+        steps: list[int] = []
+        pct: dict[str, list[float]] = {name: [] for name in L.PROFILE_SHARES}
+        cpu: list[float] = []
         for r in rows:
             prev = last.get(agent)
             wall = r.wall_s - (prev.wall_s if prev else 0.0)

@@ -32,7 +32,7 @@ from swarm.wire import keys
 def log_radio_styles(rec: rr.RecordingStream, agents: Sequence[int], spec: RadioSpec | None) -> None:
     """Static styles: the range circles, the range levels, the status series."""
     if spec is not None:
-        rec.log(L.MAP_RANGE, rr.Ellipses2D.from_fields(line_radii=[-1.0], draw_order=[1.0]), static=True)
+        rec.log(L.MAP_RANGE, rr.Ellipses2D.from_fields(line_radii=[-1.0], draw_order=1.0), static=True)
         rec.log(
             L.RADIO_RANGE,
             rr.SeriesLines(colors=[(20, 20, 20)], names=[f"range {spec.range:g} m"], widths=[1.5]),

@@ -29,7 +29,7 @@ numbers). The conditions, in the paper's order:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,7 +144,7 @@ def _offset(agent: AgentSpec, n: int) -> tuple[float, ...]:
     return tuple(agent.offset) if agent.offset else (0.0,) * n
 
 
-def _fmt(values: Sequence[float]) -> str:
+def _fmt(values: Iterable[float]) -> str:
     return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
 
 
@@ -224,6 +224,7 @@ def _gain_findings(scenario: Scenario, p: SmcParams, params: dict) -> list[Findi
             if p.gain_mode == "online":
                 ok, text = True, f"online gain: k_i = {need:.4g} I at the initial states ({terms})"
             else:
+                assert p.k is not None  # a constant gain mode has its k (swarm.control.smc)
                 ok = float(np.min(p.k)) >= need
                 text = (
                     f"at the initial states k_i >= {need:.4g} I is required ({terms}); configured "
@@ -256,6 +257,7 @@ def _lmi_finding(p: SmcParams) -> Finding:
             f"||(sI + C1)^-1||_inf = {res.gain:.6g} >= delta; feasible for every delta > "
             f"{res.gain:.6g}",
         )
+    assert res.P is not None  # a feasible result exhibits its P
     return Finding(
         name,
         True,

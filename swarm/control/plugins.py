@@ -52,7 +52,7 @@ class ControllerRef:
     the file the class is defined in (``None`` for the built-in kinds)."""
 
     kind: str
-    cls: type
+    cls: type[Any]  # checked against the Controller protocol by resolve
     source: Path | None = None
 
 

@@ -99,8 +99,8 @@ def _shared_rules(run: str) -> list[dict[str, Any]]:
             ["declare_subscriber"],
             "ingress",
             [keys.status(run), keys.telemetry(run, "*"), *requests],
-        ),  # type: ignore[arg-type]
-        _rule("orchestrator-receive", ["put"], "egress", [keys.status(run), keys.telemetry(run, "*"), *requests]),  # type: ignore[arg-type]
+        ),
+        _rule("orchestrator-receive", ["put"], "egress", [keys.status(run), keys.telemetry(run, "*"), *requests]),
         _rule(
             "orchestrator-liveliness",
             ["declare_liveliness_subscriber", "liveliness_query"],

@@ -52,7 +52,8 @@ def state(run: str, agent: int) -> str:
     return f"{root(run)}/state/{agent}"
 
 
-def telemetry(run: str, agent: int) -> str:
+def telemetry(run: str, agent: int | str) -> str:
+    """The key of agent ``agent``'s telemetry; ``"*"`` for every agent's."""
     return f"{root(run)}/telemetry/{agent}"
 
 
