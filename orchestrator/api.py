@@ -159,10 +159,10 @@ def prepare(scenario: Scenario, options: RunOptions, *, plants_checked: bool = F
     security.given_folder(options.security, run_.run_id, external=options.external)  # another run's: refused first
     if not plants_checked:
         check_plants(scenario)
-    output_paths.check_folder(run_.out, "--out")  # before the guards: a folder that cannot be is named as such
+    _guard(run_)  # before the output checks, which create the folders: a refused run writes nothing
+    output_paths.check_folder(run_.out, "--out")
     if run_.record is not None and run_.own_recorder:
         output_paths.check_file(run_.record, "--record" if options.record else "--out")
-    _guard(run_)
     run_.secure()
     return run_
 
