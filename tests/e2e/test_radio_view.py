@@ -27,7 +27,8 @@ from tests.support import REPO, blueprint_names, live_view_of, no_orphans, up
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 ORCH = keys.ORCHESTRATOR_ID
-RANGE = 2.4  # the V opens beyond it: the leader loses its followers (no spanning tree) from 0.3 s
+RANGE = 2.4  # the V opens beyond it: the leader loses its followers (no spanning tree) from TREE_LOST_AT
+TREE_LOST_AT = 200  # step (h = 1 ms): radio.toml's followers start behind their places and drive forward
 
 
 def small_radio_table() -> dict:
@@ -123,7 +124,7 @@ def test_the_plan_view_shows_the_links_in_force_at_each_instant(radio_data_of_ru
     for shot in plan.snapshots:
         (edges,) = radio_data.edges_at(data.topology, np.array([shot.k]))
         assert set(shot.links) == radio_data.pairs_of(edges)
-        assert shot.spanning_tree == (shot.k < 300)
+        assert shot.spanning_tree == (shot.k < TREE_LOST_AT)
     assert len(plan.snapshots[0].links) > len(plan.snapshots[-1].links)
 
 
@@ -194,7 +195,7 @@ def test_the_rrd_shows_range_link_quality_and_assumption_6(
         len(e) for e in radio_data.edges_at(data.topology, series.steps)
     )
     tree = cols["/status/spanning_tree"]
-    assert [v[0] for v in tree["Scalars:scalars"]] == [1.0, 0.0, 0.0] and tree["step"] == [0, 300, 999]
+    assert [v[0] for v in tree["Scalars:scalars"]] == [1.0, 0.0, 0.0] and tree["step"] == [0, TREE_LOST_AT, 999]
     names = blueprint_names(conv.rrd)
     assert "Radio links" in names and "announced packet loss of each radio link (1: link down)" in names
 
@@ -212,8 +213,8 @@ def test_the_live_view_of_a_radio_swarm_draws_the_range_and_the_links_quality(tm
     )
     assert rows["/radio/distance/0_1"] > 0 and rows["/radio/loss/0_1"] > 0  # 0-1 is up at the start
     tree = cols["/status/spanning_tree"]
-    # lost at 0.3 s for good (a second event at 0.4 s: one more follower unreachable)
-    assert {v[0] for v in tree["Scalars:scalars"]} == {0.0} and tree["step"][0] == 300
+    # lost at TREE_LOST_AT for good (later events: more followers unreachable)
+    assert {v[0] for v in tree["Scalars:scalars"]} == {0.0} and tree["step"][0] == TREE_LOST_AT
 
 
 # --- agents out: synthetic records ------------------------------------------------------------------------
