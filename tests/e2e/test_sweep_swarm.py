@@ -18,7 +18,7 @@ from distributed import LocalCluster
 
 from orchestrator.commands import sweep
 from orchestrator.study import cluster
-from orchestrator.study.sweep import Runner, Study
+from orchestrator.study.sweep import Runner, Study, SweepOptions
 from orchestrator.study.sweep_grid import Point
 from orchestrator.study.sweep_store import FAILED, ResultFile, row_key
 from orchestrator.study.sweep_swarm import SwarmPoints, point_name, run_id, run_swarm_task
@@ -80,8 +80,7 @@ def test_a_point_that_times_out_is_a_failed_row_and_runs_again_on_resume(tmp_pat
 def test_a_worker_that_dies_under_a_swarm_point_leaves_a_failed_row_and_no_process(tmp_path, scheduler):
     """SIGKILL the worker while its point's swarm runs: the sweep records a failed row, and `up`
     (its lifeline from the worker cut) stops the swarm: no process of the run is left."""
-    args = sweep.build_parser().parse_args(["--duration", "60"])
-    s = Study(args)
+    s = Study(SweepOptions(duration=60.0))
     point = Point(s.ctrls[0], 0.0, 0.0, 0.0, s.base_seed)
     task = s.task(point)
     run = run_id(point)
