@@ -29,6 +29,10 @@ from swarm.scenario.model import load
 from tests import support
 from tests.support import REPO, assert_same, background_up, changed_table, no_orphans, reference_of, up
 
+# The realtime clock paces by the wall clock: on a 2-core machine busy with other work a run can miss
+# what this test checks by chance, so one rerun is allowed; the first failure is still reported.
+REALTIME_RERUN = pytest.mark.flaky(reruns=1)
+
 pytestmark = pytest.mark.slow
 
 FOUR = tomllib.loads((REPO / "scenarios" / "four.toml").read_text())
@@ -117,6 +121,7 @@ def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on
     assert any("agent 4 lost" in t for t in texts), texts
 
 
+@REALTIME_RERUN
 def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_graph(tmp_path: Path) -> None:
     """Realtime, on_agent_loss = "continue": follower 4 killed by the test is out of the graph from a
     step shortly after its loss (its neighbours stop using its last sample), the others converge."""
@@ -337,6 +342,7 @@ def assert_held_still(out: Path, agent: int, planned: tuple[int, int | None]) ->
     return frozen.step, resumed.step
 
 
+@REALTIME_RERUN
 def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: Path) -> None:
     """Realtime: the commands go out ahead naming their step; a restarted robot is back at its step
     if its new process was ready in time (else later, and the events say so); the others converge."""

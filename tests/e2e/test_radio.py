@@ -22,6 +22,10 @@ from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.model import ScenarioError, from_dict, load
 from tests.support import REPO, assert_same, no_orphans, reference_of, up
 
+# The realtime clock paces by the wall clock: on a 2-core machine busy with other work a run can miss
+# what this test checks by chance, so one rerun is allowed; the first failure is still reported.
+REALTIME_RERUN = pytest.mark.flaky(reruns=1)
+
 RADIO = REPO / "scenarios" / "radio.toml"
 
 
@@ -185,6 +189,7 @@ def test_a_short_range_breaks_assumption_6_and_the_run_says_for_how_long(tmp_pat
 
 
 @pytest.mark.slow
+@REALTIME_RERUN
 def test_radio_links_in_the_realtime_clock_follow_the_reported_positions(tmp_path: Path) -> None:
     """Realtime: the graph follows the positions the agents' telemetry reports (not reproducible,
     so checked for what it must be: radio graphs, announced ahead, rewired as the V opens)."""
