@@ -65,7 +65,7 @@ def load(
     """
     text = str(source)
     is_file = text.endswith(".toml") or Path(text).is_file()
-    unknown = sorted(set_ for set_ in overrides if set_ not in _OVERRIDES)
+    unknown = sorted(name for name in overrides if name not in _OVERRIDES)
     if unknown:
         raise TypeError(f"load(): unknown override {unknown[0]!r}; known: {', '.join(sorted(_OVERRIDES))}")
     fields: dict[str, Any] = dict(overrides)

@@ -170,13 +170,13 @@ def controllers(text: str) -> list[str]:
 # --- base scenarios --------------------------------------------------------------------------------
 
 
-GRID_DESTS = ("delay", "jitter", "loss", "controller", "seed")
+GRID_AXES = ("delay", "jitter", "loss")  # cleared in a base choice; controller is set, the first seed kept
 
 
 def base_choice(choice: ScenarioChoice, controller: str | None) -> ScenarioChoice:
     """The scenario choice of one controller's base scenario: grid axes removed, pt30's variant added."""
-    axes_off: dict[str, Any] = {dest: None for dest in GRID_DESTS if dest not in ("controller", "seed")}
-    out = dataclasses.replace(choice, **axes_off, controller=controller)  # the seed stays: it is the first one
+    axes_off: dict[str, Any] = dict.fromkeys(GRID_AXES)
+    out = dataclasses.replace(choice, **axes_off, controller=controller)
     if controller == "pt30" and "pt30" not in out.variant:
         table, _ = scenario_choice.base_table(out)
         if "pt30" in table.get("variants", {}):
