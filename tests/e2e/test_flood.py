@@ -15,7 +15,10 @@ stops at once, exit 3, naming agent 2 (:mod:`orchestrator.launch.impostors`).
 ``RSS_BOUND_MB``: measured peaks on this 2-core machine, paper scenario, 3 s — without a flood
 router 66 MB, agents 76-77 MB; with the 30,000 burst router 89 MB, agents at most 87 MB; with
 30,000 puts at ~1,700/s router 72 MB, agents at most 87 MB. 150 MB is about twice the flood-free
-peak and below every follower's figure before the fix.
+peak and below every follower's figure before the fix. The router holds the recorder, which records
+the whole flood, so its peak follows how far the writer falls behind on a loaded machine: 76-130 MB
+in 12 burst runs here with 2-4 CPU burners beside the test, and 153 MB once in CI on a fresh 2-core
+machine; ``ROUTER_RSS_BOUND_MB`` (200 MB) bounds that.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from tests.support import (
 pytestmark = pytest.mark.slow
 
 RSS_BOUND_MB = 150.0
+ROUTER_RSS_BOUND_MB = 200.0
 FLOOD_AS_LIMIT = 4 << 30  # bytes of address space for the flooding process (prlimit --as)
 
 
@@ -77,7 +81,10 @@ def _flooded_run(tmp_path: Path, run: str, count: int, rate: float | None, secur
             text, _ = proc.communicate(timeout=240)
             if rogue.poll() is None:  # still flooding (a run's router gone under it)
                 rogue.kill()
-            flood_out, _ = rogue.communicate(timeout=30)
+            rogue.wait(timeout=30)
+            # read(), not communicate(): readline() above may hold "flooding" in its buffer, which
+            # communicate() would bypass (it reads the pipe's descriptor directly)
+            flood_out = rogue.stdout.read()
     except BaseException:
         kill_run(run)
         raise
@@ -87,8 +94,10 @@ def _flooded_run(tmp_path: Path, run: str, count: int, rate: float | None, secur
                 p.kill()
                 p.wait()
     no_orphans(run)
-    over = {role: mb for role, mb in rss.peak.items() if mb > RSS_BOUND_MB}
-    assert not over, f"peak RSS above {RSS_BOUND_MB} MB: {over} (all: {rss.peak})"
+    over = {
+        role: mb for role, mb in rss.peak.items() if mb > (ROUTER_RSS_BOUND_MB if role == "router" else RSS_BOUND_MB)
+    }
+    assert not over, f"peak RSS above {RSS_BOUND_MB} MB (router {ROUTER_RSS_BOUND_MB} MB): {over} (all: {rss.peak})"
     assert {"router", "agent-0", "agent-3"} <= set(rss.peak), rss.peak
     if secure:  # a second session of agent 2's role: the run stops at once, naming it
         assert proc.returncode == 3 and "error: a second session authenticated as agent-2" in text, text

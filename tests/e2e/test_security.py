@@ -33,6 +33,7 @@ from swarm.security.credentials import Credential, CredentialError, generate
 from swarm.wire import keys
 from tests.support import (
     REPO,
+    Drained,
     assert_same,
     kill_run,
     no_orphans,
@@ -73,7 +74,7 @@ def router(secrets: Path) -> Iterator[str]:
         text=True,
     )
     try:
-        assert proc.stdout is not None and proc.stdout.readline().startswith("ready")
+        Drained(proc, "ready")
         yield endpoint
     finally:
         proc.terminate()

@@ -47,6 +47,24 @@ def up_background(*args: str) -> subprocess.Popen[str]:
     )
 
 
+class Drained:
+    """The rest of a child's stdout, read by a thread once its first line said ``prefix`` (a child's
+    pipe nobody reads fills at 64 KiB and then blocks it: Zenoh logs to stdout, and a router blocked
+    in a log line never ends on SIGTERM). ``text()``: what it printed after that line, once it ended."""
+
+    def __init__(self, proc: subprocess.Popen[str], prefix: str) -> None:
+        assert proc.stdout is not None
+        first = proc.stdout.readline()
+        assert first.startswith(prefix), f"{proc.args!r} printed {first!r}, not {prefix!r}..."
+        self._lines: list[str] = []
+        self._thread = threading.Thread(target=self._lines.extend, args=(proc.stdout,), daemon=True)
+        self._thread.start()
+
+    def text(self, timeout: float = 30.0) -> str:
+        self._thread.join(timeout)
+        return "".join(self._lines)
+
+
 def pgrep(pattern: str) -> list[int]:
     """PIDs whose full command line matches ``pattern`` (``--`` first: a pattern may start with a
     dash); a pgrep that fails (exit 2 or more) is an error, never "no process"."""
@@ -237,7 +255,7 @@ def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
     live = None
     rrd = out / "live.rrd"
     try:
-        assert router.stdout is not None and router.stdout.readline().startswith("ready")
+        Drained(router, "ready")
         live = subprocess.Popen(
             [
                 sys.executable,
@@ -257,7 +275,7 @@ def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
         )
-        assert live.stdout is not None and live.stdout.readline().startswith("ready")
+        live_out = Drained(live, "ready")
         done = up(
             "--scenario",
             str(scenario),
@@ -273,8 +291,9 @@ def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
             timeout=180,
         )
         assert done.returncode == 0, done.stdout + done.stderr
-        rest, _ = live.communicate(timeout=30)
-        assert live.returncode == 0 and "stopped (finished)" in rest
+        live.wait(30)
+        rest = live_out.text()
+        assert live.returncode == 0 and "stopped (finished)" in rest, rest
     finally:
         for proc in (live, router):
             if proc is not None and proc.poll() is None:
