@@ -113,6 +113,7 @@ class SwarmRun:
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
         self.recorder_in_router = False  # the run's own router records (see start)
+        self._first_launch: float | None = None  # when the first agents were launched beside the router
         self._router_log_seen = 0  # bytes of the router's log already read
         self.cpu: dict[str, float] = {}  # CPU seconds per process during the run proper (conduct)
         # Made by secure(), once the guards and the output checks have passed (nothing is written before).
@@ -170,6 +171,8 @@ class SwarmRun:
         resolved = scenario_choice.write_resolved(sc, self.out / "scenario.toml")
         endpoint = self.options.connect
         mesh = self.options.mesh
+        router: Child | None = None
+        early: list[int] = []
         if mesh:
             # A full mesh of peers, gossip off: agent i dials every agent j < i, the recorder and the
             # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
@@ -203,12 +206,20 @@ class SwarmRun:
                     children.router(endpoint, self.run_id, *record, *self.security.flags()),
                     env=children.router_env(),
                 )
+            router_ep = endpoint
+
+            def agent_net(i: int) -> list[str]:
+                return zenoh_flags([router_ep])
+
+            if router is not None and self._starts_early():
+                # The first agents import (~0.5 s of CPU each) while the router starts: they wait for
+                # it (connect/timeout_ms) and announce READY until wired, so none is missed.
+                self._agent_net, self._resolved = agent_net, resolved
+                early = self._launch_first(launch_window(self.options.launch_window, len(sc.agents), mesh))
+            if router is not None:
                 _wait_for_line(router, "ready", 15.0)
             self.session = zenoh.open(self._config("client", connect=[endpoint]))
             recorder_net = zenoh_flags([endpoint])
-
-            def agent_net(i: int) -> list[str]:
-                return zenoh_flags([endpoint])
 
         self.endpoint = endpoint
         self._agent_net, self._resolved = agent_net, resolved
@@ -246,18 +257,38 @@ class SwarmRun:
             self._wait_recorder(15.0)
         if self.options.view:
             self._start_live_view(endpoint, resolved, mesh)
-        started = time.monotonic()
+        started = self._first_launch or time.monotonic()
         if not self.options.join:
-            self._launch_paced(launch_window(self.options.launch_window, len(sc.agents), mesh))
+            self._launch_paced(launch_window(self.options.launch_window, len(sc.agents), mesh), early)
         self.conductor.wait_ready(self.options.ready_timeout)
         self.say(f"{len(sc.agents)} agents ready in {time.monotonic() - started:.1f} s")
 
-    def _launch_paced(self, window: int) -> None:
-        """Launch every agent, at most ``window`` of them starting at once (the next when one is ready)."""
+    def _starts_early(self) -> bool:
+        """Whether the first agents may start beside the router: our own agents, and no live view
+        (which must see the run from its first sample)."""
+        return not self.options.join and not self.options.view
+
+    def _launch_first(self, window: int) -> list[int]:
+        """Launch the first ``window`` agents at once, before there is a conductor to pace them."""
+        joins = self._join_steps()
+        self._first_launch = time.monotonic()
+        launched = [agent.id for agent in self.scenario.agents[:window]]
+        for agent_id in launched:
+            self.launch_agent(agent_id, joins.get(agent_id) or 0)
+        return launched
+
+    def _join_steps(self) -> dict[int, int | None]:
+        return {f.agent: f.end for f in self.scenario.faults if f.kind == "join"}
+
+    def _launch_paced(self, window: int, launched: list[int]) -> None:
+        """Launch every agent not ``launched`` yet, at most ``window`` of them starting at once (the
+        next when one is ready)."""
         assert self.conductor is not None
-        conductor, launched = self.conductor, list[int]()
-        joins = {f.agent: f.end for f in self.scenario.faults if f.kind == "join"}
+        conductor, launched = self.conductor, list(launched)
+        joins = self._join_steps()
         for agent in self.scenario.agents:
+            if agent.id in launched:
+                continue
             conductor.wait_for(
                 f"one of the agents starting to be ready ({window} start at once)",
                 lambda: conductor.starting(launched) < window,

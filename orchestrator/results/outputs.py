@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.record import versions
-from orchestrator.view import figures
 from swarm import files
 from swarm.analysis import metrics
 from swarm.analysis.trajectory import Trajectory, meta_path_for
@@ -59,13 +58,14 @@ def write_run_outputs(
     extra: Mapping[str, Any] | None = None,
     *,
     with_figures: bool = True,
-    dpi: int = figures.DPI,
+    dpi: int | None = None,
     banner: str = "",
 ) -> dict[str, Path]:
     """Write CSV, metrics (JSON and text table) and figures of a run; return what was written.
 
     ``summary`` defaults to :func:`swarm.analysis.metrics.summarize` with its defaults; ``banner`` (e.g.
-    "INVALID RESULT: ...") goes above the table in ``metrics.txt``.
+    "INVALID RESULT: ...") goes above the table in ``metrics.txt``; ``dpi`` defaults to the figures'
+    own (:data:`orchestrator.view.figures.DPI`). Matplotlib is imported only to draw figures.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -79,6 +79,8 @@ def write_run_outputs(
     files.write_atomic(table, banner + metrics.format_table(summary))
     written["table"] = table
     if with_figures:
-        for path in figures.write_figures(traj, out / "figures", dpi=dpi):
+        from orchestrator.view import figures  # matplotlib: ~0.8 s of import, only to draw
+
+        for path in figures.write_figures(traj, out / "figures", dpi=dpi or figures.DPI):
             written[path.stem] = path
     return written

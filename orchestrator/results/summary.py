@@ -19,8 +19,9 @@ from orchestrator.record.replay import from_recording
 from orchestrator.results import fault_report, rejections
 from orchestrator.results.outcome import Outcome, existing, realtime_check
 from orchestrator.results.outputs import write_json, write_run_outputs
-from orchestrator.view import profile_report, radio_figures
+from orchestrator.view import profile_report
 from swarm.analysis import metrics
+from swarm.analysis.trajectory import Trajectory
 from swarm.network import rewiring
 from swarm.scenario import faults
 from swarm.scenario.model import Scenario
@@ -89,12 +90,8 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
         "topology": rewiring.topology_report(run.conductor.planner, sc.h) if run.conductor else None,
         "faults": fault_report.realised(run.conductor, replay.trajectory) if run.conductor else None,
     }
-    written = write_run_outputs(
-        run.out, replay.trajectory, summary, extra, with_figures=not run.options.no_figures, banner=outcome.banner()
-    )
-    if not run.options.no_figures:  # radio range, link quality, agents out
-        for path in radio_figures.write_for_recording(run.record, sc, replay.trajectory, run.out / "figures"):
-            written[path.stem] = path
+    # The table first, the figures after it (drawing them takes seconds that the table need not wait).
+    written = write_run_outputs(run.out, replay.trajectory, summary, extra, with_figures=False, banner=outcome.banner())
     if not quiet:
         print(outcome.banner() + metrics.format_table(summary))
         if extra["faults"] and extra["faults"]["events"]:
@@ -110,12 +107,28 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
             line += f"; CPU {sum(run.cpu.values()):.2f} s = {1e6 * sum(run.cpu.values()) / n:,.0f} µs per step"
         if run.clock == "realtime":
             line += f"; deadline misses per agent {replay.deadline_misses}"
-        print(line)
+        print(line, flush=True)
+    if not run.options.no_figures:
+        _draw_figures(run, replay.trajectory)
+    if not quiet:
         files = existing([run.record, written["trajectories"], written["metrics"]])
         print(
             "files: " + ", ".join(files) + (f", figures in {run.out / 'figures'}" if not run.options.no_figures else "")
         )
     return outcome
+
+
+def _draw_figures(run: FinishedRun, trajectory: Trajectory) -> list[Path]:
+    """The run's figures into ``out/figures``: the paper's, then radio range, link quality and
+    agents out (matplotlib is imported here, after the table is out)."""
+    from orchestrator.view import figures, radio_figures
+
+    out = run.out / "figures"
+    assert run.record is not None
+    return [
+        *figures.write_figures(trajectory, out),
+        *radio_figures.write_for_recording(run.record, run.scenario, trajectory, out),
+    ]
 
 
 def _before_step_zero(run: FinishedRun, outcome: Outcome, quiet: bool) -> Outcome:
