@@ -19,6 +19,20 @@ import zenoh
 
 from swarm.wire import keys
 
+OUTLIVE_ENV = "SWARM_OUTLIVE_ORCHESTRATOR"
+"""Seconds an agent that finished waits for the run's orchestrator to leave before it exits (0, the
+default: it exits at once). The compose file sets it: ``--exit-code-from orchestrator`` stops every
+container, and stops showing their logs, once the first one exits, so the orchestrator must be the
+first, after its table is printed."""
+
+
+def outlive_s() -> float:
+    """``$SWARM_OUTLIVE_ORCHESTRATOR`` as seconds (unset, empty or not a number >= 0: 0)."""
+    try:
+        return max(0.0, float(os.environ.get(OUTLIVE_ENV) or 0))
+    except ValueError:
+        return 0.0
+
 
 class OrchestratorWatch:
     """Calls ``on_gone()`` (on a Zenoh thread) when the orchestrator's token disappears."""

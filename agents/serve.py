@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
@@ -15,7 +16,7 @@ from agents.clocks.lockstep import run_lockstep
 from agents.clocks.realtime import run_realtime
 from agents.node import AgentNode, Stopped
 from agents.robot import AgentFault
-from agents.run_watch import OrchestratorWatch, terminate_self
+from agents.run_watch import OrchestratorWatch, outlive_s, terminate_self
 from plant_fmu.errors import PlantError
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.model import Scenario
@@ -24,10 +25,11 @@ STOP_GRACE = 2.0  # s the process may take to finish after a stop before the wat
 LINGER = 0.1  # s to wait after the last publication before closing the session
 
 
-def _watchdog(node: AgentNode) -> None:
-    """End the process if it cannot finish within STOP_GRACE of a stop (e.g. blocked on a dead peer)."""
+def _watchdog(node: AgentNode, extra: float) -> None:
+    """End the process if it cannot finish within STOP_GRACE (+ ``extra``) of a stop (e.g. blocked
+    on a dead peer)."""
     node.stop_requested.wait()
-    time.sleep(STOP_GRACE)
+    time.sleep(STOP_GRACE + extra)
     os._exit(0 if node.finished else 3)
 
 
@@ -56,7 +58,8 @@ def serve(
     ``initial``: a robot that starts late; ``mesh``: a peer of a full mesh; see :class:`AgentNode`)."""
     node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role, start_step, initial, mesh)
     node.rt_priority = rt_priority
-    threading.Thread(target=_watchdog, args=(node,), daemon=True, name="stop-watchdog").start()
+    outlive = outlive_s()
+    threading.Thread(target=_watchdog, args=(node, outlive), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)
     orchestrator = OrchestratorWatch(session, run, terminate_self(f"agent {agent_id}", node.stop_requested))
     try:
@@ -66,6 +69,9 @@ def serve(
             run_lockstep(node)
     except Stopped as stop:
         node.flush_telemetry()
+        if outlive and orchestrator.seen:  # see OUTLIVE_ENV; SIGTERM cuts the wait short
+            with contextlib.suppress(Terminated):
+                orchestrator.gone.wait(outlive)
         return 1 if stop.error else 0
     except Terminated:
         node.stop_requested.set()  # the watchdog ends a process that cannot close in time

@@ -50,6 +50,7 @@ services:
       SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_WAIT_CONNECT: tcp/router:7447
       SWARM_TERM_GRACE: '5'
+      SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}
@@ -68,6 +69,7 @@ services:
       SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_WAIT_CONNECT: tcp/router:7447
       SWARM_TERM_GRACE: '5'
+      SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}
@@ -86,6 +88,7 @@ services:
       SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_WAIT_CONNECT: tcp/router:7447
       SWARM_TERM_GRACE: '5'
+      SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}
@@ -104,6 +107,7 @@ services:
       SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_WAIT_CONNECT: tcp/router:7447
       SWARM_TERM_GRACE: '5'
+      SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}
       NETEM_JITTER: ${NETEM_JITTER:-}
       NETEM_LOSS: ${NETEM_LOSS:-}

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from agents.run_watch import OUTLIVE_ENV
 from orchestrator.launch import child_commands as children
 from orchestrator.launch.child_commands import zenoh_flags
 from swarm.security import acl
@@ -152,7 +153,7 @@ class SwarmRoles:
                     "leader" if agent == 0 else f"follower-{agent}",
                     acl.agent_role(agent),
                     ["python", *children.agent(kind, agent, self.run, SCENARIO, net, self.clock)],
-                    {**wait, "SWARM_TERM_GRACE": "5"},
+                    {**wait, "SWARM_TERM_GRACE": "5", OUTLIVE_ENV: str(self.stop_grace_s)},
                     agent=agent,
                     stop_grace_s=10,
                 )

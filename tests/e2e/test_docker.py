@@ -370,6 +370,9 @@ def _check_run(run: ComposeRun, done: subprocess.CompletedProcess[str]) -> dict[
     assert not failed, f"exit codes {codes}; the logs of {failed}:\n" + "\n".join(
         f"--- {s}:\n{run.logs(s)[-3000:]}" for s in failed
     )
+    # the orchestrator leaves first (the agents outlive it, SWARM_OUTLIVE_ORCHESTRATOR), so its table
+    # reaches compose's console before --exit-code-from stops the others
+    assert "| swarm |" in done.stdout, done.stdout[-4000:]
     mcap = run.data / "run.mcap"
     assert recording.is_finished(mcap)
     latencies = _latencies_ms(mcap)  # per message (the leader sends lookahead batches)
