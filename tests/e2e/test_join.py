@@ -7,14 +7,13 @@ import json
 import os
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from swarm.analysis.trajectory import Trajectory
-from tests.support import REPO, assert_same, kill_run, no_orphans, reference_of, up
+from tests.support import REPO, Drained, assert_same, kill_run, no_orphans, reference_of, up, wait_for_pid
 
 pytestmark = pytest.mark.slow
 
@@ -40,9 +39,10 @@ def _hand_started(
     )
     assert made.returncode == 0, made.stderr
     creds = ["--credentials", str(secrets)]
-    started = [subprocess.Popen([*py, "orchestrator", "router", "--listen", endpoint, "--run", run, *creds], cwd=REPO)]
+    router_cmd = [*py, "orchestrator", "router", "--listen", endpoint, "--run", run, *creds]
+    started = [subprocess.Popen(router_cmd, cwd=REPO, stdout=subprocess.PIPE, text=True)]
     try:
-        time.sleep(1.0)
+        Drained(started[0], "ready")
         if recorder_out is not None:
             started.append(
                 subprocess.Popen(
@@ -101,7 +101,8 @@ def test_up_joins_agents_already_running_with_an_external_recorder(tmp_path: Pat
     scenario = out / "scenario-in.toml"
     scenario.write_text((REPO / "scenarios" / "paper.toml").read_text().replace("duration = 10.0", "duration = 1.0"))
     with _hand_started("t-join", scenario, out / "secrets", recorder_out=out / "run.mcap") as net:
-        time.sleep(2.0)  # the agents are up (and announcing READY) before the orchestrator
+        for i in range(4):  # the agents run (and soon announce READY) before the orchestrator starts
+            wait_for_pid(f"agents (leader|follower) --id {i} --run t-join( |$)")
         res = up(
             "--join",
             *net,
