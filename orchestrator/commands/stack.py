@@ -52,6 +52,14 @@ def _parser() -> command_line.ArgumentParser:
         help="seconds without progress that the orchestrator calls a hung run (default: up's, 5 s); "
         "more for slow or loaded nodes",
     )
+    s.add_argument(
+        "--lease-ms",
+        type=int,
+        default=None,
+        metavar="MS",
+        help="the Zenoh lease of every role (SWARM_LEASE_MS; default 1000): a process silent that long "
+        "is dropped, so give loaded or distant nodes more (10000 held on an emulated second node)",
+    )
     return p
 
 
@@ -75,6 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             stack.parse_place(args.place, len(scenario.agents)),
             args.topology or "paper",
             args.hang_timeout,
+            args.lease_ms,
         )
         file = stack.write(folder, scenario, options)
     except (ScenarioError, ContainerError, ValueError) as exc:

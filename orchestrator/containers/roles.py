@@ -19,9 +19,10 @@ own. No healthchecks: they would ``docker exec`` into the containers every secon
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from agents.run_watch import OUTLIVE_ENV
+from agents.session import LEASE_ENV
 from orchestrator.launch import child_commands as children
 from orchestrator.launch.child_commands import zenoh_flags
 from swarm.security import acl
@@ -77,6 +78,7 @@ class SwarmRoles:
     router_port: int = ROUTER_PORT
     stop_grace_s: int = 30
     hang_timeout_s: float | None = None  # the orchestrator's --hang-timeout (None: up's default)
+    lease_ms: int | None = None  # every role's Zenoh lease, SWARM_LEASE_MS (None: each process's default)
 
     def __post_init__(self) -> None:
         if self.n_followers < 1:
@@ -85,6 +87,8 @@ class SwarmRoles:
             raise ContainerError(f"clock must be realtime or lockstep, got {self.clock!r}")
         if self.recorder not in ("router", "process"):
             raise ContainerError(f"recorder must be router or process, got {self.recorder!r}")
+        if self.lease_ms is not None and not self.lease_ms > 0:
+            raise ContainerError(f"lease must be a positive number of milliseconds, got {self.lease_ms!r}")
         if self.hang_timeout_s is not None and not self.hang_timeout_s > 0:
             raise ContainerError(f"hang timeout must be a positive number of seconds, got {self.hang_timeout_s!r}")
 
@@ -163,4 +167,8 @@ class SwarmRoles:
     def all(self) -> list[Role]:
         """Every service: router, orchestrator, the recorder if it has its own, leader, followers."""
         recorder = self.recording_process()
-        return [self.router(), self.orchestrator(), *([recorder] if recorder else []), *self.agents()]
+        roles = [self.router(), self.orchestrator(), *([recorder] if recorder else []), *self.agents()]
+        if self.lease_ms is None:
+            return roles
+        lease = {LEASE_ENV: str(self.lease_ms)}
+        return [replace(role, environment={**role.environment, **lease}) for role in roles]

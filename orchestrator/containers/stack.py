@@ -128,8 +128,9 @@ def _deploy(role: Role, placement: Placement) -> dict[str, Any]:
 @dataclass(frozen=True)
 class StackOptions:
     """What a stack is made of besides its scenario: the run id, the image, the clock, security,
-    placement, the topology's name (for the file's header) and the orchestrator's hang timeout
-    (seconds without progress that are a fault; None: ``up``'s default)."""
+    placement, the topology's name (for the file's header), the orchestrator's hang timeout
+    (seconds without progress that are a fault; None: ``up``'s default) and every role's Zenoh lease
+    (ms; None: 1 s, the processes' own default)."""
 
     run_id: str
     image: str = "swarm"
@@ -138,10 +139,13 @@ class StackOptions:
     placement: Placement = field(default_factory=Placement)
     topology: str = "paper"
     hang_timeout_s: float | None = None
+    lease_ms: int | None = None
 
     def roles(self, n_followers: int) -> SwarmRoles:
         run = check_run_id(self.run_id)
-        return SwarmRoles(n_followers, run, self.clock, self.secure, hang_timeout_s=self.hang_timeout_s)
+        return SwarmRoles(
+            n_followers, run, self.clock, self.secure, hang_timeout_s=self.hang_timeout_s, lease_ms=self.lease_ms
+        )
 
 
 def generate(n_followers: int, options: StackOptions) -> str:

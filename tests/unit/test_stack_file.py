@@ -50,6 +50,15 @@ def test_every_role_is_one_task_reached_by_dns_that_ends_by_itself():
     assert doc["services"]["orchestrator"]["command"][-2:] == ["--hang-timeout", "30"]
 
 
+def test_a_longer_lease_reaches_every_role_and_only_when_asked():
+    doc = _doc(stack.generate(3, StackOptions("r1")))
+    assert not any("SWARM_LEASE_MS" in svc["environment"] for svc in doc["services"].values())
+    doc = _doc(stack.generate(3, StackOptions("r1", lease_ms=10_000)))
+    assert {name: svc["environment"]["SWARM_LEASE_MS"] for name, svc in doc["services"].items()} == dict.fromkeys(
+        ROLES, "10000"
+    )
+
+
 def test_each_role_gets_its_own_secret_and_only_the_outputs_are_mounted():
     doc = _doc(stack.generate(3, StackOptions("r1")))
     assert doc["secrets"] == {c: {"file": f"./secrets/{c}.tar"} for c in CREDENTIALS}
@@ -137,3 +146,5 @@ def test_in_container_netem_and_a_file_as_out_are_refused(tmp_path, capsys):
         stack.generate(3, StackOptions("no spaces"))
     assert main(["--hang-timeout", "0", "--out", str(tmp_path / "s")]) == 2
     assert "hang timeout must be a positive number of seconds, got 0.0" in capsys.readouterr().err
+    assert main(["--lease-ms", "0", "--out", str(tmp_path / "s")]) == 2
+    assert "lease must be a positive number of milliseconds, got 0" in capsys.readouterr().err
