@@ -187,6 +187,37 @@ def test_the_paper_on_a_swarm_matches_the_paper_and_reference_to_the_bit(swarm_m
 
 
 @pytest.mark.docker
+@pytest.mark.timeout(600)
+def test_the_realtime_clock_runs_on_a_swarm_and_reports_its_deadlines(swarm_manager, tmp_path):
+    """The realtime clock in a stack, at half speed (run.rtf = 0.5, as the realtime tests of ``up``), with
+    the longer lease of loaded nodes: every agent's task ends by itself with status 0 and every step is
+    recorded; the orchestrator judges the run by its deadlines (ok, or invalid with exit 4 when this
+    loaded machine made an agent late on more than 1 % of its steps) and reports them per agent."""
+    name = f"swarmrt{os.getpid()}"
+    run = StackRun(tmp_path / "stack", name)
+    args = ["--agents", "3", "--topology", "paper", "--run", name, "--image", swarm_manager, "--out", str(run.folder)]
+    args += ["--clock", "realtime", "--duration", "2", "--set", "run.rtf=0.5", "--lease-ms", "5000"]
+    assert main([*args, "--hang-timeout", "30"]) == 0
+    try:
+        run.deploy()
+        tasks = run.wait_until_every_task_ended(ROLES, 300)
+        failed = {s: t for s, t in tasks.items() if t[0] != "Complete" and s != "orchestrator"}
+        assert not failed, f"tasks {tasks}; the logs of {list(failed)}:\n" + "\n".join(
+            f"--- {s}:\n{run.logs(s)[-3000:]}" for s in failed
+        )
+        orchestrator_log = run.logs("orchestrator")
+    finally:
+        run.remove()
+    doc = json.loads((run.folder / "outputs" / "metrics.json").read_text())
+    assert doc["clock"] == "realtime" and doc["n_steps"] == 2000, doc.get("clock")
+    assert doc["recorded_states"] == dict.fromkeys(map(str, range(4)), 2000)
+    assert set(doc["deadline_misses"]) == set(map(str, range(4))), doc["deadline_misses"]
+    expected_state = {"ok": "Complete", "invalid": "Failed"}
+    assert tasks["orchestrator"][0] == expected_state[doc["outcome"]], (tasks, orchestrator_log[-3000:])
+    say(f"stack {name}: realtime at rtf 0.5, outcome {doc['outcome']}, deadline misses {doc['deadline_misses']}")
+
+
+@pytest.mark.docker
 @pytest.mark.timeout(300)
 def test_each_service_sees_its_own_secret_and_no_other(swarm_manager, tmp_path):
     """The generated stack with every command replaced by a look at /run/secrets (and a checksum of
