@@ -14,7 +14,8 @@ from agents.clocks.priority import DEFAULT_RT_PRIORITY
 from agents.serve import serve
 from plant_fmu.errors import PlantError
 from swarm import command_line
-from swarm.scenario.model import Scenario, ScenarioError, load
+from swarm.exit_codes import ExitCode
+from swarm.scenario.model import Clock, Scenario, ScenarioError, load
 from swarm.security import acl, credentials
 from swarm.wire import keys
 
@@ -34,7 +35,7 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
         help="Zenoh mode: client of a router (default), or peer of a full mesh (with --listen)",
     )
     p.add_argument("--listen", action="append", default=[], help="endpoint(s) to listen on (peer mode)")
-    p.add_argument("--clock", choices=["lockstep", "realtime"], help="default: the scenario's run.clock")
+    p.add_argument("--clock", choices=[c.value for c in Clock], help="default: the scenario's run.clock")
     command_line.add_credentials_flag(p)
     p.add_argument(
         "--rt-priority",
@@ -84,21 +85,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load(args.scenario, args.variant)
     except (ScenarioError, ValueError) as exc:
         print(f"agent {args.id}: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     if not 0 <= args.id < len(scenario.agents):
         print(
             f"agent {args.id}: no such agent in {args.scenario} (agents are 0..{len(scenario.agents) - 1})",
             file=sys.stderr,
         )
-        return 2
+        return ExitCode.BAD_INPUT
     if (args.role == "leader") != (args.id == 0):
         print(f"agent {args.id}: role {args.role!r} does not match the id (agent 0 is the leader)", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     try:
         start_step, initial = _late_start(args, scenario)
     except ValueError as exc:
         print(f"agent {args.id}: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     role = acl.agent_role(args.id)
     try:
         cfg, cred = session_mod.for_role(
@@ -112,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except (credentials.CredentialError, ValueError) as exc:
         print(f"agent {args.id}: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     try:
         with zenoh.open(cfg) as session:
             return serve(
@@ -120,7 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.id,
                 args.run,
                 session,
-                args.clock or scenario.clock,
+                Clock(args.clock) if args.clock else scenario.clock,
                 lambda r: credentials.session_zid(r, args.run, cred),
                 args.rt_priority,
                 start_step,
@@ -129,9 +130,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
     except PlantError as exc:
         print(f"agent {args.id}: plant error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     except KeyboardInterrupt:
-        return 130
+        return ExitCode.INTERRUPTED
     except zenoh.ZError as exc:
         print(f"agent {args.id}: Zenoh error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT

@@ -56,7 +56,7 @@ from agents.wire.state_intake import CLOSED, OVERFLOW, LinkIntake, StateIntake
 from agents.wire.telemetry import TelemetryBuffer
 from swarm.control import Neighbour
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario.model import Scenario
+from swarm.scenario.model import Clock, Scenario
 from swarm.security import acl
 from swarm.security.credentials import zid_of
 from swarm.wire import codec as wire
@@ -85,7 +85,7 @@ class AgentNode:
         agent_id: int,
         run: str,
         session: zenoh.Session,
-        clock: str = "lockstep",
+        clock: Clock = Clock.LOCKSTEP,
         zid_of_role: Callable[[str], str] | None = None,
         start_step: int = 0,
         initial: Sequence[float] | None = None,
@@ -169,7 +169,7 @@ class AgentNode:
         queued after the samples that did arrive)."""
         self.lost.add(j)
         sub = self.subs.get(j)
-        if sub is not None and self.clock == "lockstep":
+        if sub is not None and self.clock == Clock.LOCKSTEP:
             threading.Thread(target=self._undeclare, args=(sub,), daemon=True, name=f"lost-{j}").start()
 
     def _undeclare(self, sub: zenoh.Subscriber) -> None:
@@ -221,7 +221,7 @@ class AgentNode:
         if isinstance(msg, pb.Grant):
             self.grant = max(self.grant, int(msg.until_step))
             self.start_wall = msg.start_wall or self.start_wall
-            if self.clock == "lockstep":
+            if self.clock == Clock.LOCKSTEP:
                 self.lookahead = int(msg.lookahead)
                 self.batch_size = LEADER_BATCH if self.id == 0 else self.lookahead + 1
         elif isinstance(msg, pb.Topology):
@@ -259,7 +259,7 @@ class AgentNode:
         added = self.inbox.wire([j for j, _ in row], start=hold)
         for j in added:
             key = keys.state(self.run, j)
-            link = self.intake.link(j, acl.agent_role(j), key, hold if self.clock == "lockstep" else None)
+            link = self.intake.link(j, acl.agent_role(j), key, hold if self.clock == Clock.LOCKSTEP else None)
             self.subs[j] = self.session.declare_subscriber(key, link.handler())
             self.handlers[j] = link
             self.event("subscribe", hold, f"epoch {msg.epoch}: subscribed to agent {j}", [j])
@@ -309,7 +309,7 @@ class AgentNode:
 
     def _on_network(self, msg: pb.NetworkUpdate) -> None:
         """Apply the links into this agent (a large update comes in parts: the one with ours counts)."""
-        step, late_ok = int(msg.step), self.clock == "realtime"
+        step, late_ok = int(msg.step), self.clock == Clock.REALTIME
         mine = [link for link in msg.links if link.dst == self.id and not link.is_default]
         if not mine:
             return

@@ -29,12 +29,14 @@ import sys
 import threading
 import time
 
+from swarm.exit_codes import ExitCode
+
 ENV_PID = "SWARM_PARENT_PID"
 ENV_FD = "SWARM_PARENT_FD"
 ENV_PDEATHSIG = "SWARM_PDEATHSIG"
 GRACE_S = 1.9
 """Seconds a child has for its clean stop after its parent is gone, before it is ended."""
-ORPHAN_EXIT = 143
+ORPHAN_EXIT = ExitCode.TERMINATED
 """Exit code of a child ended by the watch (as if terminated by SIGTERM)."""
 POLL_S = 0.2
 _PR_SET_PDEATHSIG = 1

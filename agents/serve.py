@@ -18,8 +18,9 @@ from agents.node import AgentNode, Stopped
 from agents.robot import AgentFault
 from agents.run_watch import OrchestratorWatch, outlive_s, terminate_self
 from plant_fmu.errors import PlantError
+from swarm.exit_codes import ExitCode
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario.model import Scenario
+from swarm.scenario.model import Clock, Scenario
 
 STOP_GRACE = 2.0  # s the process may take to finish after a stop before the watchdog ends it
 LINGER = 0.1  # s to wait after the last publication before closing the session
@@ -30,7 +31,7 @@ def _watchdog(node: AgentNode, extra: float) -> None:
     on a dead peer)."""
     node.stop_requested.wait()
     time.sleep(STOP_GRACE + extra)
-    os._exit(0 if node.finished else 3)
+    os._exit(ExitCode.OK if node.finished else ExitCode.FAULT)
 
 
 class Terminated(Exception):
@@ -47,7 +48,7 @@ def serve(
     agent_id: int,
     run: str,
     session: zenoh.Session,
-    clock: str,
+    clock: Clock,
     zid_of_role: Callable[[str], str] | None = None,
     rt_priority: int = 0,
     start_step: int = 0,
@@ -63,7 +64,7 @@ def serve(
     signal.signal(signal.SIGTERM, _on_sigterm)
     orchestrator = OrchestratorWatch(session, run, terminate_self(f"agent {agent_id}", node.stop_requested))
     try:
-        if clock == "realtime":
+        if clock == Clock.REALTIME:
             run_realtime(node)
         else:
             run_lockstep(node)
@@ -72,15 +73,15 @@ def serve(
         if outlive and orchestrator.seen:  # see OUTLIVE_ENV; SIGTERM cuts the wait short
             with contextlib.suppress(Terminated):
                 orchestrator.gone.wait(outlive)
-        return 1 if stop.error else 0
+        return ExitCode.ERROR if stop.error else ExitCode.OK
     except Terminated:
         node.stop_requested.set()  # the watchdog ends a process that cannot close in time
-        return 0 if node.finished else 143
+        return ExitCode.OK if node.finished else ExitCode.TERMINATED
     except (AgentFault, PlantError) as fault:
         node.flush_telemetry()
         node.status(pb.AgentStatus.ERROR, node.k, message=str(fault))
         node.event("fault", node.k, str(fault), [agent_id])
-        return 2
+        return ExitCode.AGENT_FAULT
     finally:
         # Ending already: a SIGTERM now (the orchestrator gone, compose's abort) must not turn
         # this end into a traceback and exit code 1.
@@ -88,4 +89,4 @@ def serve(
         time.sleep(LINGER)  # let the last samples leave before the session goes
         orchestrator.close()
         node.close()
-    return 0
+    return ExitCode.OK

@@ -41,6 +41,7 @@ from orchestrator.results.outcome import Outcome
 from plant_fmu.check import check_plants
 from plant_fmu.errors import PlantError
 from swarm.analysis.trajectory import Trajectory
+from swarm.exit_codes import ExitCode
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.model import Scenario
 
@@ -108,7 +109,7 @@ class RunResult:
     @property
     def ok(self) -> bool:
         """True for a finished run whose numbers are a result (exit code 0)."""
-        return self.exit_code == 0
+        return self.exit_code == ExitCode.OK
 
     @cached_property
     def trajectory(self) -> Trajectory:
@@ -187,7 +188,7 @@ def conduct(run_: SwarmRun, quiet: bool = False) -> RunResult:
     """Start a prepared run's processes, conduct it, close it leaving nothing behind, and report."""
     scenario = run_.scenario
     run_.quiet = quiet
-    code, reason, wall = 0, "finished", None
+    code, reason, wall = ExitCode.OK, "finished", None
     outcome = Outcome("ok")
     progress = RunProgress(scenario, enabled=not quiet)  # a bar on a terminal, else a line every few seconds
     interrupted: KeyboardInterrupt | None = None
@@ -202,10 +203,10 @@ def conduct(run_: SwarmRun, quiet: bool = False) -> RunResult:
         with progress:
             wall = run_.conduct(progress)
     except RunFault as fault:
-        code, reason, outcome = 3, str(fault), Outcome.fault(str(fault), fault.agents)
+        code, reason, outcome = ExitCode.FAULT, str(fault), Outcome.fault(str(fault), fault.agents)
         print(f"error: {fault}", file=sys.stderr)
     except PlantError as exc:
-        code, reason = 2, str(exc)
+        code, reason = ExitCode.BAD_INPUT, str(exc)
         print(f"error: {exc}", file=sys.stderr)
     except KeyboardInterrupt as exc:
         interrupted = exc
@@ -214,7 +215,7 @@ def conduct(run_: SwarmRun, quiet: bool = False) -> RunResult:
         print(f"{reason.split()[0]}: stopping the swarm", file=sys.stderr)
     finally:
         with signals.deferred(deliver=False):  # a second signal does not cut the clean-up short
-            run_.close(reason, error=code != 0)
+            run_.close(reason, error=code != ExitCode.OK)
     if interrupted is not None:
         print(f"stopped; the recording is {run_.record}" if run_.record else "stopped", file=sys.stderr)
         raise interrupted
@@ -225,19 +226,19 @@ def conduct(run_: SwarmRun, quiet: bool = False) -> RunResult:
         from orchestrator.results import summary as up_report
 
         try:
-            outcome = up_report.report(run_, wall if code == 0 else None, outcome, quiet=quiet)
+            outcome = up_report.report(run_, wall if code == ExitCode.OK else None, outcome, quiet=quiet)
         except OSError as exc:  # e.g. the output folder's disk is full
             print(f"error: cannot write {exc.filename or run_.out}: {exc.strerror or exc}", file=sys.stderr)
-            code = code or 3
+            code = code or ExitCode.FAULT
         except Exception as exc:  # the run's own error matters more than a failed report
             print(f"error: could not build the report from {run_.record}: {exc}", file=sys.stderr)
-            code = code or 3
-        if code == 0 and outcome.status == "invalid":
+            code = code or ExitCode.FAULT
+        if code == ExitCode.OK and outcome.status == "invalid":
             print(f"error: {outcome.reason}", file=sys.stderr)
             code, reason = outcome.exit_code, outcome.reason
-    elif code == 0 and run_.record is not None:
+    elif code == ExitCode.OK and run_.record is not None:
         print(f"error: the recording {run_.record} is missing", file=sys.stderr)
-        code, reason = 3, f"the recording {run_.record} is missing"
+        code, reason = ExitCode.FAULT, f"the recording {run_.record} is missing"
     return RunResult(run_.run_id, scenario, run_.out, run_.record, code, outcome, reason)
 
 

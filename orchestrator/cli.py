@@ -10,6 +10,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from swarm.exit_codes import ExitCode
+
 COMMANDS = {
     "up": ("orchestrator.commands.up", "run the swarm: one process per robot over Zenoh, recorded to MCAP"),
     "reference": ("orchestrator.commands.reference", "run the whole loop in one process (the yardstick)"),
@@ -40,10 +42,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help"):
         print(usage())
-        return 0 if args else 2
+        return ExitCode.OK if args else ExitCode.BAD_INPUT
     name, rest = args[0], args[1:]
     if name not in COMMANDS:
         print(f"unknown command {name!r}\n\n{usage()}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     module = importlib.import_module(COMMANDS[name][0])
     return int(module.main(rest) or 0)

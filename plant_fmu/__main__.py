@@ -12,6 +12,7 @@ from plant_fmu.build import DEFAULT_BUILTINS, build_fmu
 from plant_fmu.errors import PlantBuildError
 from plant_fmu.resolve import default_build_dir
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 
 
 def _integrator(text: str) -> str:
@@ -51,8 +52,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{'built' if built else 'up to date'}: {path}")
     except PlantBuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 1
-    return 0
+        return ExitCode.ERROR
+    return ExitCode.OK
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+from swarm.exit_codes import ExitCode
 from swarm.security import CREDENTIALS_ENV
 
 
@@ -25,7 +26,7 @@ class ArgumentParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` with one-line errors and values that may begin with ``-``."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (--help lists the options)\n")
+        self.exit(ExitCode.BAD_INPUT, f"{self.prog}: error: {message} (--help lists the options)\n")
 
     def parse_known_args(  # type: ignore[override]
         self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None

@@ -14,6 +14,7 @@ from orchestrator.launch import scenario_choice
 from orchestrator.measure import bench, soak
 from orchestrator.measure.bench import Case, default_cases, format_results, measure
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 from swarm.scenario.model import Scenario
 
 
@@ -92,4 +93,4 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(format_results(results))
     if failed:
         print(f"error: not measured (the run failed): {', '.join(failed)}", file=sys.stderr)
-    return 1 if failed else 0
+    return ExitCode.ERROR if failed else ExitCode.OK

@@ -15,6 +15,7 @@ from orchestrator.commands import scenario_flags
 from orchestrator.launch import scenario_choice
 from swarm import command_line
 from swarm.analysis import conditions
+from swarm.exit_codes import ExitCode
 from swarm.scenario.model import ScenarioError
 
 
@@ -28,7 +29,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = scenario_choice.resolve(scenario_flags.choice(args))
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     if scenario.radio is not None:
         print(
             f"error: {scenario.source}: [network.radio]: the paper's conditions are checked per graph of a "
@@ -36,7 +37,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "time Assumption 6 failed)",
             file=sys.stderr,
         )
-        return 2
+        return ExitCode.BAD_INPUT
     findings = conditions.check(scenario)
     print(conditions.format_report(findings))
-    return 0 if all(f.ok for f in findings) else 1
+    return ExitCode.OK if all(f.ok for f in findings) else ExitCode.ERROR

@@ -20,7 +20,8 @@ from orchestrator.containers.compose import (
 )
 from orchestrator.launch import guards, scenario_choice
 from swarm import command_line
-from swarm.scenario.model import ScenarioError
+from swarm.exit_codes import ExitCode
+from swarm.scenario.model import Clock, ScenarioError
 from swarm.security.credentials import generate_per_role
 
 
@@ -32,8 +33,8 @@ def add_run_arguments(group: argparse._ArgumentGroup) -> None:
     group.add_argument("--force", action="store_true", help=guards.FORCE_HELP)
     group.add_argument(
         "--clock",
-        choices=["realtime", "lockstep"],
-        default="lockstep",
+        choices=[c.value for c in Clock],
+        default=Clock.LOCKSTEP.value,
         help="default lockstep (it reproduces the paper on any machine; realtime at h = 1 ms misses "
         "deadlines on 2 cores, and a realtime run late on more than 1 %% of its steps is invalid)",
     )
@@ -135,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.image,
             _relative(data, folder),
             netem or None,
-            clock=args.clock,
+            clock=Clock(args.clock),
             publish_router=args.publish_router,
             variables=not args.no_variables,
             secrets_dir=None if args.insecure else _relative(secrets, folder),
@@ -144,7 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except (ScenarioError, ComposeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     folder.mkdir(parents=True, exist_ok=True)
     scenario_choice.write_resolved(scenario, scenario_file)
     # Created here (as the invoking user) rather than by the Docker daemon (as root).
@@ -165,4 +166,4 @@ def main(argv: Sequence[str] | None = None) -> int:
             else f"fresh credentials in {secrets}/<role> (mutual TLS, passwords, access rules)"
         )
     )
-    return 0
+    return ExitCode.OK

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 from swarm.security import credentials
 from swarm.wire import keys
 
@@ -30,9 +31,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         folder = credentials.generate(Path(args.out), args.run, args.agents + 1)
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     print(
         f"wrote the credentials of run {args.run} (agents 0..{args.agents}) to {folder}; give every process "
         f"--credentials {folder} and connect to tls/HOST:PORT"
     )
-    return 0
+    return ExitCode.OK

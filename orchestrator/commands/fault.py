@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from orchestrator.commands import flags
 from orchestrator.conduct import request as live_request
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import faults
 from swarm.wire import keys
@@ -63,9 +64,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = request(args)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     code = live_request.send(flags.target(args), "fault-request", msg.SerializeToString())
-    if code == 0:
+    if code == ExitCode.OK:
         until = f" until t = {args.until:g} s" if args.until is not None else ""
         print(
             f"requested for run {args.run}: agent {args.agent} {msg.kind}{until} (at the next window boundary; "

@@ -18,6 +18,7 @@ from orchestrator.commands import flags, scenario_flags
 from orchestrator.conduct import request as live_request
 from orchestrator.launch import scenario_choice
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 from swarm.network.impairments import Burst, ImpairmentError, LinkParams
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.model import ScenarioError
@@ -51,9 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = request(args)
     except (ScenarioError, ImpairmentError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     code = live_request.send(flags.target(args), "impair", msg.SerializeToString())
-    if code == 0:
+    if code == ExitCode.OK:
         print(
             f"requested for run {args.run}: default {wire.link_params(msg.links[0]).describe()}"
             + "".join(f"; link {lk.src}->{lk.dst} {wire.link_params(lk).describe()}" for lk in msg.links[1:])

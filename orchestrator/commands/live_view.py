@@ -17,6 +17,7 @@ from orchestrator.view import live_view
 from orchestrator.view.live_view import DEFAULT_VIEWER, LiveViewOptions
 from swarm import command_line
 from swarm.command_line import add_credentials_flag
+from swarm.exit_codes import ExitCode
 from swarm.scenario import model as scenario_mod
 from swarm.security import credentials
 from swarm.wire import keys
@@ -70,7 +71,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return live_view.run(options, stop)
     except (scenario_mod.ScenarioError, keys.KeyExprError, credentials.CredentialError, zenoh.ZError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from agents.session import for_role
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
 from swarm import command_line, files
 from swarm.command_line import add_credentials_flag
+from swarm.exit_codes import ExitCode
 from swarm.security.acl import RECORDER
 from swarm.wire import keys
 
@@ -83,20 +84,20 @@ def main(argv: list[str] | None = None) -> int:
         keys.check_run_id(opts.run)
     except keys.KeyExprError as exc:
         print(f"swarm record: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     attachments: dict[str, bytes] = {}
     if opts.scenario is not None:
         try:
             attachments["scenario.toml"] = files.read_bytes(opts.scenario, files.SCENARIO)
         except files.InputFileError as exc:
             print(f"swarm record: {exc}", file=sys.stderr)
-            return 2
+            return ExitCode.BAD_INPUT
     extra: dict[str, str] = {}
     for item in opts.meta:
         k, sep, v = item.partition("=")
         if not sep:
             print(f"swarm record: --meta {item!r} is not KEY=VALUE", file=sys.stderr)
-            return 2
+            return ExitCode.BAD_INPUT
         extra[k] = v
     if opts.scenario is not None:
         extra.setdefault("scenario_file", opts.scenario.name)
@@ -118,14 +119,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"swarm record: cannot open a Zenoh session ({', '.join(opts.connect)}): {exc}",
                 file=sys.stderr,
             )
-            return 1
+            return ExitCode.ERROR
         sources = expected_sources(opts.run, cred) if opts.check_sources else None
         recorder = Recorder(session, opts.run, opts.out, attachments=attachments, metadata=metadata, sources=sources)
         try:
             recorder.start()
         except OSError as exc:
             print(f"swarm record: cannot write {opts.out}: {exc}", file=sys.stderr)
-            return 1
+            return ExitCode.ERROR
         print(f"swarm record [{opts.run}]: recording {keys.everything(opts.run)} -> {opts.out}", flush=True)
         # A run whose orchestrator is gone (killed, its host lost) is over as if it had sent Stop.
         orchestrator = OrchestratorWatch(session, opts.run, lambda: None)
@@ -145,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"swarm record [{opts.run}, {reason}]: {stats.summary_line()}", flush=True)
         if stats.error:
             print(f"swarm record: cannot write {opts.out}: {stats.error}", file=sys.stderr, flush=True)
-        return 1 if stats.error else 0
+        return ExitCode.ERROR if stats.error else ExitCode.OK
     finally:
         if recorder is not None:
             recorder.stop()

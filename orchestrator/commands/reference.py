@@ -16,6 +16,7 @@ from orchestrator.view import planned_data, radio_figures
 from plant_fmu.errors import PlantError
 from swarm import command_line
 from swarm.analysis import metrics
+from swarm.exit_codes import ExitCode
 from swarm.scenario.model import ScenarioError
 
 
@@ -39,10 +40,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = reference.run(scenario)
     except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     except AgentFault as exc:  # a fault during the run (a non-finite state, a failing controller), as in up
         print(f"error: {exc}", file=sys.stderr)
-        return 3
+        return ExitCode.FAULT
     summary = metrics.summarize(result.trajectory)
     print(metrics.format_table(summary))
     wall = result.wall_time
@@ -67,4 +68,4 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"files: {written['trajectories']}, {written['metrics']}"
             + ("" if args.no_figures else f", figures in {args.out}/figures")
         )
-    return 0
+    return ExitCode.OK

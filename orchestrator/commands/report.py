@@ -12,6 +12,7 @@ from orchestrator.study.report import report_recording, report_sweep
 from orchestrator.study.sweep_store import StoreError
 from plant_fmu.errors import PlantError
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 from swarm.scenario.model import ScenarioError
 
 
@@ -34,4 +35,4 @@ def main(argv: Sequence[str] | None = None) -> int:
         return report_recording(source, out, args.scenario, not args.no_compare)
     except (FileNotFoundError, ScenarioError, StoreError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT

@@ -18,7 +18,9 @@ from orchestrator.containers import stack
 from orchestrator.containers.roles import ContainerError
 from orchestrator.launch import guards, scenario_choice
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 from swarm.scenario import ScenarioError
+from swarm.scenario.model import Clock
 
 
 def _parser() -> command_line.ArgumentParser:
@@ -78,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = stack.StackOptions(
             run_id,
             args.image,
-            args.clock,
+            Clock(args.clock),
             not args.insecure,
             stack.parse_place(args.place, len(scenario.agents)),
             args.topology or "paper",
@@ -88,7 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         file = stack.write(folder, scenario, options)
     except (ScenarioError, ContainerError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     print(f"wrote {file} ({len(scenario.agents)} agents, run {run_id}, clock {args.clock})")
     for step in stack.image_steps(args.image):
         print(f"image:    {step}")
@@ -100,4 +102,4 @@ def main(argv: Sequence[str] | None = None) -> int:
         "security: "
         + ("NONE (--insecure)" if args.insecure else f"one Docker secret per role, from {folder / stack.SECRETS}")
     )
-    return 0
+    return ExitCode.OK

@@ -17,7 +17,8 @@ from orchestrator.study.sweep_swarm import DEFAULT_TIMEOUT_S
 from plant_fmu.errors import PlantError
 from swarm import command_line
 from swarm.analysis import metrics
-from swarm.scenario.model import ScenarioError
+from swarm.exit_codes import ExitCode
+from swarm.scenario.model import Clock, ScenarioError
 
 GRID_HELP = {
     "delay": "delays on every link: values and START:STOP:STEP ranges, e.g. 0:50ms:5ms (default: the scenario's)",
@@ -80,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
         "agents, recorder as processes) per point, in DIR/runs/<point>",
     )
     w.add_argument(
-        "--clock", choices=["lockstep", "realtime"], default=None, help="of --runner swarm (default: the scenario's)"
+        "--clock", choices=[c.value for c in Clock], default=None, help="of --runner swarm (default: the scenario's)"
     )
     w.add_argument(
         "--point-timeout",
@@ -118,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = study_api.sweep(options(args))
     except (ScenarioError, StoreError, PlantError, ValueError, ClusterError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     except KeyboardInterrupt:
-        return 130
+        return ExitCode.INTERRUPTED
     return result.exit_code

@@ -30,13 +30,14 @@ from orchestrator.conduct.options import DEFAULT_MAX_LATE, RunOptions
 from orchestrator.launch import guards, scenario_choice, signals
 from orchestrator.launch.processes import LAUNCH_WINDOW_PER_CORE
 from swarm import command_line
-from swarm.scenario.model import ScenarioError
+from swarm.exit_codes import ExitCode
+from swarm.scenario.model import Clock, ScenarioError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     scenario_flags.add_arguments(p)
     r = p.add_argument_group("run")
-    r.add_argument("--clock", choices=["lockstep", "realtime"], default=None, help="default: the scenario's")
+    r.add_argument("--clock", choices=[c.value for c in Clock], default=None, help="default: the scenario's")
     r.add_argument("--rtf", type=float, default=None, help="real-time factor of the realtime clock")
     r.add_argument(
         "--rt-priority",
@@ -140,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = scenario_choice.resolve(scenario_flags.choice(args))
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     from plant_fmu.check import check_plants
     from plant_fmu.errors import PlantError
 
@@ -148,14 +149,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_plants(scenario)  # before the conductor is loaded: a plant that cannot be is bad input
     except PlantError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     from orchestrator import api
 
     try:
         run = api.prepare(scenario, options(args), plants_checked=True)
     except (ScenarioError, PlantError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     try:
         return api.conduct(run).exit_code
     except KeyboardInterrupt as exc:

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from orchestrator.view import rerun_file
 from orchestrator.view.rerun_file import convert, has_display, open_native, serve
 from swarm import command_line
+from swarm.exit_codes import ExitCode
 from swarm.scenario.model import ScenarioError
 
 
@@ -35,10 +36,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         conv = convert(args.recording, args.out, args.scenario, args.map_rate, args.trail)
     except ImportError:
         print("error: the view needs rerun-sdk: pip install 'swarm-emulator[view]'", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     except (FileNotFoundError, ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     c = conv.counts
     print(
         f"wrote {conv.rrd} in {conv.seconds:.2f} s: {c['scalars']:,} scalars, {c['frames']} map frames, "
@@ -50,11 +51,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.open and has_display():
             open_native(conv.rrd)
             print(f"opened the viewer on {conv.rrd}")
-            return 0
+            return ExitCode.OK
         if args.open:
             print("no display here (DISPLAY/WAYLAND_DISPLAY unset): use --serve, or copy the file and run:")
         print(f"  rerun {conv.rrd}")
     except FileNotFoundError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+        return ExitCode.BAD_INPUT
+    return ExitCode.OK

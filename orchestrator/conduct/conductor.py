@@ -26,7 +26,8 @@ from orchestrator.conduct.fault_desk import FaultDesk
 from swarm.network import rewiring
 from swarm.network.impairments import NetworkChange, NetworkSpec
 from swarm.proto import swarm_pb2 as pb
-from swarm.scenario.model import Scenario
+from swarm.scenario.faults import LossPolicy
+from swarm.scenario.model import Clock, Scenario
 from swarm.wire import codec as wire
 from swarm.wire import keys
 
@@ -147,7 +148,7 @@ class Conductor:
         with self._changed:
             st = self.agents[agent]
             st.computed = max(st.computed, int(msg.first_step + msg.count))
-            if self.scenario.clock == "realtime" and msg.z:
+            if self.scenario.clock == Clock.REALTIME and msg.z:
                 st.z = tuple(msg.z)
             self.progress_step = min(
                 (s.computed for i, s in self.agents.items() if i not in self.faults.absent), default=self.progress_step
@@ -209,7 +210,7 @@ class Conductor:
         if errors:
             return RunFault("; ".join(errors.values()), list(errors))
         gone = self._gone()
-        if gone and self.scenario.on_agent_loss != "continue":
+        if gone and self.scenario.on_agent_loss != LossPolicy.CONTINUE:
             return RunFault(
                 ", ".join(f"agent {i} ({'leader' if i == 0 else 'follower'})" for i in gone)
                 + " stopped responding (its liveliness token is gone)",

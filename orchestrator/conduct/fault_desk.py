@@ -45,7 +45,7 @@ from swarm.network import rewiring
 from swarm.network.impairments import NetworkChange
 from swarm.proto import swarm_pb2 as pb
 from swarm.scenario import faults
-from swarm.scenario.faults import LOST, Fault, FaultError, FaultEvent
+from swarm.scenario.faults import LOST, Fault, FaultError, FaultEvent, LossPolicy
 from swarm.scenario.model import Scenario
 from swarm.wire import codec as wire
 from swarm.wire import keys
@@ -134,7 +134,7 @@ class FaultDesk:
         """Whether the loss of ``agent``'s process is no fault: planned (it is out, and no new process
         of it is on its way back), or the run goes on without it."""
         planned = agent in self.absent and agent not in self._starting
-        return planned or self.c.scenario.on_agent_loss == "continue"
+        return planned or self.c.scenario.on_agent_loss == LossPolicy.CONTINUE
 
     # --- unplanned loss ---------------------------------------------------------------------------
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import zenoh
 
 from agents import session as session_mod
+from swarm.exit_codes import ExitCode
 from swarm.security import acl
 from swarm.wire import keys
 
@@ -33,7 +34,7 @@ def send(args: RunTarget, what: str, payload: bytes) -> int:
         cfg, _ = session_mod.for_role(acl.OPERATOR, args.run, args.credentials, connect=[args.connect])
     except ValueError as exc:  # CredentialError and KeyExprError are ValueErrors
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     try:
         session = zenoh.open(cfg)
     except zenoh.ZError as exc:
@@ -41,16 +42,16 @@ def send(args: RunTarget, what: str, payload: bytes) -> int:
             f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
             file=sys.stderr,
         )
-        return 3
+        return ExitCode.FAULT
     with session:
         pub = session.declare_publisher(keys.ctl(args.run, what), congestion_control=zenoh.CongestionControl.BLOCK)
         deadline = time.monotonic() + 5.0
         while not pub.matching_status.matching:  # type: ignore[attr-defined]  # zenoh stub: bool, is MatchingStatus
             if time.monotonic() > deadline:
                 print(f"error: no orchestrator of run {args.run} is listening at {args.connect}", file=sys.stderr)
-                return 3
+                return ExitCode.FAULT
             time.sleep(0.01)
         pub.put(payload)
         time.sleep(0.2)  # let the sample leave before the session closes
         pub.undeclare()
-    return 0
+    return ExitCode.OK

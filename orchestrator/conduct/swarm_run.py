@@ -23,7 +23,7 @@ from orchestrator.launch.child_commands import zenoh_flags
 from orchestrator.launch.impostors import IMPOSTOR, agents_named
 from orchestrator.launch.processes import LAUNCH_WINDOW_PER_CORE, Child, Processes
 from orchestrator.launch.router import RECORDING_FAILED, distinct_free_ports, free_port
-from swarm.scenario.model import Scenario
+from swarm.scenario.model import Clock, Scenario
 from swarm.security import acl
 from swarm.wire import keys
 
@@ -374,7 +374,7 @@ class SwarmRun:
         assert self.conductor is not None
         cpu_before, own_before = self.procs.cpu_seconds(), time.process_time()
         started = time.perf_counter()
-        if self.clock == "realtime":
+        if self.clock == Clock.REALTIME:
             clocks.run_realtime(self.conductor, progress.update)
         else:
             clocks.run_lockstep(self.conductor, progress.update)

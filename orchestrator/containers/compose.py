@@ -46,6 +46,7 @@ import yaml
 
 from orchestrator.containers.compose_yaml import to_yaml
 from orchestrator.containers.roles import DATA, ROUTER_PORT, SCENARIO, ContainerError, Role, SwarmRoles, check_run_id
+from swarm.scenario.model import Clock
 
 CREDENTIALS = "/credentials"  # where a container finds its role's credentials (read-only)
 _NETEM_TIME = re.compile(r"^\s*[0-9]*\.?[0-9]+\s*(us|usec|ms|msec|s|sec)?\s*$")
@@ -112,7 +113,7 @@ def generate(
     out_dir: str = "./runs/compose",
     netem: Mapping[str, Any] | None = None,
     *,
-    clock: str = "lockstep",
+    clock: Clock = Clock.LOCKSTEP,
     router_port: int = ROUTER_PORT,
     publish_router: str | None = None,
     variables: bool = True,
@@ -182,7 +183,7 @@ def generate(
         elif role.agent is not None:
             impaired = netem and ("agents" not in netem or role.agent in netem["agents"])
             env = svc["environment"]
-            if clock == "realtime":
+            if clock == Clock.REALTIME:
                 env["SWARM_NICE"] = "-10"  # the entrypoint raises the agent's priority (see agents.priority)
             for key in _NETEM_KEYS:
                 default = str(netem.get(key, "")) if impaired else ""

@@ -3,11 +3,13 @@
 PyYAML's safe dumper, with two choices made for people who read the files: a list of scalars (a
 command, a port list) stays on one line, and every value is written out where it is used (no
 anchors or aliases). :class:`FileMode` writes a file mode the way the compose documentation does
-(``mode: 0400``: YAML 1.1 reads a leading 0 as octal, as the Docker CLI does).
+(``mode: 0400``: YAML 1.1 reads a leading 0 as octal, as the Docker CLI does). A string enum
+(:class:`swarm.scenario.model.Clock`) is written as its plain string.
 """
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Mapping
 from typing import Any
 
@@ -34,6 +36,7 @@ def _represent_mode(dumper: yaml.SafeDumper, value: FileMode) -> yaml.Node:
 
 _ComposeDumper.add_representer(list, _represent_list)
 _ComposeDumper.add_representer(FileMode, _represent_mode)
+_ComposeDumper.add_multi_representer(enum.StrEnum, yaml.SafeDumper.represent_str)
 
 
 def to_yaml(doc: Mapping[str, Any]) -> str:

@@ -25,6 +25,7 @@ from agents.run_watch import OUTLIVE_ENV
 from agents.session import LEASE_ENV
 from orchestrator.launch import child_commands as children
 from orchestrator.launch.child_commands import zenoh_flags
+from swarm.scenario.model import Clock
 from swarm.security import acl
 from swarm.wire import keys
 
@@ -72,7 +73,7 @@ class SwarmRoles:
 
     n_followers: int
     run: str
-    clock: str = "lockstep"
+    clock: Clock = Clock.LOCKSTEP
     secure: bool = True
     recorder: str = "router"
     router_port: int = ROUTER_PORT
@@ -83,7 +84,7 @@ class SwarmRoles:
     def __post_init__(self) -> None:
         if self.n_followers < 1:
             raise ContainerError(f"n_followers must be at least 1, got {self.n_followers}")
-        if self.clock not in ("realtime", "lockstep"):
+        if self.clock not in tuple(Clock):
             raise ContainerError(f"clock must be realtime or lockstep, got {self.clock!r}")
         if self.recorder not in ("router", "process"):
             raise ContainerError(f"recorder must be router or process, got {self.recorder!r}")

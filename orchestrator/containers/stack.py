@@ -56,6 +56,7 @@ from orchestrator.containers.compose_yaml import FileMode, to_yaml
 from orchestrator.containers.roles import DATA, SCENARIO, ContainerError, Role, SwarmRoles, check_run_id
 from orchestrator.launch import scenario_choice
 from swarm.scenario import Scenario
+from swarm.scenario.model import Clock
 from swarm.security.credentials import generate_per_role
 
 STACK_FILE = "stack.yaml"
@@ -134,7 +135,7 @@ class StackOptions:
 
     run_id: str
     image: str = "swarm"
-    clock: str = "lockstep"
+    clock: Clock = Clock.LOCKSTEP
     secure: bool = True
     placement: Placement = field(default_factory=Placement)
     topology: str = "paper"

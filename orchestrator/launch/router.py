@@ -36,6 +36,7 @@ from agents.run_watch import OrchestratorWatch
 from orchestrator.launch.impostors import ImpostorWatch
 from orchestrator.record.recorder import STOP_QUIET_S, Recorder, expected_sources
 from swarm import files
+from swarm.exit_codes import ExitCode
 from swarm.security import acl, credentials
 from swarm.wire import keys
 
@@ -93,7 +94,7 @@ def serve(args: RouterOptions) -> int:
     """Route (and record) until a signal, or until the run is over with ``exit_after_stop``; the exit code."""
     if args.record is not None and not args.run:
         print("router: --record needs --run", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     try:
         cred = credentials.from_args(args.credentials, acl.ROUTER)
         listen = args.listen or [f"{'tls' if cred else 'tcp'}/0.0.0.0:7447"]
@@ -103,11 +104,11 @@ def serve(args: RouterOptions) -> int:
         )
     except (credentials.CredentialError, files.InputFileError, zenoh.ZError, OSError) as exc:
         print(f"router: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     bad = [item for item in args.meta if "=" not in item]
     if bad:
         print(f"router: --meta {bad[0]!r} is not KEY=VALUE", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     meta = dict(item.partition("=")[::2] for item in args.meta)
     stop = threading.Event()
 
@@ -119,7 +120,7 @@ def serve(args: RouterOptions) -> int:
     stopped_at: list[float] = []
     # RUST_LOG=zenoh::net::routing::interceptor::access_control=trace shows what the rules drop.
     zenoh.init_log_from_env_or("error")
-    code, finished = 0, False
+    code, finished = ExitCode.OK, False
     with zenoh.open(cfg) as session:
         recorder: Recorder | None = None
         watch: OrchestratorWatch | None = None
@@ -151,7 +152,7 @@ def serve(args: RouterOptions) -> int:
                     # this line, names the file and stops the run (the router goes on routing until then).
                     print(f"{RECORDING_FAILED} cannot write {args.record}: {recorder.error}", flush=True)
                     recorder.stop()
-                    recorder, code = None, 1
+                    recorder, code = None, ExitCode.ERROR
                 elif over is not None and recorder is not None:
                     print(f"recording finished: {recorder.stop().summary_line()}", flush=True)
                     recorder, finished = None, True

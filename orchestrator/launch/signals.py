@@ -16,6 +16,8 @@ import threading
 from collections.abc import Iterator
 from types import FrameType
 
+from swarm.exit_codes import ExitCode
+
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -23,9 +25,10 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, handled like Ctrl-C."""
 
 
-def exit_code(exc: KeyboardInterrupt) -> int:
-    """The conventional exit code of the signal behind ``exc``: 143 for SIGTERM, 130 for SIGINT."""
-    return 128 + (signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT)
+def exit_code(exc: KeyboardInterrupt) -> ExitCode:
+    """The conventional exit code (128 + the signal's number) of the signal behind ``exc``:
+    ``TERMINATED`` (143) for SIGTERM, ``INTERRUPTED`` (130) for SIGINT."""
+    return ExitCode.TERMINATED if isinstance(exc, Terminated) else ExitCode.INTERRUPTED
 
 
 def _raise_terminated(signum: int, frame: FrameType | None) -> None:

@@ -41,7 +41,8 @@ from orchestrator.launch import procfs
 from orchestrator.measure import helics_swarm
 from orchestrator.measure.memory import RunMemory
 from swarm.analysis.trajectory import Trajectory
-from swarm.scenario.model import Scenario
+from swarm.exit_codes import ExitCode
+from swarm.scenario.model import Clock, Scenario
 
 SHARE_GROUPS = (
     ("compute", ("controller", "plant")),
@@ -125,7 +126,11 @@ def measure(case: Case, sc: Scenario, workdir: Path) -> Result:
         raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {text[-800:]}")
     doc = json.loads(doc_path.read_text())
     # A realtime run may be invalid (late steps, exit 4) and still measured; not one that faulted.
-    if doc.get("started") is False or doc.get("steps_per_s") is None or proc.returncode not in (0, 4):
+    if (
+        doc.get("started") is False
+        or doc.get("steps_per_s") is None
+        or proc.returncode not in (ExitCode.OK, ExitCode.INVALID)
+    ):
         raise RuntimeError(f"{case.label}: up failed ({proc.returncode}): {_up_error(text)}")
     rec, pub = sum(doc["recorded_states"].values()), sum(doc["published_states"].values())
     return Result(
@@ -184,7 +189,7 @@ def _profile_figures(doc: dict[str, Any], sc: Scenario) -> tuple[dict[str, float
     wall = float(doc["wall_time_s"] or 0.0)
     loop = sum(p["wall_s"] for p in profiles.values()) / max(1, len(profiles))
     misses = doc.get("deadline_misses") or {}
-    late = 100.0 * max(misses.values()) / sc.n_steps if doc.get("clock") == "realtime" and misses else None
+    late = 100.0 * max(misses.values()) / sc.n_steps if doc.get("clock") == Clock.REALTIME and misses else None
     cpu = sum(p["cpu_per_step_us"] for p in profiles.values()) / max(1, len(profiles))
     return shares, (loop / wall if wall else 0.0), late, cpu
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from orchestrator.launch import procfs
+from swarm.exit_codes import ExitCode
 
 
 @dataclass
@@ -79,7 +80,7 @@ def soak(seconds: float, followers: int, max_growth: float, extra: Sequence[str]
         doc_path = out / "metrics.json"
         if not doc_path.exists():
             print(f"soak: up failed ({proc.returncode}): {text[-1500:]}", file=sys.stderr)
-            return 1
+            return ExitCode.ERROR
         doc = json.loads(doc_path.read_text())
     rows, worst = [], 0.0
     for name in sorted(traces, key=lambda n: (not n.startswith("router"), len(n), n)):
@@ -100,4 +101,4 @@ def soak(seconds: float, followers: int, max_growth: float, extra: Sequence[str]
         f"outcome {doc.get('outcome')}{': ' + doc['outcome_reason'] if doc.get('outcome_reason') else ''}; "
         f"worst RSS growth {worst:+.1f} %"
     )
-    return 0 if worst <= 100.0 * max_growth and rec == pub else 1
+    return ExitCode.OK if worst <= 100.0 * max_growth and rec == pub else ExitCode.ERROR

@@ -4,17 +4,8 @@ A realtime run is only a result when its agents kept their deadlines: one whose 
 ``max_late`` (default 1 %) of the steps of any agent is ``invalid``, because its neighbours' states
 were older than the model assumes. The outcome goes into ``metrics.json`` (``outcome``,
 ``outcome_reason``, ``outcome_agents``: the agents it names), above the printed table and ``metrics.txt``, and into the
-exit code of ``up``:
-
-==========  =========
-exit code   meaning
-==========  =========
-0           done, the numbers are a result
-2           bad input (nothing was started)
-3           a fault during the run (named)
-4           invalid: a realtime run that missed too many deadlines
-130 / 143   Ctrl-C / SIGTERM
-==========  =========
+exit code of ``up`` (:data:`EXIT_CODES`: ``ok`` 0, ``fault`` 3, ``invalid`` 4; every code of ``up``, bad
+input and signals included, is in :class:`swarm.exit_codes.ExitCode`).
 """
 
 from __future__ import annotations
@@ -26,9 +17,10 @@ from typing import Any
 
 from orchestrator.conduct.options import DEFAULT_MAX_LATE
 from orchestrator.record.recording import part_path
+from swarm.exit_codes import ExitCode
 
 __all__ = ["DEFAULT_MAX_LATE", "EXIT_CODES", "Outcome", "existing", "realtime_check"]
-EXIT_CODES = {"ok": 0, "fault": 3, "invalid": 4}
+EXIT_CODES = {"ok": ExitCode.OK, "fault": ExitCode.FAULT, "invalid": ExitCode.INVALID}
 
 
 @dataclass(frozen=True)
@@ -42,7 +34,7 @@ class Outcome:
         return cls("fault", reason, tuple(agents))
 
     @property
-    def exit_code(self) -> int:
+    def exit_code(self) -> ExitCode:
         return EXIT_CODES[self.status]
 
     def as_json(self) -> dict[str, Any]:

@@ -24,7 +24,7 @@ from swarm.analysis import metrics
 from swarm.analysis.trajectory import Trajectory
 from swarm.network import rewiring
 from swarm.scenario import faults
-from swarm.scenario.model import Scenario
+from swarm.scenario.model import Clock, Scenario
 
 
 class FinishedRun(Protocol):
@@ -35,7 +35,7 @@ class FinishedRun(Protocol):
     run_id: str
     out: Path
     record: Path | None
-    clock: str
+    clock: Clock
     cpu: dict[str, float]
     conductor: Conductor | None
     security: security.RunSecurity
@@ -53,7 +53,7 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
     summary = metrics.summarize(replay.trajectory)
     rejected = rejections.from_recording(run.record)
     n = sc.n_steps
-    if run.clock == "realtime" and outcome.status == "ok":
+    if run.clock == Clock.REALTIME and outcome.status == "ok":
         outcome = realtime_check(replay.deadline_misses, replay.telemetry_steps, run.options.max_late) or outcome
     in_recording = sum(recording.recorder_stats(run.record)[1].values()) or replay.malformed
     # Published: each agent publishes its state before computing a step, so at least the steps its
@@ -79,7 +79,7 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
         "published_states": published,
         "received_states": replay.received,
         "deadline_misses": replay.deadline_misses,
-        "max_late": run.options.max_late if run.clock == "realtime" else None,
+        "max_late": run.options.max_late if run.clock == Clock.REALTIME else None,
         "malformed_recorded": in_recording + sum(replay.rejected.values()),
         "malformed": {"in_recording": in_recording, "rejected_by_agents": replay.rejected},
         "recording": str(run.record),
@@ -105,7 +105,7 @@ def report(run: FinishedRun, wall: float | None, outcome: Outcome, quiet: bool =
             line += f"; {n} steps in {wall:.2f} s wall = {n / wall:,.0f} steps/s, {sc.duration / wall:.2f}x real time"
         if wall and run.cpu:
             line += f"; CPU {sum(run.cpu.values()):.2f} s = {1e6 * sum(run.cpu.values()) / n:,.0f} µs per step"
-        if run.clock == "realtime":
+        if run.clock == Clock.REALTIME:
             line += f"; deadline misses per agent {replay.deadline_misses}"
         print(line, flush=True)
     if not run.options.no_figures:

@@ -36,6 +36,7 @@ from orchestrator.study.sweep import (
 from orchestrator.study.sweep_grid import Task
 from orchestrator.study.sweep_store import FAILED, ResultFile, check_settings, row_key
 from plant_fmu import resolve_fmu
+from swarm.exit_codes import ExitCode
 from swarm.scenario.model import ScenarioError
 
 
@@ -50,7 +51,7 @@ class SweepResult:
 
     @property
     def ok(self) -> bool:
-        return self.exit_code == 0
+        return self.exit_code == ExitCode.OK
 
 
 def sweep(options: SweepOptions) -> SweepResult:
@@ -87,7 +88,7 @@ def sweep(options: SweepOptions) -> SweepResult:
         else f"sweep {study.probe.name}: {len(grid)} runs",
         flush=True,
     )
-    result = SweepResult(0, out=out)
+    result = SweepResult(ExitCode.OK, out=out)
     with contextlib.ExitStack() as stack:
         executor, jobs, where = None, args.jobs or default_jobs(), "local processes"
         if spec is not None:
@@ -109,7 +110,7 @@ def sweep(options: SweepOptions) -> SweepResult:
             raise
         except ProbeFailed as exc:
             print(f"error: {exc}", file=sys.stderr)
-            result = SweepResult(3, store.current(), out=out)
+            result = SweepResult(ExitCode.FAULT, store.current(), out=out)
     return result
 
 
@@ -144,8 +145,8 @@ def _run_study(
             f"e.g. {', '.join(row_key(failed[0]))}: {failed[0].get('error')}; the same command runs them again",
             file=sys.stderr,
         )
-        return SweepResult(3, rows, doc, out)
-    return SweepResult(0, rows, doc, out)
+        return SweepResult(ExitCode.FAULT, rows, doc, out)
+    return SweepResult(ExitCode.OK, rows, doc, out)
 
 
 __all__ = ["ScenarioError", "SweepOptions", "SweepResult", "sweep"]

@@ -31,6 +31,7 @@ from orchestrator.study import comparison, sweep_plots
 from orchestrator.study.sweep_store import read_rows
 from orchestrator.view import figures, radio_figures, view_data
 from swarm.analysis import metrics
+from swarm.exit_codes import ExitCode
 from swarm.scenario import model as scenario_mod
 from swarm.scenario.model import Scenario
 
@@ -68,14 +69,14 @@ def report_recording(path: Path, out: Path | None, scenario_file: str | None, co
     elif compare:
         print("comparison skipped: the recording already runs ref. [30] (pt30)")
     print(f"{len(written)} figures in {out}: {', '.join(p.name for p in written)}")
-    return 0
+    return ExitCode.OK
 
 
 def report_sweep(directory: Path, out: Path | None) -> int:
     rows = read_rows(directory / "sweep.csv")
     if not rows:
         print(f"error: {directory / 'sweep.csv'} has no rows", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     print(sweep_plots.format_summary(rows))
     crit = directory / "critical.json"
     doc = json.loads(crit.read_text(encoding="utf-8")) if crit.exists() else None
@@ -87,4 +88,4 @@ def report_sweep(directory: Path, out: Path | None) -> int:
     out = out or directory / "plots"
     written = sweep_plots.write_plots(rows, out, doc)
     print(f"{len(written)} plots in {out}")
-    return 0
+    return ExitCode.OK

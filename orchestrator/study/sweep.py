@@ -62,7 +62,7 @@ from orchestrator.study.sweep_run import failed_row, run_task
 from orchestrator.study.sweep_store import FAILED, ResultFile, as_bool, row_key
 from orchestrator.study.sweep_swarm import DEFAULT_TIMEOUT_S, SwarmPoints, run_swarm_task
 from swarm.analysis import metrics, verdict
-from swarm.scenario.model import Scenario, ScenarioError, from_dict
+from swarm.scenario.model import Clock, Scenario, ScenarioError, from_dict
 
 
 def default_jobs() -> int:
@@ -262,7 +262,7 @@ class ProbeFailed(RuntimeError):
 def task_runner(runner: str, clock: str | None, folder: Path | None, timeout: float, force: bool = False) -> TaskRunner:
     """What runs a point: the reference runner, or a swarm run under ``folder`` (``--runner swarm``)."""
     if runner == "reference":
-        if clock == "realtime":
+        if clock == Clock.REALTIME:
             raise ScenarioError("--clock realtime: needs --runner swarm (the reference runner steps in lockstep)")
         return run_task
     if folder is None:
@@ -272,7 +272,7 @@ def task_runner(runner: str, clock: str | None, folder: Path | None, timeout: fl
     return functools.partial(run_swarm_task, points=SwarmPoints(folder.resolve(), timeout, force))
 
 
-def runner_settings(runner: str, clock: str) -> dict[str, Any]:
+def runner_settings(runner: str, clock: Clock) -> dict[str, Any]:
     """What ``sweep.json`` records of the runner: nothing for the reference (as before), else its clock."""
     return {} if runner == "reference" else {"runner": runner, "clock": clock}
 

@@ -34,6 +34,7 @@ from orchestrator.launch.processes import Processes
 from orchestrator.study.sweep_grid import Point, Task, fmt_float, fmt_ms
 from orchestrator.study.sweep_run import failed_row, metrics_row, point_row
 from swarm.analysis.trajectory import Trajectory
+from swarm.exit_codes import ExitCode
 from swarm.scenario.model import from_dict
 
 DEFAULT_TIMEOUT_S = 900.0
@@ -108,7 +109,7 @@ def run_swarm_task(task: Task, points: SwarmPoints) -> dict[str, Any]:
             procs.terminate(["up"], grace=STOP_GRACE_S)
             reason = f"timed out after {points.timeout:g} s (see {up.log})"
             return failed_row(task, reason, time.perf_counter() - started)
-        if code != 0:
+        if code != ExitCode.OK:
             return failed_row(task, _reason(up.log, code), time.perf_counter() - started)
         row = point_row(task)
         row.update(result_row(task, out), status="ok")

@@ -22,6 +22,7 @@ The scenario's ``[[faults]]`` tables and the followers' ``join`` field are parse
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -31,8 +32,16 @@ import numpy as np
 KINDS = ("crash", "freeze", "isolate")  # what a [[faults]] table may name
 JOIN = "join"
 LOST = "lost"
-LOSS_POLICIES = ("stop", "continue")
 _FAULT_KEYS = frozenset({"at", "agent", "kind", "until"})
+
+
+class LossPolicy(enum.StrEnum):
+    """``run.on_agent_loss``: what an unplanned loss of an agent (its process died) does to the run.
+    ``stop``: the run stops with a fault; ``continue``: the agent is ``lost``, out to the end, and the
+    run goes on without it. A member is the plain string to ``==``, ``json.dumps`` and f-strings."""
+
+    STOP = "stop"
+    CONTINUE = "continue"
 
 
 @dataclass(frozen=True)
@@ -237,8 +246,8 @@ def parse(raw: Any, joins: Mapping[int, Any], n_agents: int, h: float, n_steps: 
     return tuple(sorted((f for _, f in faults), key=lambda f: (f.start, f.agent)))
 
 
-def loss_policy(value: Any, fail: Fail) -> str:
+def loss_policy(value: Any, fail: Fail) -> LossPolicy:
     """``run.on_agent_loss``: what an unplanned loss of an agent does (default ``stop``)."""
-    if value not in LOSS_POLICIES:
-        raise fail("run.on_agent_loss", f"must be one of {', '.join(repr(p) for p in LOSS_POLICIES)}", value)
-    return str(value)
+    if value not in tuple(LossPolicy):
+        raise fail("run.on_agent_loss", f"must be one of {', '.join(repr(p.value) for p in LossPolicy)}", value)
+    return LossPolicy(value)

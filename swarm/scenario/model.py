@@ -16,6 +16,7 @@ is merged entry by entry when both have the same length, any other value is repl
 from __future__ import annotations
 
 import copy
+import enum
 import hashlib
 import json
 import math
@@ -36,7 +37,7 @@ from swarm.scenario import faults as faults_mod
 from swarm.scenario import overrides
 from swarm.scenario import paths as scenario_paths
 from swarm.scenario.agent_spec import BUILTIN_PLANTS, AgentSpec, ControllerSpec, PlantSpec, consensus_size, to_consensus
-from swarm.scenario.faults import Fault
+from swarm.scenario.faults import Fault, LossPolicy
 from swarm.scenario.sections import (
     check_assumption_6,
     parse_agent,
@@ -47,6 +48,16 @@ from swarm.scenario.sections import (
     parse_schedule,
 )
 from swarm.scenario.tables import ScenarioError, TableReader
+
+
+class Clock(enum.StrEnum):
+    """``run.clock``: how the agents step. ``lockstep``: each step waits for the orchestrator's hold
+    (the same numbers on any machine); ``realtime``: at the wall clock's pace (times ``rtf``), late
+    steps counted. A member is the plain string to ``==``, ``json.dumps`` and f-strings."""
+
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"
+
 
 # What a scenario file may hold at its top level ([study] is read by the sweep, [docker] by compose).
 TOP_LEVEL_KEYS = frozenset(
@@ -83,12 +94,12 @@ class Scenario:
     schedule: Schedule
     controller: ControllerSpec
     network: NetworkSpec
-    clock: str = "lockstep"
+    clock: Clock = Clock.LOCKSTEP
     rtf: float = 1.0
     raw: Mapping[str, Any] = field(default_factory=dict)
     radio: RadioSpec | None = None  # [network.radio]: the graph follows the positions (swarm.network.radio)
     faults: tuple[Fault, ...] = ()  # [[faults]] and the followers' join (swarm.scenario.faults), by start step
-    on_agent_loss: str = "stop"  # an unplanned loss of an agent: "stop" the run or "continue" without it
+    on_agent_loss: LossPolicy = LossPolicy.STOP  # an unplanned loss of an agent: stop the run or continue without it
 
     @property
     def n_steps(self) -> int:
@@ -234,11 +245,11 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
     if duration < h:
         raise ctx.fail("run.duration", f"must be at least one step h = {h}", duration)
     seed = ctx.integer(run, "seed", "run.", default=0)
-    clock = ctx.string(run, "clock", "run.", default="lockstep")
-    if clock not in ("lockstep", "realtime"):
+    clock = ctx.string(run, "clock", "run.", default=Clock.LOCKSTEP)
+    if clock not in tuple(Clock):
         raise ctx.fail("run.clock", "must be 'lockstep' or 'realtime'", clock)
     rtf = ctx.number(run, "rtf", "run.", default=1.0, positive=True)
-    on_agent_loss = faults_mod.loss_policy(run.get("on_agent_loss", "stop"), ctx.fail)
+    on_agent_loss = faults_mod.loss_policy(run.get("on_agent_loss", LossPolicy.STOP), ctx.fail)
 
     plants = parse_plants(ctx, data)
     leader = parse_agent(ctx, ctx.table(data, "leader", ""), "leader", 0, plants, "wmr")
@@ -296,7 +307,7 @@ def from_dict(data: Mapping[str, Any], source: str = "<scenario>", *, load_contr
         schedule=schedule,
         controller=ControllerSpec(kind, params, digest),
         network=network,
-        clock=clock,
+        clock=Clock(clock),
         rtf=rtf,
         raw=copy.deepcopy(dict(data)),
         radio=radio,
