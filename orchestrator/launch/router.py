@@ -126,6 +126,9 @@ def serve(args: RouterOptions) -> int:
         watch: OrchestratorWatch | None = None
         impostors: ImpostorWatch | None = None
         try:
+            if args.run and cred is not None:  # first: the router accepts links from its open on
+                run, run_cred = args.run, cred
+                impostors = ImpostorWatch(session, lambda role: credentials.session_zid(role, run, run_cred), _say)
             if args.record is not None:
                 recorder = Recorder(
                     session,
@@ -136,9 +139,6 @@ def serve(args: RouterOptions) -> int:
                     sources=expected_sources(args.run, cred),
                 )
                 recorder.start()
-            if args.run and cred is not None:
-                run, run_cred = args.run, cred
-                impostors = ImpostorWatch(session, lambda role: credentials.session_zid(role, run, run_cred), _say)
             if args.run and (args.exit_after_stop > 0 or recorder is not None):
                 # A run whose orchestrator is gone is over as if it had sent Stop.
                 watch = OrchestratorWatch(session, args.run, lambda: stopped_at.append(time.monotonic()))

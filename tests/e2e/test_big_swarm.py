@@ -35,20 +35,22 @@ def test_a_ring_of_30_starts_paced_runs_to_the_end_and_equals_the_reference(tmp_
 
 def test_a_fault_during_the_start_up_is_one_line_naming_the_agents_not_ready(tmp_path: Path) -> None:
     out = tmp_path / "early"
-    # No agent can import, open its session and announce READY within 50 ms: the run stops before step 0.
+    # One agent at a time (the leader starts beside the router, the rest one by one once the conductor
+    # is there): no follower can import, open its session and announce READY within 50 ms, so the run
+    # stops before step 0 with the followers not ready (the leader may have been ready by then).
     res = up(
-        *("--topology", "paper", "--duration", "0.2", "--ready-timeout", "0.05"),
+        *("--topology", "paper", "--duration", "0.2", "--ready-timeout", "0.05", "--launch-window", "1"),
         *("--run", "t-early", "--out", str(out), "--no-figures"),
     )
     text = res.stdout + res.stderr
     assert res.returncode == 3, text
     no_orphans("t-early")
-    assert "no progress for 0.05 s while waiting for every agent to be ready" in text, text
-    assert (
-        "no results: the run stopped during start-up, before step 0 (0 of 4 agents ready; not ready: agents 0-3)"
-        in text
-    )
-    assert "could not build the report" not in text and "zip()" not in text, text
+    assert "no progress for 0.05 s while waiting for " in text, text
     doc = json.loads((out / "metrics.json").read_text())
-    assert doc["started"] is False and doc["outcome"] == "fault" and doc["agents_not_ready"] == [0, 1, 2, 3]
+    assert doc["started"] is False and doc["outcome"] == "fault", doc
+    not_ready = doc["agents_not_ready"]
+    assert not_ready in ([0, 1, 2, 3], [1, 2, 3]), not_ready
+    said = f"({4 - len(not_ready)} of 4 agents ready; not ready: agents {not_ready[0]}-3)"
+    assert f"no results: the run stopped during start-up, before step 0 {said}" in text, text
+    assert "could not build the report" not in text and "zip()" not in text, text
     assert not (out / "trajectories.csv").exists()

@@ -40,6 +40,7 @@ from tests.support import (
     reference_of,
     router_endpoint,
     up_background,
+    wait_for_line,
     wait_for_pid,
 )
 
@@ -60,6 +61,7 @@ def _flooded_run(tmp_path: Path, run: str, count: int, rate: float | None, secur
         with PeakRss(run) as rss:
             endpoint = router_endpoint(run)
             wait_for_pid(f"agents follower --id 3 --run {run}( |$)")
+            wait_for_line(out / "logs" / "router.log", "ready")  # its link watch is up (test_security)
             creds = str(out / "secrets") if secure else "-"
             rogue = subprocess.Popen(
                 [

@@ -40,6 +40,7 @@ from tests.support import (
     reference_of,
     router_endpoint,
     up_background,
+    wait_for_line,
     wait_for_pid,
 )
 
@@ -313,6 +314,9 @@ def test_a_second_holder_of_agent_2s_credential_passing_as_agent_2_stops_the_run
     try:
         endpoint = router_endpoint(run)
         wait_for_pid(f"agents follower --id 3 --run {run}( |$)")
+        # after the router's link watch (docs/recipes/security.md: a session that connects while the
+        # router opens is not seen; the first agents start beside the router)
+        wait_for_line(out / "logs" / "router.log", "ready")
         impostor = subprocess.Popen(
             [
                 *("prlimit", f"--as={4 << 30}", "--"),

@@ -89,6 +89,16 @@ def wait_for_pid(pattern: str, timeout: float = 60.0) -> int:
     raise AssertionError(f"no process matching {pattern!r} within {timeout} s")
 
 
+def wait_for_line(path: Path, prefix: str, timeout: float = 60.0) -> None:
+    """Wait until the file ``path`` (a child's log) has a line starting with ``prefix``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and any(line.startswith(prefix) for line in path.read_text(errors="replace").splitlines()):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no line starting with {prefix!r} in {path} within {timeout:g} s")
+
+
 def router_endpoint(run: str, timeout: float = 60.0) -> str:
     """The endpoint the router of ``run`` (started by ``up``) listens on, once it runs."""
     pattern = f"orchestrator router --listen .* --run {run}( |$)"
