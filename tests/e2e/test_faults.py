@@ -189,11 +189,13 @@ def test_roles_that_are_not_children_of_up_end_when_it_is_killed(tmp_path: Path)
         wait_for_recorded_states(out / "run.mcap", agents=4, steps=200)
         orchestrator.kill()
         orchestrator.wait(10)
-        deadline = time.monotonic() + 5.0
+        # its lease (1 s) runs out at the router, its token then stays away for the watch's grace
+        # (agents/run_watch.py: 3 s), then each role ends by itself (the router 1 s after)
+        deadline = time.monotonic() + 10.0
         while any(p.poll() is None for p in roles) and time.monotonic() < deadline:
             time.sleep(0.1)
         alive = [p.args[3:5] for p in roles if p.poll() is None]
-        assert not alive, f"still running 5 s after the orchestrator was killed: {alive}"
+        assert not alive, f"still running 10 s after the orchestrator was killed: {alive}"
     finally:
         for p in [*roles, orchestrator]:
             if p is not None and p.poll() is None:
