@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import zenoh
 
 from agents import session as session_mod
+from agents import start_barrier
 from agents.clocks.priority import DEFAULT_RT_PRIORITY
 from agents.serve import serve
 from plant_fmu.errors import PlantError
@@ -111,11 +112,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.listen,
             gossip=False if args.mode == "peer" else None,
         )
+        if start_barrier.asked():  # a container's router may still be starting: wait for it as long
+            cfg.insert_json5("connect/timeout_ms", str(max(1000, int(start_barrier.timeout_s() * 1000))))
     except (credentials.CredentialError, ValueError) as exc:
         print(f"agent {args.id}: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
     try:
         with zenoh.open(cfg) as session:
+            not_ready = start_barrier.from_env(session)
+            if not_ready is not None:
+                print(f"agent {args.id}: {not_ready}", file=sys.stderr)
+                return ExitCode.ERROR
             return serve(
                 scenario,
                 args.id,

@@ -47,8 +47,7 @@ services:
     volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
       SWARM_ROUTER: ${SWARM_ROUTER:-}
-      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
-      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_AGENT_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_TERM_GRACE: '5'
       SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}
@@ -66,8 +65,7 @@ services:
     volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
       SWARM_ROUTER: ${SWARM_ROUTER:-}
-      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
-      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_AGENT_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_TERM_GRACE: '5'
       SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}
@@ -85,8 +83,7 @@ services:
     volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
       SWARM_ROUTER: ${SWARM_ROUTER:-}
-      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
-      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_AGENT_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_TERM_GRACE: '5'
       SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}
@@ -104,8 +101,7 @@ services:
     volumes: ['../scenarios/paper.toml:/scenario/scenario.toml:ro']
     environment:
       SWARM_ROUTER: ${SWARM_ROUTER:-}
-      SWARM_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
-      SWARM_WAIT_CONNECT: tcp/router:7447
+      SWARM_AGENT_WAIT_FOR: swarm/${SWARM_RUN:-compose}/event/compose-probe
       SWARM_TERM_GRACE: '5'
       SWARM_OUTLIVE_ORCHESTRATOR: '30'
       NETEM_DELAY: ${NETEM_DELAY:-}

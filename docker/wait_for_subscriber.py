@@ -4,9 +4,10 @@
 
 Exits 0 as soon as a publisher declared on ``--key`` matches at least one subscriber through the
 router, 1 if none does within ``--timeout`` seconds (the router being down counts as none). The
-entrypoint of an agent container runs it with ``SWARM_WAIT_FOR=<key>`` before the agent itself,
-so that the recorder (the only one to subscribe to ``swarm/<run>/event/...`` apart from viewers,
-through its ``swarm/<run>/**``) records the agents from their first message. It costs one short
+entrypoint runs it with ``SWARM_WAIT_FOR=<key>`` before its command. (The agents of compose and
+stack files wait in their own session instead, :mod:`agents.start_barrier`: this probe's session,
+with the agent's credential, would be a second session of the agent's role, which the router
+names as an impostor.) It costs one short
 Zenoh session at start-up, unlike a compose healthcheck, which would ``docker exec`` every second
 for the whole run.
 """
@@ -30,6 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     import zenoh
 
     from agents import session as session_mod
+    from agents.start_barrier import wait_for_subscriber
 
     # The entrypoint's SWARM_ROUTER (a router on another host) applies here too.
     connect = [os.environ["SWARM_ROUTER"]] if os.environ.get("SWARM_ROUTER") else args.connect
@@ -49,16 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     cfg.insert_json5("connect/timeout_ms", str(max(1000, int(args.timeout * 1000))))
     try:
         with zenoh.open(cfg) as session:
-            publisher = session.declare_publisher(args.key)
-            while not publisher.matching_status.matching:
-                if time.monotonic() > deadline:
-                    print(
-                        f"wait_for_subscriber: nobody subscribed to {args.key} within {args.timeout:g} s",
-                        file=sys.stderr,
-                    )
-                    return 1
-                time.sleep(0.02)
-            publisher.undeclare()
+            if not wait_for_subscriber(session, args.key, max(0.0, deadline - time.monotonic())):
+                print(
+                    f"wait_for_subscriber: nobody subscribed to {args.key} within {args.timeout:g} s",
+                    file=sys.stderr,
+                )
+                return 1
     except zenoh.ZError as exc:
         print(f"wait_for_subscriber: cannot reach the router {connect}: {exc}", file=sys.stderr)
         return 1

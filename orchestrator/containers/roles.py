@@ -7,9 +7,10 @@ number of hosts), so the two files cannot drift apart:
   its own process (as ``up`` does by default) unless a ``recorder`` service does;
 - ``orchestrator``: ``up --join``: it finds the agents by their liveliness tokens, conducts the run,
   stops them and writes its outputs (metrics, trajectories, figures) to ``/data``;
-- ``leader``, ``follower-1`` .. ``follower-N``: one robot each; an agent waits in the image's
-  entrypoint until the recording's subscription reaches the router (``SWARM_WAIT_FOR``, on a key
-  only the recording matches), so the recording holds every agent from its first message.
+- ``leader``, ``follower-1`` .. ``follower-N``: one robot each; an agent waits in its own session
+  until the recording's subscription reaches the router (``SWARM_AGENT_WAIT_FOR``, on a key only
+  the recording matches, :mod:`agents.start_barrier`), so the recording holds every agent from its
+  first message.
 
 Every role finds the scenario at :data:`SCENARIO` and, when secure, its own role's credentials
 through ``SWARM_CREDENTIALS`` (:mod:`agents.credentials`). What differs between the engines (mounts
@@ -23,6 +24,7 @@ from dataclasses import dataclass, field, replace
 
 from agents.run_watch import OUTLIVE_ENV
 from agents.session import LEASE_ENV
+from agents.start_barrier import WAIT_ENV
 from orchestrator.launch import child_commands as children
 from orchestrator.launch.child_commands import zenoh_flags
 from swarm.scenario.model import Clock
@@ -148,7 +150,7 @@ class SwarmRoles:
 
     def agents(self) -> list[Role]:
         """The leader (agent 0) and the followers, in their order."""
-        wait = {"SWARM_WAIT_FOR": f"swarm/{self.run}/event/compose-probe", "SWARM_WAIT_CONNECT": self.endpoint}
+        wait = {WAIT_ENV: f"swarm/{self.run}/event/compose-probe"}
         out = []
         for agent in range(self.n_followers + 1):
             kind = "leader" if agent == 0 else "follower"
