@@ -265,6 +265,7 @@ def _entrypoint(grace: str, code: str) -> int:
     ).returncode
 
 
+@pytest.mark.slow
 def test_entrypoint_keeps_the_commands_status_when_a_stop_signal_lands_as_it_ends():
     """Compose's abort (SIGTERM) lands while the recorder ends by itself: its 0 must stay 0, not 143
     (bash loses a child's status reaped during a signal-interrupted wait; CI saw it once)."""

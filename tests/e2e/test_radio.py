@@ -93,6 +93,7 @@ def test_radio_table_errors_name_the_field(change, message: str) -> None:
         from_dict(table, "radio.toml")
 
 
+@pytest.mark.slow
 def test_radio_reference_rewires_from_positions_and_converges() -> None:
     sc = load(RADIO)
     res = reference.run(sc)

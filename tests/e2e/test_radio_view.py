@@ -25,6 +25,8 @@ from swarm.scenario.model import from_dict, load
 from swarm.wire import keys
 from tests.support import REPO, blueprint_names, live_view_of, no_orphans, up
 
+pytestmark = pytest.mark.slow  # multi-process runs or module fixtures of several seconds each
+
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 ORCH = keys.ORCHESTRATOR_ID
 RANGE = 2.4  # the V opens beyond it: the leader loses its followers (no spanning tree) from TREE_LOST_AT

@@ -17,6 +17,8 @@ from swarm.analysis import metrics
 from swarm.scenario import model as scenario_mod
 from tests.support import up
 
+pytestmark = pytest.mark.slow  # multi-process runs or module fixtures of several seconds each
+
 REPO = Path(__file__).resolve().parents[2]
 FIGS = [
     "fig2_topology",

@@ -27,6 +27,8 @@ from swarm.scenario.model import load
 from tests.support import blueprint_names, live_view_of, up
 from tests.support.rrd import rows_per_entity
 
+pytestmark = pytest.mark.slow  # multi-process runs or module fixtures of several seconds each
+
 REPO = Path(__file__).resolve().parents[2]
 H, STEPS = 0.001, 500  # up --duration 0.5 of the paper's scenario
 

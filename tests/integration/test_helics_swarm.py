@@ -26,6 +26,7 @@ def _federates_left(workdir: Path) -> str:
     return subprocess.run(["pgrep", "-af", "--", f"helics_federate .*{workdir}"], capture_output=True, text=True).stdout
 
 
+@pytest.mark.slow
 def test_the_helics_federation_reproduces_the_reference_over_a_switch(tmp_path: Path) -> None:
     sc = _scenario(duration=1.0)  # the paper's graphs switch every 0.8 s
     res = helics_swarm.run(sc, tmp_path)

@@ -7,9 +7,12 @@ import os
 import re
 import subprocess
 
+import pytest
+
 from tests.support import REPO
 
 
+@pytest.mark.slow
 def test_the_loaded_mode_runs_the_tests_beside_a_burner_per_core_and_ends_them() -> None:
     res = subprocess.run(
         [str(REPO / "quickstart"), "test", "--loaded", "-p", "no:cacheprovider", "tests/unit/test_rejection_counts.py"],

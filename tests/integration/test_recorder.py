@@ -262,6 +262,7 @@ def test_process_ends_after_stop_message(router, procs, tmp_path):
     assert recording.summary(out)["messages"] == total
 
 
+@pytest.mark.slow
 def test_sigkilled_recording_is_readable_up_to_the_last_flush(router, procs, tmp_path):
     _session, endpoint = router
     run, out = "rec-kill", tmp_path / "kill.mcap"
@@ -314,6 +315,7 @@ def test_two_runs_on_one_router_do_not_see_each_other(router, procs, tmp_path):
         assert all(t.startswith(f"swarm/{run}/") for t in topics)
 
 
+@pytest.mark.slow
 def test_truncated_files_read_as_a_prefix(router, tmp_path):
     """Cut a finished recording at many points: the reader never raises and yields a prefix."""
     session, _endpoint = router

@@ -16,6 +16,8 @@ from orchestrator.launch.scenario_choice import paper_path
 from swarm.analysis import metrics
 from swarm.scenario.model import load
 
+pytestmark = pytest.mark.slow  # multi-process runs or module fixtures of several seconds each
+
 
 @pytest.fixture(scope="module")
 def runs() -> dict[str, dict]:

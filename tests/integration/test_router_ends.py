@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import zenoh
 
 from agents import session as session_mod
@@ -20,6 +21,7 @@ from swarm.wire import keys
 from tests.support import REPO
 
 
+@pytest.mark.slow
 def test_a_recording_router_exits_0_once_the_recording_is_finished(tmp_path: Path) -> None:
     run, record = "t-router-ends", tmp_path / "run.mcap"
     endpoint = f"tcp/127.0.0.1:{free_port()}"

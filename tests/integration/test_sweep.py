@@ -11,6 +11,8 @@ from orchestrator.study.sweep import SweepOptions
 from orchestrator.study.sweep_store import COLUMNS, ResultFile, row_key
 from swarm.scenario.model import ScenarioError
 
+pytestmark = pytest.mark.slow  # multi-process runs or module fixtures of several seconds each
+
 SHORT = ["--duration", "0.3"]
 GRID = [*SHORT, "--delay", "0,10ms", "--loss", "0,0.1", "--seeds", "2", "--controller", "smc,pt30"]
 

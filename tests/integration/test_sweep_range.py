@@ -16,6 +16,8 @@ from orchestrator.study.sweep_store import ADDED, COLUMNS, ResultFile, row_key
 from swarm.scenario.model import ScenarioError
 from tests.support import REPO
 
+pytestmark = pytest.mark.slow  # multi-process runs or module fixtures of several seconds each
+
 RANGES = ["--range", "1,3.2"]
 
 

@@ -67,6 +67,7 @@ def test_growth_rate_separates_the_two_sides_of_the_bound(study):
     assert theory.decaying(below) and not theory.decaying(above)
 
 
+@pytest.mark.slow
 def test_critical_delay_found_by_bisection_matches_tau_star(tmp_path, study):
     """sweep --critical bisects the uniform delay between 50 and 150 ms in 2 parallel workers."""
     out = tmp_path / "study"
@@ -96,6 +97,7 @@ def test_critical_delay_found_by_bisection_matches_tau_star(tmp_path, study):
     assert abs(found["relative_error"]) < 0.02
 
 
+@pytest.mark.slow
 def test_neighbour_only_delay_keeps_consensus_far_beyond_tau_star(study):
     """At 3 tau*: delayed own measurement -> growth; undelayed own measurement -> decay."""
     tau = 3 * round(theory.predict(study).tau_star, 3)
