@@ -11,25 +11,19 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from agents import session as session_mod
 from agents.run_watch import OrchestratorWatch
-from orchestrator.launch.router import free_port
 from swarm.wire import keys
+from tests.support import router_with_clients
 
 RUN = "t-watch"
 GRACE_S = 0.5
 
 
 @pytest.fixture
-def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
-    """A router, and two clients of it: the watching role's and the orchestrator's."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    with (
-        zenoh.open(session_mod.config("router", listen=[endpoint])),
-        zenoh.open(session_mod.config("client", connect=[endpoint])) as role,
-        zenoh.open(session_mod.config("client", connect=[endpoint])) as orchestrator,
-    ):
-        yield role, orchestrator
+def sessions() -> Iterator[list[zenoh.Session]]:
+    """A router and two clients of it: the watching role's and the orchestrator's."""
+    with router_with_clients(2) as clients:
+        yield clients
 
 
 def _watch(role: zenoh.Session) -> tuple[OrchestratorWatch, threading.Event]:

@@ -8,23 +8,17 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from agents import session as session_mod
 from agents import start_barrier
-from orchestrator.launch.router import free_port
+from tests.support import router_with_clients
 
 KEY = "swarm/t-barrier/event/compose-probe"
 
 
 @pytest.fixture
-def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
-    """A router and two of its clients: the waiting agent's and the recording's."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    with (
-        zenoh.open(session_mod.config("router", listen=[endpoint])),
-        zenoh.open(session_mod.config("client", connect=[endpoint])) as agent,
-        zenoh.open(session_mod.config("client", connect=[endpoint])) as recording,
-    ):
-        yield agent, recording
+def sessions() -> Iterator[list[zenoh.Session]]:
+    """A router and two clients of it: the waiting agent's and the recording's."""
+    with router_with_clients(2) as clients:
+        yield clients
 
 
 def test_the_barrier_passes_once_the_recording_subscribes(sessions, monkeypatch) -> None:

@@ -65,6 +65,20 @@ class Drained:
         return "".join(self._lines)
 
 
+@contextlib.contextmanager
+def router_with_clients(n: int) -> Iterator[list[Any]]:
+    """A Zenoh router on a free loopback port and ``n`` client sessions of it (no credentials)."""
+    import zenoh
+
+    from agents import session as session_mod
+    from orchestrator.launch.router import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(zenoh.open(session_mod.config("router", listen=[endpoint])))
+        yield [stack.enter_context(zenoh.open(session_mod.config("client", connect=[endpoint]))) for _ in range(n)]
+
+
 def pgrep(pattern: str) -> list[int]:
     """PIDs whose full command line matches ``pattern`` (``--`` first: a pattern may start with a
     dash); a pgrep that fails (exit 2 or more) is an error, never "no process"."""
