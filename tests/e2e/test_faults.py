@@ -25,6 +25,7 @@ from tests.support import (
     kill_run,
     no_orphans,
     reference_of,
+    router_endpoint,
     up,
     up_background,
     wait_for_pid,
@@ -230,11 +231,7 @@ def test_rogue_publisher_garbage_is_counted_and_dropped(tmp_path: Path) -> None:
     proc = up_background("--duration", "3.0", "--run", "t-rogue", "--out", str(out), "--no-figures", "--insecure")
     rogue = None
     try:
-        wait_for_pid("orchestrator router --listen .* --run t-rogue")
-        router = subprocess.run(
-            ["pgrep", "-af", "orchestrator router --listen .* --run t-rogue"], text=True, capture_output=True
-        ).stdout
-        endpoint = next(w for w in router.split() if w.startswith("tcp/"))
+        endpoint = router_endpoint("t-rogue")
         wait_for_pid("agents follower --id 1 --run t-rogue")
         rogue = subprocess.Popen([sys.executable, "-c", ROGUE, "t-rogue", endpoint, "6"], cwd=REPO)
         text, _ = proc.communicate(timeout=120)

@@ -20,6 +20,7 @@ from tests.support import (
     kill_run,
     no_orphans,
     reference_of,
+    router_endpoint,
     up,
     up_background,
     wait_for_pid,
@@ -65,10 +66,7 @@ def _live_change_run(tmp_path: Path, run: str, *flags: str) -> Path:
     proc = up_background("--duration", "10.0", *flags, "--run", run, "--out", str(out), "--no-figures")
     try:
         wait_for_pid(f"agents follower --id 3 --run {run}")
-        router = subprocess.run(
-            ["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True, capture_output=True
-        ).stdout
-        endpoint = next(w for w in router.split() if w.startswith("tls/"))
+        endpoint = router_endpoint(run)
         # Ask once the swarm is stepping (not after a fixed sleep: on a loaded machine a short run could
         # be over, or not yet started, by then).
         wait_for_recorded_states(out / "run.mcap", agents=4, steps=100)

@@ -229,10 +229,7 @@ def live_faults(run: str, out: Path, freeze_until: float) -> None:
     """While ``run`` runs: ``orchestrator fault`` asks to freeze agent 2 until ``freeze_until`` s, to
     crash agent 9 (none such) and agent 4, then to recover agent 4."""
     support.wait_for_pid(f"agents follower --id 4 --run {run}")
-    router = subprocess.run(
-        ["pgrep", "-af", f"orchestrator router --listen .* --run {run}"], text=True, capture_output=True
-    ).stdout
-    endpoint = next(w for w in router.split() if w.startswith("tls/"))
+    endpoint = support.router_endpoint(run)
     support.wait_for_recorded_states(out / "run.mcap", agents=5, steps=100)
     ask = [
         sys.executable,

@@ -4,7 +4,6 @@ for bit, so its speed is a fair yardstick for the Zenoh swarm's."""
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ import orchestrator
 from orchestrator.conduct import reference
 from orchestrator.measure import helics_swarm
 from swarm.scenario.model import Scenario
+from tests.support import pgrep
 
 pytest.importorskip("helics")
 
@@ -22,8 +22,8 @@ def _scenario(**overrides: object) -> Scenario:
     return orchestrator.load("paper", **overrides)
 
 
-def _federates_left(workdir: Path) -> str:
-    return subprocess.run(["pgrep", "-af", "--", f"helics_federate .*{workdir}"], capture_output=True, text=True).stdout
+def _federates_left(workdir: Path) -> list[int]:
+    return pgrep(f"helics_federate .*{workdir}")
 
 
 @pytest.mark.slow
@@ -37,7 +37,7 @@ def test_the_helics_federation_reproduces_the_reference_over_a_switch(tmp_path: 
         assert np.array_equal(z, ref.z[agent][: sc.n_steps]), f"agent {agent} differs from the reference"
     assert len(set(ref.sigma[: sc.n_steps])) > 1  # the run crossed a switch
     assert res.steps_per_s > 0 and res.cpu_us > 0
-    assert _federates_left(tmp_path) == ""
+    assert _federates_left(tmp_path) == []
 
 
 @pytest.mark.parametrize("impairment", [{"delay": "20ms"}, {"loss": "0.1"}])

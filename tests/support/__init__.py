@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -79,13 +80,30 @@ def router_with_clients(n: int) -> Iterator[list[Any]]:
         yield [stack.enter_context(zenoh.open(session_mod.config("client", connect=[endpoint]))) for _ in range(n)]
 
 
+SESSION_ENV = "SWARM_TEST_SESSION"
+"""Set once per test session and inherited by every process the tests start: the process helpers
+below see only this session's processes, so two suites on one machine (the run ids of the tests are
+fixed names) never find, count or kill each other's."""
+SESSION = os.environ.setdefault(SESSION_ENV, uuid.uuid4().hex[:12])
+
+
+def _of_this_session(pid: int) -> bool:
+    try:
+        environ = Path(f"/proc/{pid}/environ").read_bytes()
+    except OSError:  # gone meanwhile, or not ours to read
+        return False
+    return f"{SESSION_ENV}={SESSION}".encode() in environ.split(b"\0")
+
+
 def pgrep(pattern: str) -> list[int]:
-    """PIDs whose full command line matches ``pattern`` (``--`` first: a pattern may start with a
-    dash); a pgrep that fails (exit 2 or more) is an error, never "no process"."""
+    """PIDs of this test session (:data:`SESSION_ENV`) whose full command line matches ``pattern``
+    (``--`` first: a pattern may start with a dash); a pgrep that fails (exit 2 or more) is an error,
+    never "no process"."""
     done = subprocess.run(["pgrep", "-f", "--", pattern], text=True, capture_output=True)
     if done.returncode > 1:
         raise RuntimeError(f"pgrep {pattern!r} failed: {done.stderr.strip()}")
-    return [int(p) for p in done.stdout.split() if int(p) != os.getpid()]
+    pids = [int(p) for p in done.stdout.split() if int(p) != os.getpid()]
+    return [pid for pid in pids if _of_this_session(pid)]
 
 
 def processes_of(run: str) -> list[int]:
