@@ -355,7 +355,7 @@ def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: 
         ],
     )
     out = tmp_path / "rt-back"
-    res = run_up(path, "tf-rtback", out, "--clock", "realtime", "--rtf", "0.5", "--max-late", "1")
+    res = run_up(path, "tf-rtback", out, "--clock", "realtime", "--rtf", "0.25", "--max-late", "1")
     doc = json.loads((out / "metrics.json").read_text())
     spans = doc["faults"]["out"]
     assert spans["2"] == [{"kind": "freeze", "from_step": 1500, "until_step": 2500, "from_s": 1.5, "until_s": 2.5}]
