@@ -19,10 +19,32 @@ DEFAULT_RT_PRIORITY = 10
 """SCHED_FIFO priority of an agent's realtime loop unless told otherwise (1-99; 0 = none)."""
 
 
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity, which a container's cpuset narrows)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def auto_priority(loops: int, n_cores: int | None = None) -> int:
+    """The priority for ``loops`` realtime loops on this machine when the user chose none.
+
+    A SCHED_FIFO loop runs before every normal process on its core until it sleeps. With a core to
+    spare beyond the loops (``n_cores > loops``) the router, the recorder and the orchestrator keep
+    one, and the loops keep their deadlines: :data:`DEFAULT_RT_PRIORITY`. With as many loops as
+    cores or more, the loops of a heavy step fill every core and the kernel's real-time throttling
+    leaves the router 5 % of the CPU, too little to renew its sessions' leases (measured: 8 FIFO
+    loops on 2 cores dropped every token of a radio run). There the loops run at normal priority
+    (0), sharing the cores fairly with the router; ``--rt-priority N`` still forces FIFO."""
+    n = cores() if n_cores is None else n_cores
+    return DEFAULT_RT_PRIORITY if n > loops else 0
+
+
 def raise_priority(level: int) -> str:
     """Raise the calling thread's scheduling priority; what was done, for the agent's status."""
     if level <= 0:
-        return "normal priority (asked for none)"
+        return "normal priority (none asked for: --rt-priority 0, or no core to spare beyond the loops)"
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(level, os.sched_get_priority_max(os.SCHED_FIFO))))
         return f"SCHED_FIFO priority {level}"

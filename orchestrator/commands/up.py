@@ -42,10 +42,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument(
         "--rt-priority",
         type=int,
-        default=DEFAULT_RT_PRIORITY,
+        default=None,
         metavar="N",
         help="realtime clock: the agents' control loops run at SCHED_FIFO priority N where permitted "
-        f"(root or CAP_SYS_NICE), else at nice -N (default {DEFAULT_RT_PRIORITY}; 0 = off)",
+        f"(root or CAP_SYS_NICE), else at nice -N; 0 = off (default {DEFAULT_RT_PRIORITY} when the machine "
+        "has more cores than agents, else 0: FIFO loops on every core starve the router)",
     )
     r.add_argument(
         "--max-late",

@@ -12,8 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
-from agents.clocks.priority import DEFAULT_RT_PRIORITY
-
 if TYPE_CHECKING:
     from orchestrator.launch.security import SecurityChoice
 
@@ -42,7 +40,7 @@ class RunOptions:
     no_figures: bool = False  # skip the PNG figures
     force: bool = False  # launch even when the resource guards refuse
     view: bool = False  # stream a live Rerun view
-    rt_priority: int = DEFAULT_RT_PRIORITY  # realtime: SCHED_FIFO priority where permitted, else nice -N
+    rt_priority: int | None = None  # realtime: SCHED_FIFO priority where permitted, else nice -N; None: auto_priority
     max_late: float = DEFAULT_MAX_LATE  # realtime: the largest share of late steps for a valid result
     insecure: bool = False  # no credentials, TLS or access control
     credentials: str | Path | None = None  # a credentials folder made beforehand

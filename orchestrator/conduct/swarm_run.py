@@ -13,6 +13,7 @@ from pathlib import Path
 import zenoh
 
 from agents import session as session_mod
+from agents.clocks import priority
 from orchestrator.conduct import clocks
 from orchestrator.conduct.conductor import Conductor, RunFault
 from orchestrator.conduct.options import RunOptions
@@ -112,6 +113,10 @@ class SwarmRun:
         self.token: zenoh.LivelinessToken | None = None
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
+        # The realtime loops' priority: the user's, else SCHED_FIFO only with a core to spare.
+        self.rt_priority = (
+            args.rt_priority if args.rt_priority is not None else priority.auto_priority(len(scenario.agents))
+        )
         self.recorder_in_router = False  # the run's own router records (see start)
         self._first_launch: float | None = None  # when the first agents were launched beside the router
         self._router_log_seen = 0  # bytes of the router's log already read
@@ -313,7 +318,7 @@ class SwarmRun:
                 self._agent_net(agent_id),
                 self.clock,
                 "--rt-priority",
-                str(self.options.rt_priority),
+                str(self.rt_priority),
                 *children.late_start(start_step, initial),
                 *self.security.flags(),
             ),

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.support.docker import IMAGE, docker, say
+from tests.support.docker import IMAGE, docker, engine_turn, say
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -45,7 +45,8 @@ def docker_image() -> str:
     elif base != "python:3.11-slim":
         build += ["--build-arg", f"BASE={base}"]
     t1 = time.monotonic()
-    built = docker([*build, "."], 1500, cwd=REPO)
+    with engine_turn("image build"):
+        built = docker([*build, "."], 1500, cwd=REPO)
     assert built.returncode == 0, f"docker build failed:\n{built.stdout[-3000:]}\n{built.stderr[-3000:]}"
     say(f"image {IMAGE} built in {time.monotonic() - t1:.0f} s (base {base or 'swarm-base:offline'})")
     probe = "import zenoh, fmpy, plant_fmu, orchestrator, agents; from plant_fmu import resolve_fmu; "

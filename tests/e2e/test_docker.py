@@ -20,6 +20,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -28,7 +29,7 @@ import yaml
 from orchestrator.commands import compose as compose_cli
 from orchestrator.containers import compose
 from orchestrator.containers.compose import ComposeError, generate, paper_compose
-from tests.support.docker import say
+from tests.support.docker import engine_turn, say
 
 REPO = Path(__file__).resolve().parents[2]
 H, DURATION = 0.01, 3.0
@@ -284,11 +285,13 @@ def _run(cmd: list[str], timeout: float, **kw) -> subprocess.CompletedProcess[st
 
 
 @pytest.fixture(scope="module")
-def docker_image(docker_image: str) -> str:
-    """The session's image (tests/e2e/conftest.py); the compose tests also need a compose tool."""
+def docker_image(docker_image: str) -> Iterator[str]:
+    """The session's image (tests/e2e/conftest.py); the compose tests also need a compose tool, and
+    the engine to themselves for the module (:func:`tests.support.docker.engine_turn`)."""
     if compose.compose_command() is None:
         pytest.skip("neither `docker compose` nor `docker-compose` is installed")
-    return docker_image
+    with engine_turn("compose tests"):
+        yield docker_image
 
 
 class ComposeRun:

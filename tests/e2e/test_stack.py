@@ -28,7 +28,7 @@ from orchestrator.record import recording
 from swarm.analysis.trajectory import Trajectory
 from swarm.security.credentials import files_of
 from tests.support import REPO, assert_same, reference_of
-from tests.support.docker import docker, say
+from tests.support.docker import docker, engine_turn, say
 
 ROLES = ["router", "orchestrator", "leader", "follower-1", "follower-2", "follower-3"]
 CREDENTIALS = ["router", "orchestrator", "agent-0", "agent-1", "agent-2", "agent-3"]
@@ -70,7 +70,13 @@ TERMINAL = ("Complete", "Failed", "Rejected", "Shutdown", "Orphaned")
 @pytest.fixture(scope="module")
 def swarm_manager(docker_image: str) -> Iterator[str]:
     """This engine as a manager of a swarm: a single-node swarm is initialised when the engine is in
-    none (and left again at the end, only then). Yields the image."""
+    none (and left again at the end, only then), the engine held for the module against other test
+    sessions (:func:`tests.support.docker.engine_turn`). Yields the image."""
+    with engine_turn("stack tests"):
+        yield from _swarm_manager(docker_image)
+
+
+def _swarm_manager(docker_image: str) -> Iterator[str]:
     state = docker(["info", "--format", "{{.Swarm.LocalNodeState}} {{.Swarm.ControlAvailable}}"], 60)
     initialised = False
     if state.stdout.split() == ["inactive", "false"]:

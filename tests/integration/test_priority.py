@@ -8,7 +8,10 @@ import sys
 
 import pytest
 
-from agents.clocks.priority import raise_priority
+from agents.clocks.priority import DEFAULT_RT_PRIORITY, auto_priority, raise_priority
+from orchestrator.conduct.options import RunOptions
+from orchestrator.conduct.swarm_run import SwarmRun
+from swarm.scenario import load
 
 
 def _in_child(level: int) -> tuple[str, str]:
@@ -21,7 +24,7 @@ def _in_child(level: int) -> tuple[str, str]:
 
 
 def test_no_priority_asked_leaves_the_thread_alone() -> None:
-    assert raise_priority(0) == "normal priority (asked for none)"
+    assert raise_priority(0).startswith("normal priority (none asked for")
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
 
 
@@ -36,3 +39,16 @@ def test_without_permission_it_says_so_instead_of_failing() -> None:
     said, fifo = _in_child(10)
     assert said in ("normal priority (not permitted to raise it)", "SCHED_FIFO priority 10") or said.startswith("nice")
     assert (fifo == "True") == said.startswith("SCHED_FIFO")
+
+
+def test_fifo_only_with_a_core_to_spare_beyond_the_loops() -> None:
+    assert auto_priority(3, n_cores=4) == DEFAULT_RT_PRIORITY
+    assert auto_priority(2, n_cores=2) == 0 and auto_priority(8, n_cores=2) == 0
+
+
+def test_a_run_takes_the_users_priority_or_the_automatic_one(tmp_path) -> None:
+    sc = load("scenarios/paper.toml")
+    auto = SwarmRun(sc, RunOptions(out=tmp_path / "a"))
+    assert auto.rt_priority == auto_priority(len(sc.agents))
+    assert SwarmRun(sc, RunOptions(out=tmp_path / "b", rt_priority=0)).rt_priority == 0
+    assert SwarmRun(sc, RunOptions(out=tmp_path / "c", rt_priority=30)).rt_priority == 30
