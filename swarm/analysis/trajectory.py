@@ -361,12 +361,7 @@ class Trajectory:
         """Write the CSV (and, unless ``write_meta=False``, its ``.meta.json`` sidecar); return the path."""
         path = Path(path)
         cols = self.csv_columns()
-        fmt = ",".join("%d" if c in _INT_COLUMNS else "%.17g" for c in cols)
-        table = self.to_table()
-        buf = io.StringIO()
-        np.savetxt(buf, table, fmt=fmt, delimiter=",", header=",".join(cols), comments="")
-        text = buf.getvalue().replace(",nan", ",")
-        files.write_atomic(path, text)
+        files.write_atomic(path, ",".join(cols) + "\n" + _csv_body(self.to_table(), cols))
         if write_meta:
             files.write_atomic(meta_path_for(path), json.dumps(self.meta(), indent=2) + "\n")
         return path
@@ -388,6 +383,29 @@ class Trajectory:
 
 
 # ---------------------------------------------------------------------- helpers
+
+
+_KEY_COLUMNS = 4
+"""``k, t, agent, sigma``: the leading columns every row has, recorded or not."""
+
+
+def _csv_body(table: np.ndarray, cols: list[str]) -> str:
+    """The CSV rows of :meth:`Trajectory.to_table` (``%d`` / ``%.17g``, NaN as an empty field).
+
+    Rows with nothing recorded past the key columns (the steps after a faulted run stopped, often
+    most of the table) are written as their key fields and a run of commas, so a run killed early
+    costs the formatting of what it recorded, not of its whole planned length."""
+    fmt = ["%d" if c in _INT_COLUMNS else "%.17g" for c in cols]
+    empty = np.isnan(table[:, _KEY_COLUMNS:]).all(axis=1)
+    lines = np.empty(len(table), dtype=object)
+    lines[~empty] = _formatted(table[~empty], fmt)
+    lines[empty] = [row + "," * (len(cols) - _KEY_COLUMNS) for row in _formatted(table[empty, :_KEY_COLUMNS], fmt)]
+    return "".join(line + "\n" for line in lines).replace(",nan", ",")
+
+
+def _formatted(rows: np.ndarray, fmt: list[str]) -> list[str]:
+    line = ",".join(fmt[: rows.shape[1]])  # what np.savetxt does, on Python floats (several times faster)
+    return [line % row for row in map(tuple, rows.tolist())]
 
 
 def _offset(i: int, value: Sequence[float] | np.ndarray | None, nz: int) -> np.ndarray:

@@ -171,6 +171,20 @@ def test_csv_round_trip_is_exact_at_1khz(tmp_path):
     np.testing.assert_array_equal(back.errors(2), tr.errors(2))
 
 
+def test_csv_of_a_run_stopped_early_keeps_every_step_and_its_exact_values(tmp_path):
+    """A faulted run's steps after its stop hold nothing but their keys: written as empty fields."""
+    tr = wmr_swarm(n_steps=200)
+    for i in tr.agents:
+        for arr in (tr.x[i], tr.z[i], tr.u[i], tr.s[i], tr.v[i], tr.gain[i]):
+            arr[120:] = np.nan
+    tr.x[2][50:60] = np.nan  # one robot's gap mid-run: its other fields stay
+    path = tr.to_csv(tmp_path / "trajectories.csv")
+    lines = path.read_text().splitlines()
+    assert len(lines) == 1 + 200 * 4
+    assert lines[1 + 150 * 4 + 3] == f"150,{tr.t[150]:.17g},3,{tr.sigma[150]}" + "," * (len(HEADER.split(",")) - 4)
+    assert Trajectory.from_csv(path).equals(tr)
+
+
 def test_csv_round_trip_mixed_plants_with_raw_outputs(tmp_path):
     tr = mixed_swarm()
     path = tr.to_csv(tmp_path / "run.csv")
