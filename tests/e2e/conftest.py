@@ -27,29 +27,29 @@ def docker_image() -> str:
     info = docker(["info", "--format", "{{.ServerVersion}}"], 60)
     if info.returncode != 0:
         pytest.skip(f"no Docker engine reachable: {info.stderr.strip()[:300]}")
-    base = os.environ.get("SWARM_DOCKER_BASE")
-    if base is None and docker(["image", "inspect", "python:3.11-slim"], 60).returncode == 0:
-        base = "python:3.11-slim"
-    build = ["build", "-f", "docker/Dockerfile", "-t", IMAGE]
-    t0 = time.monotonic()
-    if base is None:
-        # No registry is asked: the offline base (debootstrap + wheels), cached between runs.
-        if os.geteuid() != 0:
-            pytest.skip("python:3.11-slim is not on this machine and the offline base needs root (debootstrap)")
-        script = str(REPO / "docker" / "build-offline-base.sh")
-        offline = subprocess.run([script], capture_output=True, text=True, timeout=1200, cwd=REPO)
-        if offline.returncode != 0:
-            pytest.skip(f"cannot build the offline base image: {offline.stderr.strip()[-600:]}")
-        say(f"offline base ready in {time.monotonic() - t0:.0f} s")
-        build += ["--build-arg", "BASE=swarm-base:offline", "--build-arg", "WHEELS=docker/_offline/wheels"]
-    elif base != "python:3.11-slim":
-        build += ["--build-arg", f"BASE={base}"]
-    t1 = time.monotonic()
-    with engine_turn("image build"):
+    with engine_turn("image build"):  # the base and the tag are the machine's, not this session's
+        base = os.environ.get("SWARM_DOCKER_BASE")
+        if base is None and docker(["image", "inspect", "python:3.11-slim"], 60).returncode == 0:
+            base = "python:3.11-slim"
+        build = ["build", "-f", "docker/Dockerfile", "-t", IMAGE]
+        t0 = time.monotonic()
+        if base is None:
+            # No registry is asked: the offline base (debootstrap + wheels), cached between runs.
+            if os.geteuid() != 0:
+                pytest.skip("python:3.11-slim is not on this machine and the offline base needs root (debootstrap)")
+            script = str(REPO / "docker" / "build-offline-base.sh")
+            offline = subprocess.run([script], capture_output=True, text=True, timeout=1200, cwd=REPO)
+            if offline.returncode != 0:
+                pytest.skip(f"cannot build the offline base image: {offline.stderr.strip()[-600:]}")
+            say(f"offline base ready in {time.monotonic() - t0:.0f} s")
+            build += ["--build-arg", "BASE=swarm-base:offline", "--build-arg", "WHEELS=docker/_offline/wheels"]
+        elif base != "python:3.11-slim":
+            build += ["--build-arg", f"BASE={base}"]
+        t1 = time.monotonic()
         built = docker([*build, "."], 1500, cwd=REPO)
-    assert built.returncode == 0, f"docker build failed:\n{built.stdout[-3000:]}\n{built.stderr[-3000:]}"
-    say(f"image {IMAGE} built in {time.monotonic() - t1:.0f} s (base {base or 'swarm-base:offline'})")
-    probe = "import zenoh, fmpy, plant_fmu, orchestrator, agents; from plant_fmu import resolve_fmu; "
-    smoke = docker(["run", "--rm", IMAGE, "python", "-c", probe + "print(resolve_fmu('builtin:wmr'))"], 120)
-    assert smoke.returncode == 0, smoke.stderr
+        assert built.returncode == 0, f"docker build failed:\n{built.stdout[-3000:]}\n{built.stderr[-3000:]}"
+        say(f"image {IMAGE} built in {time.monotonic() - t1:.0f} s (base {base or 'swarm-base:offline'})")
+        probe = "import zenoh, fmpy, plant_fmu, orchestrator, agents; from plant_fmu import resolve_fmu; "
+        smoke = docker(["run", "--rm", IMAGE, "python", "-c", probe + "print(resolve_fmu('builtin:wmr'))"], 120)
+        assert smoke.returncode == 0, smoke.stderr
     return IMAGE
