@@ -1,7 +1,9 @@
 """The ``swarm`` / ``python -m orchestrator`` command line: one subcommand per job.
 
-Each subcommand lives in its own module with a ``main(argv) -> int``; this file only dispatches,
-so ``python -m orchestrator up --help`` is the up module's own help.
+Each subcommand lives in a module of its own name with a ``main(argv) -> int``, in the room of
+``orchestrator.commands`` for its job (``run``, ``results``, ``study``, ``deploy``): ``up`` is
+``orchestrator.commands.run.up``. This file only dispatches, so ``python -m orchestrator up --help``
+is the up module's own help.
 """
 
 from __future__ import annotations
@@ -12,22 +14,27 @@ from collections.abc import Sequence
 
 from swarm.exit_codes import ExitCode
 
-COMMANDS = {
-    "up": ("orchestrator.commands.up", "run the swarm: one process per robot over Zenoh, recorded to MCAP"),
-    "reference": ("orchestrator.commands.reference", "run the whole loop in one process (the yardstick)"),
-    "check": ("orchestrator.commands.check", "report the paper's design conditions for a scenario"),
-    "impair": ("orchestrator.commands.impair", "change a running swarm's emulated impairments"),
-    "fault": ("orchestrator.commands.fault", "take a robot of a running swarm out (crash, freeze, isolate) or back"),
-    "record": ("orchestrator.commands.record", "record swarm/<run>/** to MCAP (a process of its own)"),
-    "router": ("orchestrator.commands.router", "a Zenoh router for a run"),
-    "bench": ("orchestrator.commands.bench", "measure steps/s, real-time factor, memory, recorder throughput"),
-    "view": ("orchestrator.commands.view", "turn a recording into a Rerun .rrd and open/serve it"),
-    "sweep": ("orchestrator.commands.sweep", "the delay study: a grid of lockstep runs in parallel"),
-    "report": ("orchestrator.commands.report", "metrics and paper-style figures of a recording or a sweep"),
-    "compose": ("orchestrator.commands.compose", "generate a docker compose file for a scenario"),
-    "stack": ("orchestrator.commands.stack", "generate a Docker Swarm stack: the swarm across hosts"),
-    "credentials": ("orchestrator.commands.credentials", "make a run's credentials for processes started by hand"),
+COMMANDS = {  # command: (its room in orchestrator.commands, what it does)
+    "up": ("run", "run the swarm: one process per robot over Zenoh, recorded to MCAP"),
+    "reference": ("run", "run the whole loop in one process (the yardstick)"),
+    "check": ("study", "report the paper's design conditions for a scenario"),
+    "impair": ("run", "change a running swarm's emulated impairments"),
+    "fault": ("run", "take a robot of a running swarm out (crash, freeze, isolate) or back"),
+    "record": ("run", "record swarm/<run>/** to MCAP (a process of its own)"),
+    "router": ("run", "a Zenoh router for a run"),
+    "bench": ("study", "measure steps/s, real-time factor, memory, recorder throughput"),
+    "view": ("results", "turn a recording into a Rerun .rrd and open/serve it"),
+    "sweep": ("study", "the delay study: a grid of lockstep runs in parallel"),
+    "report": ("results", "metrics and paper-style figures of a recording or a sweep"),
+    "compose": ("deploy", "generate a docker compose file for a scenario"),
+    "stack": ("deploy", "generate a Docker Swarm stack: the swarm across hosts"),
+    "credentials": ("deploy", "make a run's credentials for processes started by hand"),
 }
+
+
+def module_of(command: str) -> str:
+    """The module of a command: ``orchestrator.commands.<room>.<command>``."""
+    return f"orchestrator.commands.{COMMANDS[command][0]}.{command}"
 
 
 def usage() -> str:
@@ -47,5 +54,5 @@ def main(argv: Sequence[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"unknown command {name!r}\n\n{usage()}", file=sys.stderr)
         return ExitCode.BAD_INPUT
-    module = importlib.import_module(COMMANDS[name][0])
+    module = importlib.import_module(module_of(name))
     return int(module.main(rest) or 0)

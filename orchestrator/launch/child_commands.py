@@ -78,7 +78,7 @@ def late_start(start_step: int, initial: Sequence[float] | None) -> list[str]:
 def live_view(run: str, connect: str, scenario: str, *extra: str) -> list[str]:
     return [
         "-m",
-        "orchestrator.commands.live_view",
+        "orchestrator.commands.results.live_view",
         "--run",
         run,
         *zenoh_flags([connect]),

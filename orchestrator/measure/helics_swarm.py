@@ -125,7 +125,7 @@ def run(scenario: Scenario, workdir: Path, core: str = "tcpss", timeout: float =
             cmd = [
                 sys.executable,
                 "-m",
-                "orchestrator.commands.helics_federate",
+                "orchestrator.commands.run.helics_federate",
                 "--scenario",
                 str(scenario_file),
                 "--agent",

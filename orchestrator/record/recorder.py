@@ -7,7 +7,7 @@ malformed samples apart, metadata, ``PATH.part`` renamed once finished; its modu
 the file format). The writer thread closes a chunk at least every ``FLUSH_INTERVAL_S``, so a file
 cut by SIGKILL is readable up to the last flush. Nothing is dropped by the recorder: the deque is
 unbounded (high-water mark reported as ``max_backlog``). The process entry is
-:mod:`orchestrator.commands.record`; the router may host a recorder in its own process
+:mod:`orchestrator.commands.run.record`; the router may host a recorder in its own process
 (:mod:`orchestrator.launch.router`).
 """
 

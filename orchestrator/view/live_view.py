@@ -1,8 +1,9 @@
 """A live Rerun view of a running swarm, in a process of its own.
 
-Its process is ``python -m orchestrator.commands.live_view``:
+Its process is ``python -m orchestrator.commands.results.live_view``:
 
-    python -m orchestrator.commands.live_view --run RUN --connect tcp/127.0.0.1:PORT --scenario OUT/scenario.toml
+    python -m orchestrator.commands.results.live_view --run RUN --connect tcp/127.0.0.1:PORT \
+        --scenario OUT/scenario.toml
         [--spawn | --save PATH.rrd | --viewer URL] [--rate 30] [--series-rate 100] [--trail 2]
 
 It is a Zenoh client of the run's router that subscribes to ``swarm/<run>/state/*``,

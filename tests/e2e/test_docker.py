@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from orchestrator.commands import compose as compose_cli
+from orchestrator.commands.deploy import compose as compose_cli
 from orchestrator.containers import compose
 from orchestrator.containers.compose import ComposeError, generate, paper_compose
 from tests.support.docker import engine_turn, say

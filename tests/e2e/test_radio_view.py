@@ -14,7 +14,7 @@ import pytest
 import tomli_w
 from rerun.chunk import RrdReader
 
-from orchestrator.commands import report
+from orchestrator.commands.results import report
 from orchestrator.record import recording
 from orchestrator.view import planned_data, radio_data, radio_figures, rerun_log, view_data
 from orchestrator.view import rerun_file as view
@@ -140,7 +140,7 @@ def test_reference_draws_the_radio_figures_from_the_data_the_swarm_recorded(
 ) -> None:
     """``reference --out`` writes fig11/fig12 from its planner's decisions, which are what the lockstep
     swarm announced and recorded: the same graphs, link impairments and Assumption-6 gaps."""
-    from orchestrator.commands import reference as reference_cli
+    from orchestrator.commands.run import reference as reference_cli
     from orchestrator.conduct import reference
 
     scenario = radio_run.parent / "small-radio.toml"

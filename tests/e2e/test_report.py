@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.commands import report, sweep
+from orchestrator.commands.results import report
+from orchestrator.commands.study import sweep
 from orchestrator.conduct import reference
 from orchestrator.launch import scenario_choice
 from orchestrator.record import replay

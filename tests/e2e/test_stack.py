@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from orchestrator.commands.stack import main
+from orchestrator.commands.deploy.stack import main
 from orchestrator.record import recording
 from swarm.analysis.trajectory import Trajectory
 from swarm.security.credentials import files_of

@@ -16,7 +16,7 @@ import dask
 import pytest
 from distributed import LocalCluster
 
-from orchestrator.commands import sweep
+from orchestrator.commands.study import sweep
 from orchestrator.study import cluster
 from orchestrator.study.sweep import Runner, Study, SweepOptions
 from orchestrator.study.sweep_grid import Point

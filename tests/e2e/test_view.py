@@ -16,7 +16,7 @@ import pytest
 from mcap.reader import SeekingReader
 from rerun.chunk import RrdReader
 
-from orchestrator.commands import view as view_cli
+from orchestrator.commands.results import view as view_cli
 from orchestrator.launch import scenario_choice
 from orchestrator.launch.router import free_port
 from orchestrator.record import recording

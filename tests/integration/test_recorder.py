@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from agents.session import config
-from orchestrator.commands.record import main
+from orchestrator.commands.run.record import main
 from orchestrator.launch.router import free_port
 from orchestrator.record import recording
 from orchestrator.record.recorder import Recorder
@@ -89,7 +89,7 @@ def _recorder_process(procs: list[subprocess.Popen[str]], endpoint: str, run: st
         [
             sys.executable,
             "-m",
-            "orchestrator.commands.record",
+            "orchestrator.commands.run.record",
             "--run",
             run,
             "--connect",

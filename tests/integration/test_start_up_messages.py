@@ -39,7 +39,7 @@ def test_a_router_that_exits_during_start_up_is_named_with_its_code_and_last_lin
 # the check is what `up` imported when it refused, not how long it took.
 _REFUSE = """
 import sys
-from orchestrator.commands import up
+from orchestrator.commands.run import up
 code = up.main(sys.argv[1:])
 heavy = ("fmpy", "rich", "matplotlib", "orchestrator.conduct.conductor", "orchestrator.conduct.swarm_run")
 print(code, *sorted(m for m in heavy if m in sys.modules))

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from orchestrator.commands import sweep
+from orchestrator.commands.study import sweep
 from orchestrator.study import critical, sweep_grid, sweep_plots
 from orchestrator.study.sweep import SweepOptions
 from orchestrator.study.sweep_store import COLUMNS, ResultFile, row_key

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from orchestrator.commands import sweep
+from orchestrator.commands.study import sweep
 from orchestrator.study import cluster
 from tests.support import csv_rows, sweep_rows_by_run
 

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from orchestrator.commands import report, sweep
+from orchestrator.commands.results import report
+from orchestrator.commands.study import sweep
 from orchestrator.study import sweep_grid, sweep_plots
 from orchestrator.study.sweep_grid import Point
 from orchestrator.study.sweep_store import ADDED, COLUMNS, ResultFile, row_key

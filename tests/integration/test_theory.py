@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.commands import sweep
+from orchestrator.commands.study import sweep
 from orchestrator.conduct import reference
 from orchestrator.launch.scenario_choice import scenario_dir
 from orchestrator.study import theory

@@ -302,7 +302,7 @@ def live_view_of(run: str, scenario: Path, out: Path, *up_args: str) -> Path:
             [
                 sys.executable,
                 "-m",
-                "orchestrator.commands.live_view",
+                "orchestrator.commands.results.live_view",
                 "--run",
                 run,
                 "--connect",

@@ -151,3 +151,25 @@ def test_nothing_below_the_command_line_sees_argparse() -> None:
             if isinstance(node, ast.Attribute) and node.attr == "Namespace":
                 wrong.append(f"{name}:{node.lineno} takes a Namespace")
     assert not wrong, "argparse below the command line:\n" + "\n".join(wrong)
+
+
+ROOM_SIZE = 12
+"""The most modules one package (one room) holds, ``__init__`` not counted: past that it holds two jobs."""
+
+
+def test_no_room_holds_more_than_a_dozen_modules() -> None:
+    rooms: dict[str, int] = {}
+    for name, path in modules().items():
+        if path.name != "__init__.py":
+            rooms[name.rpartition(".")[0]] = rooms.get(name.rpartition(".")[0], 0) + 1
+    assert "orchestrator.commands.run" in rooms
+    crowded = {room: n for room, n in rooms.items() if n > ROOM_SIZE}
+    assert not crowded, f"packages of more than {ROOM_SIZE} modules: {crowded}"
+
+
+def test_every_command_is_a_module_of_its_own_name() -> None:
+    from orchestrator import cli
+
+    for command in cli.COMMANDS:
+        room, _, module = cli.module_of(command).rpartition(".")
+        assert module == command.replace("-", "_") and (REPO / room.replace(".", "/") / f"{module}.py").is_file()

@@ -12,7 +12,7 @@ import tarfile
 import pytest
 import yaml
 
-from orchestrator.commands.stack import main
+from orchestrator.commands.deploy.stack import main
 from orchestrator.containers import stack
 from orchestrator.containers.roles import ContainerError
 from orchestrator.containers.stack import StackOptions

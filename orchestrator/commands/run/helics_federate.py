@@ -1,4 +1,4 @@
-"""``python -m orchestrator.commands.helics_federate``: one federate process of the bench's HELICS
+"""``python -m orchestrator.commands.run.helics_federate``: one federate process of the bench's HELICS
 yardstick (:mod:`orchestrator.measure.helics_swarm`), started by the bench, never by hand."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from swarm.scenario.model import load
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = command_line.ArgumentParser(prog="python -m orchestrator.commands.helics_federate", description=__doc__)
+    p = command_line.ArgumentParser(prog="python -m orchestrator.commands.run.helics_federate", description=__doc__)
     p.add_argument("--scenario", type=Path, required=True)
     p.add_argument("--agent", type=int, required=True)
     p.add_argument("--broker", required=True, help="the broker's address, e.g. tcp://127.0.0.1:23500")

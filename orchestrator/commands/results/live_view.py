@@ -1,5 +1,5 @@
-"""``python -m orchestrator.commands.live_view``: the live Rerun view's process (:mod:`orchestrator.view.live_view`),
-started by ``up --view``."""
+"""``python -m orchestrator.commands.results.live_view``: the live Rerun view's process
+(:mod:`orchestrator.view.live_view`), started by ``up --view``."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from swarm.wire import keys
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = command_line.ArgumentParser(
-        prog="python -m orchestrator.commands.live_view",
+        prog="python -m orchestrator.commands.results.live_view",
         description=live_view.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from orchestrator.commands import scenario_flags
-from orchestrator.commands.compose import add_run_arguments
+from orchestrator.commands.deploy.compose import add_run_arguments
 from orchestrator.containers import stack
 from orchestrator.containers.roles import ContainerError
 from orchestrator.launch import guards, scenario_choice
