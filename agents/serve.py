@@ -57,8 +57,7 @@ def serve(
 ) -> int:
     """Run one agent until the orchestrator stops it; the process exit code (``start_step``,
     ``initial``: a robot that starts late; ``mesh``: a peer of a full mesh; see :class:`AgentNode`)."""
-    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role, start_step, initial, mesh)
-    node.rt_priority = rt_priority
+    node = AgentNode(scenario, agent_id, run, session, clock, zid_of_role, start_step, initial, mesh, rt_priority)
     outlive = outlive_s()
     threading.Thread(target=_watchdog, args=(node, outlive), daemon=True, name="stop-watchdog").start()
     signal.signal(signal.SIGTERM, _on_sigterm)

@@ -8,13 +8,12 @@ compute and step. The data is the synchronisation: no barrier per step, only gra
 Faults (:mod:`swarm.scenario.faults`): a robot that starts late begins at ``node.start_step``; a frozen one
 holds still from the step it is told until it is told to come back (:func:`hold_still`); a
 neighbour lost without a plan wakes a receive blocked on it, and is left out from the first step
-for which it sent nothing (:meth:`AgentNode.drop_lost`).
+for which it sent nothing (:meth:`AgentNode.receive`).
 """
 
 from __future__ import annotations
 
 from agents.node import AgentNode
-from agents.robot import AgentFault
 from swarm.proto import swarm_pb2 as pb
 
 
@@ -45,21 +44,15 @@ def run_lockstep(node: AgentNode) -> None:
             node.flush_telemetry()
             node.status(pb.AgentStatus.REACHED, k)
             prof.lap("telemetry")
-    node.flush_telemetry()
-    node.status(pb.AgentStatus.DONE, n)
-    node.finished = True
-    # Wait for the orchestrator's stop so nothing is torn down while others still read us.
-    while True:
-        node.poll_ctl(block=True)
+    node.finish()
 
 
 def hold_still(node: AgentNode, k: int) -> int:
     """Frozen from step ``k``: compute and send nothing until told the step to come back at, then
     go on from the held state with a new plant instance started then; that step."""
     node.hold(k)
-    while node.out is None or node.out[1] is None:
+    while (back := node.told_back()) is None:
         node.poll_ctl(block=True)
-    back = node.out[1]
     node.go_on(back)
     return back
 
@@ -67,34 +60,9 @@ def hold_still(node: AgentNode, k: int) -> int:
 def step_once(node: AgentNode, k: int, close: bool = True) -> None:
     """One lockstep step; ``close`` sends the state batch with ``x_k`` in it."""
     prof = node.profile
-    node.k = k
+    node.begin(k)
     node.apply_due_switches(k)
     prof.lap("control")
     node.publish_state(k, close)
-    if node.wired:
-        _receive(node, k)
-    node.compute(k, node.inbox.neighbours(k, node.row))
-
-
-def _receive(node: AgentNode, k: int) -> None:
-    """Block until every wired neighbour's samples up to ``k - L`` (and at least its link's
-    first sample) are in the inbox, taking every link's samples in the order they come (so a
-    link we do not wait for cannot back up, see :mod:`agents.wire.state_intake`)."""
-    need = k - node.lookahead
-    links, prof = node.inbox.links, node.profile
-    for j in list(node.wired):
-        buf = links[j]
-        target = need if need > buf.start else buf.start
-        while buf.last_pushed < target:
-            if node.handlers[j].closed:  # its subscription is gone: agent j is lost (AgentNode._lost)
-                if j not in node.lost:
-                    raise AgentFault(f"agent {node.id}: the subscription to agent {j} closed")
-                node.drop_lost(j, k)
-                break
-            got = node.take_states(block=True)
-            prof.lap("wait_neighbours")
-            if got is not None:
-                src, rows = got
-                into = links[src]
-                for m, z in rows:
-                    into.push(m, z)
+    node.receive(k)
+    node.compute(k, node.neighbours(k))

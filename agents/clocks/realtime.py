@@ -33,7 +33,7 @@ def run_realtime(node: AgentNode) -> None:
     period = node.h / node.scenario.rtf
     absent = 0  # neighbour-steps with nothing released yet
     if node.start_step:
-        node.out = (node.start_step, None)  # a late robot holds still until told its first step
+        node.hold_from(node.start_step)  # a late robot holds still until told its first step
     node.announce_ready(lambda: node.grant > 0 and bool(node.start_wall))
     priority = raise_priority(node.rt_priority)
     node.event("priority", node.start_step, f"realtime loop at {priority}", [node.id])
@@ -43,7 +43,7 @@ def run_realtime(node: AgentNode) -> None:
     prof.start()
     still = bool(node.start_step)  # holding still at the previous step
     for k in range(node.start_step, n):
-        node.k = k
+        node.begin(k)
         node.poll_ctl(block=False)
         node.apply_due_switches(k)
         prof.lap("control")
@@ -57,29 +57,19 @@ def run_realtime(node: AgentNode) -> None:
         still = False
         node.publish_state(k)
         now = time.time()
-        while node.intake.queue.qsize():
-            got = node.take_states(block=False)
-            if got is not None:
-                src, rows = got
-                for m, z in rows:
-                    node.inbox.arrive(src, m, z, now)
+        node.drain(now)
         prof.lap("decode")
-        nbrs, missing = node.inbox.released(k, node.row, now)
+        nbrs, missing = node.released(k, now)
         absent += missing
-        node.compute(k, nbrs)
-        if not node.telemetry.count:  # a batch went out: its plant outputs for a restart
+        if node.compute(k, nbrs):  # a batch went out: its plant outputs for a restart
             node.status(pb.AgentStatus.REACHED, k + 1)
         sleep = start + (k + 1) * period - time.time()
         if sleep > 0:
             time.sleep(sleep)
         else:
-            node.misses += 1
+            node.missed_deadline()
         prof.lap("sleep")
-    node.flush_telemetry()
-    node.status(pb.AgentStatus.DONE, n, message=f"deadline misses: {node.misses}; absent: {absent}")
-    node.finished = True
-    while True:
-        node.poll_ctl(block=True)
+    node.finish(f"deadline misses: {node.misses}; absent: {absent}")
 
 
 def _holding(node: AgentNode, k: int) -> bool:
@@ -87,8 +77,7 @@ def _holding(node: AgentNode, k: int) -> bool:
     at the step it is told, it goes on (:meth:`AgentNode.go_on`; later if the word came late)."""
     if not node.frozen_at(k):
         return False
-    assert node.out is not None
-    back = node.out[1]
+    back = node.told_back()
     if back is None or k < back:
         return True
     node.go_on(k)
