@@ -1,4 +1,5 @@
-"""Fixtures of the end-to-end tests: the swarm image, built once per test session."""
+"""Fixtures of the end-to-end tests: swarms run in the background, and the swarm image, built once per
+test session."""
 
 from __future__ import annotations
 
@@ -6,13 +7,34 @@ import os
 import shutil
 import subprocess
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+from tests.support import kill_run, up_background
 from tests.support.docker import IMAGE, docker, engine_turn, say
 
 REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def swarm_in_background() -> Iterator[Callable[..., subprocess.Popen[str]]]:
+    """``swarm_in_background(*up_args)`` starts ``up`` in the background (its ``--run`` named) and
+    gives its process; at the end of the test each one still running is killed, and every process of
+    its run with it (:func:`tests.support.kill_run`)."""
+    started: list[tuple[subprocess.Popen[str], str]] = []
+
+    def start(*args: str) -> subprocess.Popen[str]:
+        proc = up_background(*args)
+        started.append((proc, args[args.index("--run") + 1]))
+        return proc
+
+    yield start
+    for proc, run in started:
+        if proc.poll() is None:
+            proc.kill()
+        kill_run(run)
 
 
 @pytest.fixture(scope="session")

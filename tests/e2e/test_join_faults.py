@@ -27,7 +27,7 @@ from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.faults import Fault
 from swarm.scenario.model import load
 from tests import support
-from tests.support import REPO, assert_same, background_up, changed_table, no_orphans, reference_of, up
+from tests.support import REPO, assert_same, changed_table, no_orphans, reference_of, up
 
 # The realtime clock paces by the wall clock: on a 2-core machine busy with other work a run can miss
 # what this test checks by chance, so two reruns are allowed; the first failures are still reported
@@ -96,15 +96,17 @@ def test_a_scheduled_crash_leaves_the_others_converging_bit_identically(tmp_path
     assert [(iv.start, iv.stop) for iv in radio_data.out_intervals(run.events, 5000)[4]] == [(3000, 5000)]
 
 
-def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on(tmp_path: Path) -> None:
+def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on(
+    tmp_path: Path, swarm_in_background
+) -> None:
     path = scenario(tmp_path, "lost", 8.0, run={"on_agent_loss": "continue"})
     out, run = tmp_path / "lost", "tf-lost"
-    with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
-        pid = support.wait_for_pid(f"agents follower --id 4 --run {run}")
-        support.wait_for_recorded_states(out / "run.mcap", agents=5, steps=3000)  # about t = 3 s
-        os.kill(pid, signal.SIGKILL)
-        text, _ = proc.communicate(timeout=240)
-        no_orphans(run)
+    proc = swarm_in_background("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures")
+    pid = support.wait_for_pid(f"agents follower --id 4 --run {run}")
+    support.wait_for_recorded_states(out / "run.mcap", agents=5, steps=3000)  # about t = 3 s
+    os.kill(pid, signal.SIGKILL)
+    text, _ = proc.communicate(timeout=240)
+    no_orphans(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["outcome"] == "ok"
@@ -123,12 +125,14 @@ def test_an_unplanned_kill_with_continue_takes_the_agent_out_and_the_run_goes_on
 
 
 @REALTIME_RERUN
-def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_graph(tmp_path: Path) -> None:
+def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_graph(
+    tmp_path: Path, swarm_in_background
+) -> None:
     """Realtime, on_agent_loss = "continue": follower 4 killed by the test is out of the graph from a
     step shortly after its loss (its neighbours stop using its last sample), the others converge."""
     path = scenario(tmp_path, "rtlost", 6.0, run={"on_agent_loss": "continue"})
     out, run = tmp_path / "rtlost", "tf-rtlost"
-    with background_up(
+    proc = swarm_in_background(
         "--scenario",
         str(path),
         "--run",
@@ -142,12 +146,12 @@ def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_grap
         "0.5",
         "--max-late",
         "1",
-    ) as proc:
-        pid = support.wait_for_pid(f"agents follower --id 4 --run {run}")
-        support.wait_for_recorded_states(out / "run.mcap", agents=5, steps=2000)
-        os.kill(pid, signal.SIGKILL)
-        text, _ = proc.communicate(timeout=240)
-        no_orphans(run)
+    )
+    pid = support.wait_for_pid(f"agents follower --id 4 --run {run}")
+    support.wait_for_recorded_states(out / "run.mcap", agents=5, steps=2000)
+    os.kill(pid, signal.SIGKILL)
+    text, _ = proc.communicate(timeout=240)
+    no_orphans(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     (lost,) = doc["faults"]["out"]["4"]
@@ -204,15 +208,15 @@ def test_isolate_freeze_and_a_restart_with_until_are_bit_identical_with_delays(t
     assert restarted == ["agent4.1.log", "agent4.log"]
 
 
-def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path) -> None:
+def test_orchestrator_fault_on_a_running_swarm(tmp_path: Path, swarm_in_background) -> None:
     # 20 s: on a loaded machine the four requests (each a process opening a secure session) can take
     # seconds of wall time while the swarm runs on; the recovery must still land inside the run.
     path = scenario(tmp_path, "live", 20.0)
     out, run = tmp_path / "live", "tf-live"
-    with background_up("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures") as proc:
-        live_faults(run, out, freeze_until=15.0)
-        text, _ = proc.communicate(timeout=240)
-        no_orphans(run)
+    proc = swarm_in_background("--scenario", str(path), "--run", run, "--out", str(out), "--no-figures")
+    live_faults(run, out, freeze_until=15.0)
+    text, _ = proc.communicate(timeout=240)
+    no_orphans(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     check_live_faults(out, doc, freeze_until=15000, n_steps=20000)
@@ -408,12 +412,12 @@ def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: 
     assert all(e < 2 * BAND for e in settled[:3]), settled
 
 
-def test_orchestrator_fault_on_a_running_realtime_swarm(tmp_path: Path) -> None:
+def test_orchestrator_fault_on_a_running_realtime_swarm(tmp_path: Path, swarm_in_background) -> None:
     """Realtime: each request is applied from a step ~250 ms of wall time ahead, as a scheduled fault
     beginning there; the recovered robot's new process comes in from the first step after it is READY."""
     path = scenario(tmp_path, "rt-live", 14.0)
     out, run = tmp_path / "rt-live", "tf-rtlive"
-    with background_up(
+    proc = swarm_in_background(
         "--scenario",
         str(path),
         "--run",
@@ -427,10 +431,10 @@ def test_orchestrator_fault_on_a_running_realtime_swarm(tmp_path: Path) -> None:
         "0.5",
         "--max-late",
         "1",
-    ) as proc:
-        live_faults(run, out, freeze_until=10.0)
-        text, _ = proc.communicate(timeout=240)
-        no_orphans(run)
+    )
+    live_faults(run, out, freeze_until=10.0)
+    text, _ = proc.communicate(timeout=240)
+    no_orphans(run)
     assert proc.returncode == 0, text
     doc = json.loads((out / "metrics.json").read_text())
     crashed = check_live_faults(out, doc, freeze_until=10000, n_steps=14000)

@@ -6,24 +6,14 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
 
-import pytest
 import zenoh
 
 from agents.run_watch import OrchestratorWatch
 from swarm.wire import keys
-from tests.support import router_with_clients
 
 RUN = "t-watch"
 GRACE_S = 0.5
-
-
-@pytest.fixture
-def sessions() -> Iterator[list[zenoh.Session]]:
-    """A router and two clients of it: the watching role's and the orchestrator's."""
-    with router_with_clients(2) as clients:
-        yield clients
 
 
 def _watch(role: zenoh.Session) -> tuple[OrchestratorWatch, threading.Event]:

@@ -3,22 +3,9 @@ subscriber matches the key, and says in one line why not when none does within t
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
-import pytest
-import zenoh
-
 from agents import start_barrier
-from tests.support import router_with_clients
 
 KEY = "swarm/t-barrier/event/compose-probe"
-
-
-@pytest.fixture
-def sessions() -> Iterator[list[zenoh.Session]]:
-    """A router and two clients of it: the waiting agent's and the recording's."""
-    with router_with_clients(2) as clients:
-        yield clients
 
 
 def test_the_barrier_passes_once_the_recording_subscribes(sessions, monkeypatch) -> None:

@@ -1,6 +1,9 @@
-"""Shared helpers of the tests (pytest loads this file first): run the real CLI in a subprocess (`up` to
-completion or in the background), find and kill the processes of a run, wait for observable events
-(a process, recorded states), the reference trajectory of a run and bit-for-bit comparison."""
+"""Shared helpers of the tests, plain functions: run the real CLI in a subprocess (`up` to completion or
+in the background), find and kill the processes of a run, wait for observable events (a process,
+recorded states), the reference trajectory of a run and bit-for-bit comparison.
+
+What holds a resource across a test (a router and its sessions, a swarm in the background, the
+image) is a fixture in the ``conftest.py`` of the tests that use it, and is released there."""
 
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ import sys
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -64,20 +67,6 @@ class Drained:
     def text(self, timeout: float = 30.0) -> str:
         self._thread.join(timeout)
         return "".join(self._lines)
-
-
-@contextlib.contextmanager
-def router_with_clients(n: int) -> Iterator[list[Any]]:
-    """A Zenoh router on a free loopback port and ``n`` client sessions of it (no credentials)."""
-    import zenoh
-
-    from agents import session as session_mod
-    from orchestrator.launch.router import free_port
-
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    with contextlib.ExitStack() as stack:
-        stack.enter_context(zenoh.open(session_mod.config("router", listen=[endpoint])))
-        yield [stack.enter_context(zenoh.open(session_mod.config("client", connect=[endpoint]))) for _ in range(n)]
 
 
 SESSION_ENV = "SWARM_TEST_SESSION"
@@ -248,19 +237,6 @@ def changed_table(table: dict[str, Any], **changes: Any) -> dict[str, Any]:
         else:
             out[key] = value
     return out
-
-
-@contextlib.contextmanager
-def background_up(*args: str) -> Iterator[subprocess.Popen[str]]:
-    """``up ARGS`` in the background; killed (and its run's processes with it) if still running at the end."""
-    run = args[args.index("--run") + 1]
-    proc = up_background(*args)
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        kill_run(run)
 
 
 def reference_of(out_dir: Path) -> Trajectory:
