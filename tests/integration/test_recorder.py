@@ -235,7 +235,8 @@ def test_process_finalizes_on_signal(router, procs, tmp_path, sig):
     rec = _recorder_process(procs, endpoint, run, out)
     pub = _publisher(procs, endpoint, run, "--agents", "2", "--states", "200", "--hold")
     total = _published(pub)
-    time.sleep(0.5)
+    # Signalled once the states are in its file (it flushes a chunk every 0.5 s): all of them counted.
+    assert _wait_for(lambda: sum(map(len, recording.per_agent_states(out).values())) >= 400, timeout=60)
     rec.send_signal(sig)
     stdout, stderr = rec.communicate(timeout=15)
     pub.stdin.close()
@@ -270,7 +271,7 @@ def test_sigkilled_recording_is_readable_up_to_the_last_flush(router, procs, tmp
     pub = _publisher(procs, endpoint, run, "--agents", "2", "--forever", "--rate", "1000")
     assert pub.stdout.readline().strip() == "publishing"
     started = time.monotonic()
-    time.sleep(1.8)
+    time.sleep(1.8)  # deliberate: the recording runs a while (several 0.5 s flushes) before the kill
     rec.kill()
     rec.wait(timeout=5)
     lived = time.monotonic() - started
@@ -304,7 +305,7 @@ def test_two_runs_on_one_router_do_not_see_each_other(router, procs, tmp_path):
     totals = {run: _published(p) for run, p in pubs.items()}
     for run, r in recs.items():
         assert _wait_for(lambda r=r, run=run: sum(r.counts().values()) >= totals[run])
-    time.sleep(0.2)
+    time.sleep(0.2)  # deliberate: a sample of the other run, if one were routed here, would arrive meanwhile
     for p in pubs.values():
         p.stdin.close()
     stats = {run: r.stop() for run, r in recs.items()}
@@ -329,7 +330,7 @@ def test_truncated_files_read_as_a_prefix(router, tmp_path):
         pub.put(sample.SerializeToString())
         if k % 1000 == 999:  # force several chunks
             _wait_for(lambda k=k: rec.counts().get(keys.state(run, 7), 0) > k)
-            time.sleep(0.6)
+            time.sleep(0.6)  # deliberate: past the 0.5 s flush, so the next states start a new chunk
     _wait_for(lambda: rec.counts().get(keys.state(run, 7), 0) >= 3000)
     pub.undeclare()
     rec.stop()
