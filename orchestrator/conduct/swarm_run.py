@@ -178,6 +178,7 @@ class SwarmRun:
         mesh = self.options.mesh
         router: Child | None = None
         early: list[int] = []
+        window = launch_window(self.options.launch_window, len(sc.agents), mesh)
         if mesh:
             # A full mesh of peers, gossip off: agent i dials every agent j < i, the recorder and the
             # orchestrator (explicit ports below the ephemeral range; see the Zenoh notes).
@@ -220,7 +221,7 @@ class SwarmRun:
                 # The first agents import (~0.5 s of CPU each) while the router starts: they wait for
                 # it (connect/timeout_ms) and announce READY until wired, so none is missed.
                 self._agent_net, self._resolved = agent_net, resolved
-                early = self._launch_first(launch_window(self.options.launch_window, len(sc.agents), mesh))
+                early = self._launch_first(window)
             if router is not None:
                 _wait_for_line(router, "ready", 15.0)
             self.session = zenoh.open(self._config("client", connect=[endpoint]))
@@ -264,7 +265,7 @@ class SwarmRun:
             self._start_live_view(endpoint, resolved, mesh)
         started = self._first_launch or time.monotonic()
         if not self.options.join:
-            self._launch_paced(launch_window(self.options.launch_window, len(sc.agents), mesh), early)
+            self._launch_paced(window, early)
         self.conductor.wait_ready(self.options.ready_timeout)
         self.say(f"{len(sc.agents)} agents ready in {time.monotonic() - started:.1f} s")
 

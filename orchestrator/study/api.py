@@ -26,9 +26,9 @@ from orchestrator.study.sweep import (
     Runner,
     Study,
     SweepOptions,
-    _pending,
     critical_document,
     default_jobs,
+    pending_tasks,
     run_critical,
     runner_settings,
     task_runner,
@@ -81,7 +81,7 @@ def sweep(options: SweepOptions) -> SweepResult:
         check_settings(out, {**study.settings(), **runner_settings(args.runner, study.probe.clock)})
     store = ResultFile(out / "sweep.csv" if out else None)
     crit_store = ResultFile(out / "critical.csv" if out else None)
-    todo = _pending(grid, store)
+    todo = pending_tasks(grid, store)
     print(
         f"sweep {study.probe.name}: {len(grid)} runs ({len(grid) - len(todo)} already in {out / 'sweep.csv'})"
         if out

@@ -277,7 +277,8 @@ def runner_settings(runner: str, clock: Clock) -> dict[str, Any]:
     return {} if runner == "reference" else {"runner": runner, "clock": clock}
 
 
-def _pending(tasks: Sequence[Task], store: ResultFile) -> list[Task]:
+def pending_tasks(tasks: Sequence[Task], store: ResultFile) -> list[Task]:
+    """The tasks whose points have no result in ``store`` yet (what a resumed study still runs)."""
     done = store.done()
     return [t for t in tasks if t.point.key not in done]
 
@@ -296,7 +297,7 @@ def run_critical(study: Study, runner: Runner, store: ResultFile) -> list[critic
             (g, d): study.tasks([Point(g[0], d * h, g[2], g[1], s, g[3]) for s in study.seeds], "critical")
             for g, d in asked
         }
-        todo = _pending([t for ts in wanted.values() for t in ts], store)
+        todo = pending_tasks([t for ts in wanted.values() for t in ts], store)
         runner.run(todo, store, f"critical delay ({len(asked)} probes)")
         by_key = {row_key(r): r for r in store.rows}
         for ts in wanted.values():
