@@ -331,3 +331,12 @@ def default_cases(
         ),
         Case("radio-8", ["--scenario", str(Path(scenarios.__file__).parent / "radio.toml")], duration),
     ]
+
+
+def select_cases(cases: list[Case], texts: list[str]) -> list[Case]:
+    """The cases ``--only`` names: every case whose label contains one of ``texts`` (``paper`` picks
+    every paper case, ``"paper realtime"`` one); a text that picks none is an error naming the labels."""
+    for text in texts:
+        if not any(text in c.label for c in cases):
+            raise ValueError(f"{text!r} is in no case's label: {', '.join(c.label for c in cases)}")
+    return [c for c in cases if any(text in c.label for text in texts)]

@@ -12,7 +12,7 @@ from pathlib import Path
 from orchestrator.commands import scenario_flags
 from orchestrator.launch import scenario_choice
 from orchestrator.measure import bench, soak
-from orchestrator.measure.bench import Case, default_cases, format_results, measure
+from orchestrator.measure.bench import Case, default_cases, format_results, measure, select_cases
 from swarm import command_line
 from swarm.exit_codes import ExitCode
 from swarm.scenario.model import Scenario
@@ -50,7 +50,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="HELICS core(s) of the paper-helics case (repeatable; default tcpss; also tcp, zmq)",
     )
     p.add_argument(
-        "--only", action="append", default=[], help="run only the cases whose label contains this text (repeatable)"
+        "--only",
+        action="append",
+        default=[],
+        metavar="LABEL",
+        help="run only the cases whose label contains this text (repeatable; one in no label is an error)",
     )
     p.add_argument(
         "--soak",
@@ -75,7 +79,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.duration, args.realtime_duration, args.ring, args.helics_core or ["tcpss"], args.big_ring
     )
     if args.only:
-        cases = [c for c in cases if any(text in c.label for text in args.only)]
+        try:
+            cases = select_cases(cases, args.only)
+        except ValueError as exc:
+            print(f"bench: --only: {exc}", file=sys.stderr)
+            return ExitCode.BAD_INPUT
     if importlib.util.find_spec("helics") is None:
         skipped = [c.label for c in cases if c.runner == "helics"]
         if skipped:
