@@ -21,8 +21,8 @@ class ExitCode(enum.IntEnum):
     1      ERROR        an error of its own: an agent stopped on error, a recorder that cannot
                         write, a failed bench case or design condition (``check``)
     2      BAD_INPUT    bad input: a flag, scenario or credentials refused, nothing was started
-           AGENT_FAULT  (the same 2) an agent process whose robot or plant failed mid-run
     3      FAULT        a fault during the run (the message names the agent or the file)
+           AGENT_FAULT  (the same 3) an agent process whose robot or plant failed mid-run
     4      INVALID      an invalid result: a realtime run late on more than ``--max-late`` of
                         its steps
     130    INTERRUPTED  Ctrl-C (128 + SIGINT)
@@ -33,8 +33,8 @@ class ExitCode(enum.IntEnum):
     OK = 0
     ERROR = 1
     BAD_INPUT = 2
-    AGENT_FAULT = 2  # an alias of BAD_INPUT: what an agent process exits with on a robot or plant failure
     FAULT = 3
+    AGENT_FAULT = 3  # an alias of FAULT: what an agent process exits with on a robot or plant failure
     INVALID = 4
     INTERRUPTED = 130
     TERMINATED = 143

@@ -30,7 +30,7 @@ def test_every_exit_code_is_a_row_of_the_commands_page():
 
 def test_exit_codes_are_the_documented_numbers():
     assert [int(code) for code in ExitCode] == [0, 1, 2, 3, 4, 130, 143]
-    assert ExitCode.AGENT_FAULT is ExitCode.BAD_INPUT
+    assert ExitCode.AGENT_FAULT is ExitCode.FAULT  # a robot failed mid-run: a fault, not bad input
     assert (str(ExitCode.FAULT), f"{ExitCode.INVALID}", json.dumps(ExitCode.TERMINATED)) == ("3", "4", "143")
 
 
