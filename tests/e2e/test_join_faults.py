@@ -143,7 +143,7 @@ def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_grap
         "--clock",
         "realtime",
         "--rtf",
-        "0.5",
+        "0.25",  # 4 ms of wall time a step: at 0.5 it missed its band in 2 of 3 tries beside a second suite
         "--max-late",
         "1",
     )
