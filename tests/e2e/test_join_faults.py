@@ -130,7 +130,7 @@ def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_grap
 ) -> None:
     """Realtime, on_agent_loss = "continue": follower 4 killed by the test is out of the graph from a
     step shortly after its loss (its neighbours stop using its last sample), the others converge."""
-    path = scenario(tmp_path, "rtlost", 6.0, run={"on_agent_loss": "continue"})
+    path = scenario(tmp_path, "rtlost", 8.0, run={"on_agent_loss": "continue"})
     out, run = tmp_path / "rtlost", "tf-rtlost"
     proc = swarm_in_background(
         "--scenario",
@@ -148,7 +148,7 @@ def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_grap
         "1",
     )
     pid = support.wait_for_pid(f"agents follower --id 4 --run {run}")
-    support.wait_for_recorded_states(out / "run.mcap", agents=5, steps=2000)
+    support.wait_for_recorded_states(out / "run.mcap", agents=5, steps=1500)
     os.kill(pid, signal.SIGKILL)
     text, _ = proc.communicate(timeout=240)
     no_orphans(run)
@@ -163,7 +163,13 @@ def test_an_unplanned_kill_in_the_realtime_clock_takes_the_agent_out_of_the_grap
     assert without, f"agent 4 stays in the graph to the end (lost from step {lost['from_step']})"
     assert without[0].step - lost["from_step"] < 3000, (without[0].step, lost)  # seconds of wall time at most
     traj = Trajectory.from_csv(out / "trajectories.csv")
-    assert all(median_error(traj, i, since=4.0) < BAND for i in (1, 2, 3))
+    # Judged from 2 s after the loss: the recording (which the kill waits on) lags the run on a loaded
+    # machine, so the loss comes at 1.5-3.7 s of run time (seen beside a second suite).
+    since = max(4.0, lost["from_s"] + 2.0)
+    assert since <= 7.0, f"lost at {lost['from_s']} s: too late in the run to judge the convergence after it"
+    assert all(median_error(traj, i, since=since) < BAND for i in (1, 2, 3)), [
+        median_error(traj, i, since=since) for i in (1, 2, 3)
+    ]
 
 
 def test_a_follower_that_joins_takes_its_place_in_the_formation(tmp_path: Path) -> None:
