@@ -27,18 +27,25 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
-def auto_priority(loops: int, n_cores: int | None = None) -> int:
-    """The priority for ``loops`` realtime loops on this machine when the user chose none.
+LOOP_CPU_S = 300e-6
+"""CPU seconds one realtime loop's step takes, an estimate for :func:`auto_priority`: the paper's
+realtime bench case used 1,594 µs of CPU per step for 4 agents, their router and recorder
+(``docs/speed.md``), so about 300 µs per agent with a share of the router's."""
 
-    A SCHED_FIFO loop runs before every normal process on its core until it sleeps. With a core to
-    spare beyond the loops (``n_cores > loops``) the router, the recorder and the orchestrator keep
-    one, and the loops keep their deadlines: :data:`DEFAULT_RT_PRIORITY`. With as many loops as
-    cores or more, the loops of a heavy step fill every core and the kernel's real-time throttling
-    leaves the router 5 % of the CPU, too little to renew its sessions' leases (measured: 8 FIFO
-    loops on 2 cores dropped every token of a radio run). There the loops run at normal priority
-    (0), sharing the cores fairly with the router; ``--rt-priority N`` still forces FIFO."""
+
+def auto_priority(loops: int, period_s: float, n_cores: int | None = None) -> int:
+    """The priority for ``loops`` realtime loops of period ``period_s`` when the user chose none.
+
+    A SCHED_FIFO loop runs before every normal process on its core until it sleeps. If the loops'
+    CPU (``loops * LOOP_CPU_S`` per period) fits in all cores but one, the router, the recorder and
+    the orchestrator keep a core, and the loops keep their deadlines: :data:`DEFAULT_RT_PRIORITY`
+    (5 loops at 2 ms on 2 cores; at normal priority beside a second test suite they were late on
+    85-99 % of their steps). If not, FIFO loops fill every core and the kernel's real-time throttling
+    leaves the router 5 % of the CPU, too little to renew its sessions' leases (8 FIFO loops at 2 ms
+    on 2 cores dropped every token of a radio run): normal priority (0), the cores shared fairly.
+    ``--rt-priority N`` decides instead."""
     n = cores() if n_cores is None else n_cores
-    return DEFAULT_RT_PRIORITY if n > loops else 0
+    return DEFAULT_RT_PRIORITY if loops * LOOP_CPU_S < (n - 1) * period_s else 0
 
 
 def raise_priority(level: int) -> str:

@@ -113,9 +113,11 @@ class SwarmRun:
         self.token: zenoh.LivelinessToken | None = None
         self.expected_exit: set[str] = set()
         self.clock = scenario.clock
-        # The realtime loops' priority: the user's, else SCHED_FIFO only with a core to spare.
+        # The realtime loops' priority: the user's, else SCHED_FIFO only if the loops leave a core to spare.
         self.rt_priority = (
-            args.rt_priority if args.rt_priority is not None else priority.auto_priority(len(scenario.agents))
+            args.rt_priority
+            if args.rt_priority is not None
+            else priority.auto_priority(len(scenario.agents), scenario.h / scenario.rtf)
         )
         self.recorder_in_router = False  # the run's own router records (see start)
         self._first_launch: float | None = None  # when the first agents were launched beside the router

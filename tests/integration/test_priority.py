@@ -41,14 +41,16 @@ def test_without_permission_it_says_so_instead_of_failing() -> None:
     assert (fifo == "True") == said.startswith("SCHED_FIFO")
 
 
-def test_fifo_only_with_a_core_to_spare_beyond_the_loops() -> None:
-    assert auto_priority(3, n_cores=4) == DEFAULT_RT_PRIORITY
-    assert auto_priority(2, n_cores=2) == 0 and auto_priority(8, n_cores=2) == 0
+def test_fifo_only_when_the_loops_leave_a_core_to_spare() -> None:
+    assert auto_priority(5, period_s=0.002, n_cores=2) == DEFAULT_RT_PRIORITY  # 1.5 ms of 2 ms: FIFO
+    assert auto_priority(8, period_s=0.002, n_cores=2) == 0  # 2.4 ms of CPU every 2 ms: fills both
+    assert auto_priority(8, period_s=0.002, n_cores=4) == DEFAULT_RT_PRIORITY
+    assert auto_priority(1, period_s=1.0, n_cores=1) == 0  # one core: nothing to spare
 
 
 def test_a_run_takes_the_users_priority_or_the_automatic_one(tmp_path) -> None:
     sc = load("scenarios/paper.toml")
     auto = SwarmRun(sc, RunOptions(out=tmp_path / "a"))
-    assert auto.rt_priority == auto_priority(len(sc.agents))
+    assert auto.rt_priority == auto_priority(len(sc.agents), sc.h / sc.rtf)
     assert SwarmRun(sc, RunOptions(out=tmp_path / "b", rt_priority=0)).rt_priority == 0
     assert SwarmRun(sc, RunOptions(out=tmp_path / "c", rt_priority=30)).rt_priority == 30

@@ -45,8 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="N",
         help="realtime clock: the agents' control loops run at SCHED_FIFO priority N where permitted "
-        f"(root or CAP_SYS_NICE), else at nice -N; 0 = off (default {DEFAULT_RT_PRIORITY} when the machine "
-        "has more cores than agents, else 0: FIFO loops on every core starve the router)",
+        f"(root or CAP_SYS_NICE), else at nice -N; 0 = off (default {DEFAULT_RT_PRIORITY} when the loops "
+        "leave a core to spare, about 300 us of CPU a step each, else 0: FIFO loops on every core starve the router)",
     )
     r.add_argument(
         "--max-late",
