@@ -63,3 +63,41 @@ def raise_priority(level: int) -> str:
     except (PermissionError, OSError):
         nice = os.getpriority(os.PRIO_PROCESS, 0)
         return "normal priority (not permitted to raise it)" if nice == 0 else f"nice {nice} (set by the launcher)"
+
+
+BEHIND_PERIODS = 1
+"""How many periods behind its schedule a SCHED_FIFO loop may fall before it competes fairly (see
+:class:`FairWhenBehind`)."""
+
+
+class FairWhenBehind:
+    """SCHED_FIFO only while the loop keeps its schedule.
+
+    A FIFO loop that is on time sleeps every period and leaves the CPU to the others. One that has
+    fallen behind never sleeps: it runs flat out to catch up, and a few of them hold every core at
+    FIFO priority, so the router, the recorder and every normal process get only the kernel's
+    real-time throttling share (5 %) — a command connecting to the run then timed out, beside a
+    second test suite. So a loop more than :data:`BEHIND_PERIODS` periods behind drops to normal
+    scheduling (at the nice value the process has) until it is on time again, then goes back to
+    FIFO. Nothing changes for a loop that was not given FIFO."""
+
+    def __init__(self, level: int) -> None:
+        self.level = level
+        self.said = raise_priority(level)
+        self.fifo = self.said.startswith("SCHED_FIFO")  # the loop may run at FIFO
+        self.at_fifo = self.fifo  # ... and does now
+        self.dropped = 0  # times the loop fell behind and ran at normal priority
+
+    def on_time(self) -> None:
+        """The loop is about to sleep until its next deadline: FIFO again if it had dropped it."""
+        if self.fifo and not self.at_fifo:
+            param = os.sched_param(min(self.level, os.sched_get_priority_max(os.SCHED_FIFO)))
+            os.sched_setscheduler(0, os.SCHED_FIFO, param)
+            self.at_fifo = True
+
+    def behind(self, periods: float) -> None:
+        """The loop is ``periods`` behind its schedule: normal scheduling past :data:`BEHIND_PERIODS`."""
+        if self.at_fifo and periods > BEHIND_PERIODS:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            self.at_fifo = False
+            self.dropped += 1

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 
-from agents.clocks.priority import raise_priority
+from agents.clocks.priority import FairWhenBehind
 from agents.node import CTL_POLL, AgentNode
 from swarm.proto import swarm_pb2 as pb
 
@@ -35,8 +35,8 @@ def run_realtime(node: AgentNode) -> None:
     if node.start_step:
         node.hold_from(node.start_step)  # a late robot holds still until told its first step
     node.announce_ready(lambda: node.grant > 0 and bool(node.start_wall))
-    priority = raise_priority(node.rt_priority)
-    node.event("priority", node.start_step, f"realtime loop at {priority}", [node.id])
+    priority = FairWhenBehind(node.rt_priority)
+    node.event("priority", node.start_step, f"realtime loop at {priority.said}", [node.id])
     start = node.start_wall
     _wait(node, start + node.start_step * period)
     prof = node.profile
@@ -65,11 +65,14 @@ def run_realtime(node: AgentNode) -> None:
             node.status(pb.AgentStatus.REACHED, k + 1)
         sleep = start + (k + 1) * period - time.time()
         if sleep > 0:
+            priority.on_time()
             time.sleep(sleep)
         else:
             node.missed_deadline()
+            priority.behind(-sleep / period)
         prof.lap("sleep")
-    node.finish(f"deadline misses: {node.misses}; absent: {absent}")
+    dropped = f"; fell behind at SCHED_FIFO {priority.dropped} times" if priority.dropped else ""
+    node.finish(f"deadline misses: {node.misses}; absent: {absent}{dropped}")
 
 
 def _holding(node: AgentNode, k: int) -> bool:

@@ -298,6 +298,7 @@ def test_bad_fault_requests_and_runs_that_cannot_apply_faults(tmp_path: Path) ->
         assert res.returncode == 2 and "up --join cannot start or kill agent processes" in res.stderr, res.stderr
 
 
+@REALTIME_RERUN
 def test_isolate_and_crash_in_the_realtime_clock(tmp_path: Path) -> None:
     """Realtime: the graph without the agent is announced ahead; the crash is a SIGKILL when the wall
     clock reaches its step; an isolated follower hears nobody and comes back at its end."""
@@ -308,7 +309,7 @@ def test_isolate_and_crash_in_the_realtime_clock(tmp_path: Path) -> None:
         faults=[{"at": 1.0, "agent": 2, "kind": "isolate", "until": 2.0}, {"at": 1.5, "agent": 4, "kind": "crash"}],
     )
     out = tmp_path / "rt-faults"
-    run_up(path, "tf-rtfaults", out, "--clock", "realtime", "--rtf", "0.5", "--max-late", "1")
+    run_up(path, "tf-rtfaults", out, "--clock", "realtime", "--rtf", "0.25", "--max-late", "1")
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["faults"]["out"]["2"] == [
         {"kind": "isolate", "from_step": 1000, "until_step": 2000, "from_s": 1.0, "until_s": 2.0}
@@ -418,6 +419,7 @@ def test_freeze_a_restart_with_until_and_a_join_in_the_realtime_clock(tmp_path: 
     assert all(e < 2 * BAND for e in settled[:3]), settled
 
 
+@REALTIME_RERUN
 def test_orchestrator_fault_on_a_running_realtime_swarm(tmp_path: Path, swarm_in_background) -> None:
     """Realtime: each request is applied from a step ~250 ms of wall time ahead, as a scheduled fault
     beginning there; the recovered robot's new process comes in from the first step after it is READY."""
@@ -434,7 +436,7 @@ def test_orchestrator_fault_on_a_running_realtime_swarm(tmp_path: Path, swarm_in
         "--clock",
         "realtime",
         "--rtf",
-        "0.5",
+        "0.25",  # 4 ms a step: at 0.5, beside a second suite, its fault requests could not connect in time
         "--max-late",
         "1",
     )

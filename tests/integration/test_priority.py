@@ -54,3 +54,25 @@ def test_a_run_takes_the_users_priority_or_the_automatic_one(tmp_path) -> None:
     assert auto.rt_priority == auto_priority(len(sc.agents), sc.h / sc.rtf)
     assert SwarmRun(sc, RunOptions(out=tmp_path / "b", rt_priority=0)).rt_priority == 0
     assert SwarmRun(sc, RunOptions(out=tmp_path / "c", rt_priority=30)).rt_priority == 30
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs root (or CAP_SYS_NICE)")
+def test_a_fifo_loop_that_falls_behind_competes_fairly_until_it_is_on_time() -> None:
+    code = (
+        "import os; from agents.clocks.priority import FairWhenBehind; p = FairWhenBehind(10); "
+        "fifo = lambda: os.sched_getscheduler(0) == os.SCHED_FIFO; seen = [fifo()]; "
+        "p.behind(0.5); seen.append(fifo()); p.behind(3); seen.append(fifo()); "
+        "p.on_time(); seen.append(fifo()); print(seen, p.dropped)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[True, True, False, True] 1"  # half a period behind: kept; 3: dropped; on time: back
+
+
+def test_a_loop_without_fifo_is_left_alone_when_behind() -> None:
+    code = (
+        "import os; from agents.clocks.priority import FairWhenBehind; p = FairWhenBehind(0); "
+        "p.behind(10); p.on_time(); print(os.sched_getscheduler(0) == os.SCHED_OTHER, p.dropped)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == (
+        "True 0"
+    )
