@@ -7,10 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 README_LIMIT = 10 * 1024  # issue 18: the README is a front page of at most ~10 KB
 
 
+@pytest.mark.slow  # 5.5 s: the whole site built by mkdocs
 def test_site_builds_strictly(tmp_path):
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
     done = subprocess.run(

@@ -146,6 +146,7 @@ def test_figures_without_speed_or_heading_are_skipped(tmp_path):
     assert names == ["fig2_topology", "fig3_position_errors", "fig6_paths", "fig7_sliding"]
 
 
+@pytest.mark.slow  # 3.1 s: every output file of a run
 def test_write_run_outputs(tmp_path):
     tr = formation_run(2001)
     summary = metrics.summarize(tr)

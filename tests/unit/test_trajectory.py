@@ -162,6 +162,7 @@ def test_csv_header_rows_and_empty_nan(tmp_path):
     assert json.loads(meta_path_for(path).read_text())["plant_models"] == dict.fromkeys("0123", "wmr")
 
 
+@pytest.mark.slow  # 3.4 s: 40,000 rows written and read
 def test_csv_round_trip_is_exact_at_1khz(tmp_path):
     tr = wmr_swarm(n_steps=10_001)
     path = tr.to_csv(tmp_path / "trajectories.csv")
