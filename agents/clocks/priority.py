@@ -48,12 +48,17 @@ def auto_priority(loops: int, period_s: float, n_cores: int | None = None) -> in
     return DEFAULT_RT_PRIORITY if loops * LOOP_CPU_S < (n - 1) * period_s else 0
 
 
+def _fifo(level: int) -> None:
+    """Move the calling thread to SCHED_FIFO at ``level`` (capped at the highest there is)."""
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(level, os.sched_get_priority_max(os.SCHED_FIFO))))
+
+
 def raise_priority(level: int) -> str:
     """Raise the calling thread's scheduling priority; what was done, for the agent's status."""
     if level <= 0:
         return "normal priority (none asked for: --rt-priority 0, or no core to spare beyond the loops)"
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(level, os.sched_get_priority_max(os.SCHED_FIFO))))
+        _fifo(level)
         return f"SCHED_FIFO priority {level}"
     except (PermissionError, OSError, AttributeError):
         pass
@@ -91,8 +96,7 @@ class FairWhenBehind:
     def on_time(self) -> None:
         """The loop is about to sleep until its next deadline: FIFO again if it had dropped it."""
         if self.fifo and not self.at_fifo:
-            param = os.sched_param(min(self.level, os.sched_get_priority_max(os.SCHED_FIFO)))
-            os.sched_setscheduler(0, os.SCHED_FIFO, param)
+            _fifo(self.level)
             self.at_fifo = True
 
     def behind(self, periods: float) -> None:

@@ -385,7 +385,7 @@ class Trajectory:
 # ---------------------------------------------------------------------- helpers
 
 
-_KEY_COLUMNS = 4
+_KEY_COLUMNS = BASE_COLUMNS.index("px")
 """``k, t, agent, sigma``: the leading columns every row has, recorded or not."""
 
 
