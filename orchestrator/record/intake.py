@@ -12,6 +12,13 @@ router session that delays every routed sample (measured with ``benchmarks/recor
 at 50k msg/s on 2 loaded cores: p99 round trip of two other clients 32-63 ms with the callback,
 8-26 ms with the FIFO). The Zenoh channel holds ``FIFO_CAPACITY`` samples and, if ever full,
 back-pressures the session instead of losing samples.
+
+Why the channel is small: a sample waiting in it is Zenoh's, zero-copy, and keeps the whole receive
+buffer of its batch alive (~10 KB a sample with the run's transport settings,
+``benchmarks/queued_sample_memory.py``), until the drain copies its payload out. With 65,536 places,
+a 30,000-sample burst took the router hosting the recorder to 396 MB beside a second suite (issue
+16), and to 426 MB with the drain slowed to ~5,000 samples/s on purpose (97 MB at full speed); with
+1,024 places, 123 MB in that slowed run: the flood waits for the drain instead.
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from swarm.wire import keys
 log = logging.getLogger(__name__)
 
 INTAKES = ("fifo", "callback")
-FIFO_CAPACITY = 1 << 16
+FIFO_CAPACITY = 1 << 10
 """Capacity of Zenoh's channel with the ``fifo`` intake (a full channel stalls the session)."""
 DRAIN_BATCH = 256
 Item = tuple[str, bytes | None, int, str | None]

@@ -5,8 +5,10 @@ deque (receive time stamped there), a writer thread here pops the deque and hand
 :class:`orchestrator.record.writer.RecordingWriter`, which lays the file out (channels per key,
 malformed samples apart, metadata, ``PATH.part`` renamed once finished; its module docstring is
 the file format). The writer thread closes a chunk at least every ``FLUSH_INTERVAL_S``, so a file
-cut by SIGKILL is readable up to the last flush. Nothing is dropped by the recorder: the deque is
-unbounded (high-water mark reported as ``max_backlog``). The process entry is
+cut by SIGKILL is readable up to the last flush. Nothing is dropped by the recorder, and its memory
+is bounded: the deque holds at most ``MAX_BACKLOG`` samples (high-water mark reported as
+``max_backlog``); when it is full the intake waits for the writer, so Zenoh's channel fills and
+back-pressures the session (a flood then goes at the writer's pace). The process entry is
 :mod:`orchestrator.commands.run.record`; the router may host a recorder in its own process
 (:mod:`orchestrator.launch.router`).
 """
@@ -29,12 +31,14 @@ from swarm.security import credentials
 from swarm.security.acl import publisher_role
 from swarm.wire import keys
 
-__all__ = ["FLUSH_INTERVAL_S", "STOP_QUIET_S", "Recorder", "RecorderStats", "expected_sources"]
+__all__ = ["FLUSH_INTERVAL_S", "MAX_BACKLOG", "STOP_QUIET_S", "Recorder", "RecorderStats", "expected_sources"]
 
 FLUSH_INTERVAL_S = 0.5
 """The current chunk is closed and written at least this often (seconds)."""
 STOP_QUIET_S = 0.5
 """A recording process ends this long after the last sample once a ``Stop`` has arrived."""
+MAX_BACKLOG = 1 << 16
+"""Samples taken from Zenoh and not yet written, at most (a few hundred bytes each)."""
 
 _IDLE_POLL_S = 0.002
 _WRITE_BATCH = 512  # samples between two looks at the clock: a busy stream still flushes on time
@@ -81,7 +85,8 @@ class Recorder:
         self.path = Path(path)
         self._attachments = dict(attachments or {})
         self._queue: deque[Item] = deque()
-        self._intake = Intake(session, self.run, self._queue.append, intake, with_source=sources is not None)
+        self._room = threading.Event()  # set by the writer whenever it has taken samples
+        self._intake = Intake(session, self.run, self._append, intake, with_source=sources is not None)
         self._file = RecordingWriter(self.path, self.run, sources)
         self._thread: threading.Thread | None = None
         self._closing = threading.Event()
@@ -176,6 +181,14 @@ class Recorder:
             self._stats = stats
             return stats
 
+    def _append(self, item: Item) -> None:
+        """The intake's hand-over: waits while the backlog is full (never once the recorder stops)."""
+        queue = self._queue
+        while len(queue) >= MAX_BACKLOG and not self._closing.is_set():
+            self._room.clear()
+            self._room.wait(_IDLE_POLL_S)
+        queue.append(item)
+
     def _write_loop(self) -> None:
         queue, popleft = self._queue, self._queue.popleft
         record = self._file.record
@@ -192,6 +205,7 @@ class Recorder:
                         record(*item)
                 except Exception as exc:  # never let the thread die with samples still arriving
                     self._file.fail(exc)
+                self._room.set()
                 dirty = True
             elif self._closing.is_set():
                 # undeclare() returns at once and may still deliver queued samples: wait a bit.

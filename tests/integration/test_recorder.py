@@ -20,6 +20,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from agents.session import config
 from orchestrator.commands.run.record import main
 from orchestrator.launch.router import free_port
+from orchestrator.record import recorder as recorder_mod
 from orchestrator.record import recording
 from orchestrator.record.recorder import Recorder
 from orchestrator.record.recording import part_path
@@ -314,6 +315,32 @@ def test_two_runs_on_one_router_do_not_see_each_other(router, procs, tmp_path):
     for run in recs:
         topics = recording.summary(tmp_path / f"{run}.mcap")["per_topic"]
         assert all(t.startswith(f"swarm/{run}/") for t in topics)
+
+
+def test_a_writer_behind_holds_the_backlog_at_its_bound_and_loses_nothing(router, procs, tmp_path, monkeypatch):
+    """A writer slower than the stream (a slow disk: 1 ms a sample here): the backlog stops at
+    MAX_BACKLOG, the intake waits for the writer (back-pressure through Zenoh's channel) and every
+    sample is still recorded."""
+    monkeypatch.setattr(recorder_mod, "MAX_BACKLOG", 16)
+    session, endpoint = router
+    run, out = "rec-bounded", tmp_path / "bounded.mcap"
+    rec = Recorder(session, run, out)
+    slow = rec._file.record
+
+    def record(*item) -> None:  # the real writer, behind
+        time.sleep(0.001)
+        slow(*item)
+
+    rec._file.record = record  # type: ignore[method-assign]
+    rec.start()
+    pub = _publisher(procs, endpoint, run, "--agents", "2", "--states", "400", "--hold")
+    total = _published(pub)
+    assert _wait_for(lambda: sum(rec.counts().values()) >= total, timeout=60)
+    pub.stdin.close()
+    stats = rec.stop()
+    assert stats.messages == total == 800
+    assert 0 < stats.max_backlog <= 16, stats.max_backlog
+    assert recording.summary(out)["messages"] == total
 
 
 @pytest.mark.slow
