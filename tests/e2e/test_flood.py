@@ -18,7 +18,9 @@ router 66 MB, agents 76-77 MB; with the 30,000 burst router 89 MB, agents at mos
 peak and below every follower's figure before the fix. The router holds the recorder, which records
 the whole flood, so its peak follows how far the writer falls behind on a loaded machine: 76-130 MB
 in 12 burst runs here with 2-4 CPU burners beside the test, and 153 MB once in CI on a fresh 2-core
-machine; ``ROUTER_RSS_BOUND_MB`` (200 MB) bounds that.
+machine; ``ROUTER_RSS_BOUND_MB`` (200 MB) bounds that. Beside a second suite it once reached 396 MB:
+the recorder's drain thread starved while Zenoh's channel of 65,536 samples held each one's receive
+buffer; the channel now holds 1,024 and the backlog is bounded (:mod:`orchestrator.record.intake`).
 """
 
 from __future__ import annotations
