@@ -15,16 +15,10 @@ from __future__ import annotations
 
 import os
 
+from swarm import host
+
 DEFAULT_RT_PRIORITY = 10
 """SCHED_FIFO priority of an agent's realtime loop unless told otherwise (1-99; 0 = none)."""
-
-
-def cores() -> int:
-    """The cores this process may run on (its CPU affinity, which a container's cpuset narrows)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 LOOP_CPU_S = 300e-6
@@ -44,7 +38,7 @@ def auto_priority(loops: int, period_s: float, n_cores: int | None = None) -> in
     leaves the router 5 % of the CPU, too little to renew its sessions' leases (8 FIFO loops at 2 ms
     on 2 cores dropped every token of a radio run): normal priority (0), the cores shared fairly.
     ``--rt-priority N`` decides instead."""
-    n = cores() if n_cores is None else n_cores
+    n = host.cores() if n_cores is None else n_cores
     return DEFAULT_RT_PRIORITY if loops * LOOP_CPU_S < (n - 1) * period_s else 0
 
 

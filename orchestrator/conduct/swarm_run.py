@@ -24,6 +24,7 @@ from orchestrator.launch.child_commands import zenoh_flags
 from orchestrator.launch.impostors import IMPOSTOR, agents_named
 from orchestrator.launch.processes import LAUNCH_WINDOW_PER_CORE, Child, Processes
 from orchestrator.launch.router import RECORDING_FAILED, distinct_free_ports, free_port
+from swarm import host
 from swarm.scenario.model import Clock, Scenario
 from swarm.security import acl
 from swarm.wire import keys
@@ -35,7 +36,7 @@ def launch_window(requested: int | None, agents: int, mesh: bool) -> int:
     if mesh or requested == 0:
         return agents
     if requested is None:
-        return LAUNCH_WINDOW_PER_CORE * len(os.sched_getaffinity(0))
+        return LAUNCH_WINDOW_PER_CORE * host.cores()
     return requested
 
 
@@ -51,7 +52,7 @@ def lease_ms(processes: int) -> int:
     sharing a core of this machine when that is more (101 agents on 2 cores: ~5 s)."""
     if os.environ.get(session_mod.LEASE_ENV, "").strip():
         return session_mod.lease_from_env()
-    per_core = processes / len(os.sched_getaffinity(0))
+    per_core = processes / host.cores()
     return max(session_mod.DEFAULT_LEASE_MS, round(LEASE_MS_PER_PROCESS_PER_CORE * per_core))
 
 

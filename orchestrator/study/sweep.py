@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import functools
 import multiprocessing
-import os
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
@@ -61,15 +60,14 @@ from orchestrator.study.sweep_grid import Point, Task
 from orchestrator.study.sweep_run import failed_row, run_task
 from orchestrator.study.sweep_store import FAILED, ResultFile, as_bool, row_key
 from orchestrator.study.sweep_swarm import DEFAULT_TIMEOUT_S, SwarmPoints, run_swarm_task
+from swarm import host
 from swarm.analysis import metrics, verdict
 from swarm.scenario.model import Clock, Scenario, ScenarioError, from_dict
 
 
 def default_jobs() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+    """Local worker processes by default: one per core this process may use."""
+    return host.cores()
 
 
 # --- running tasks -------------------------------------------------------------------------------------

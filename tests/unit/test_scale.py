@@ -16,6 +16,7 @@ from orchestrator.conduct import swarm_run
 from orchestrator.launch.scenario_choice import paper_path
 from orchestrator.results.summary import agent_ranges
 from orchestrator.view.view_data import LinkSetting, NetworkChange, with_change
+from swarm import host
 from swarm.network.rewiring import Planner
 from swarm.scenario.generate import generated
 from swarm.scenario.model import Scenario, load
@@ -66,7 +67,7 @@ def test_agents_not_ready_are_named_as_ranges() -> None:
 
 
 def test_the_launch_window_is_per_core_and_a_mesh_launches_everyone() -> None:
-    cores = len(swarm_run.os.sched_getaffinity(0))
+    cores = host.cores()
     assert swarm_run.launch_window(None, 101, mesh=False) == swarm_run.LAUNCH_WINDOW_PER_CORE * cores
     assert swarm_run.launch_window(3, 101, mesh=False) == 3
     assert swarm_run.launch_window(0, 101, mesh=False) == 101
@@ -75,7 +76,7 @@ def test_the_launch_window_is_per_core_and_a_mesh_launches_everyone() -> None:
 
 def test_the_lease_grows_with_the_processes_per_core(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(session.LEASE_ENV, raising=False)
-    cores = len(swarm_run.os.sched_getaffinity(0))
+    cores = host.cores()
     assert swarm_run.lease_ms(4) == session.DEFAULT_LEASE_MS
     assert swarm_run.lease_ms(104 * cores) == 104 * swarm_run.LEASE_MS_PER_PROCESS_PER_CORE
     monkeypatch.setenv(session.LEASE_ENV, "2500")  # the user's choice wins
