@@ -26,32 +26,52 @@ class RunTarget:
     credentials: str | None = None
 
 
-def send(args: RunTarget, what: str, payload: bytes) -> int:
-    """Put ``payload`` on ``ctl/<what>`` of run ``args.run``; the exit code (0 sent, 2 bad
-    credentials, 3 no orchestrator of the run reachable), with the reason on stderr."""
+class RequestError(Exception):
+    """A live request that could not be sent: the reason, and the exit code it means."""
+
+    def __init__(self, message: str, code: ExitCode) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def open_session(args: RunTarget) -> zenoh.Session:
+    """The operator role's session on run ``args.run`` (open it ahead to send at a moment of your
+    choosing: opening costs a process start's worth of time on a loaded machine)."""
     try:
         keys.check_run_id(args.run)
         cfg, _ = session_mod.for_role(acl.OPERATOR, args.run, args.credentials, connect=[args.connect])
     except ValueError as exc:  # CredentialError and KeyExprError are ValueErrors
-        print(f"error: {exc}", file=sys.stderr)
-        return ExitCode.BAD_INPUT
+        raise RequestError(str(exc), ExitCode.BAD_INPUT) from exc
     try:
-        session = zenoh.open(cfg)
+        return zenoh.open(cfg)
     except zenoh.ZError as exc:
-        print(
-            f"error: cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}",
-            file=sys.stderr,
-        )
-        return ExitCode.FAULT
-    with session:
-        pub = session.declare_publisher(keys.ctl(args.run, what), congestion_control=zenoh.CongestionControl.BLOCK)
+        raise RequestError(
+            f"cannot reach the run's network at {args.connect} (with the run's --credentials?): {exc}", ExitCode.FAULT
+        ) from exc
+
+
+def put(session: zenoh.Session, args: RunTarget, what: str, payload: bytes) -> None:
+    """Put ``payload`` on ``ctl/<what>`` once an orchestrator of the run listens (within 5 s)."""
+    pub = session.declare_publisher(keys.ctl(args.run, what), congestion_control=zenoh.CongestionControl.BLOCK)
+    try:
         deadline = time.monotonic() + 5.0
         while not pub.matching_status.matching:  # type: ignore[attr-defined]  # zenoh stub: bool, is MatchingStatus
             if time.monotonic() > deadline:
-                print(f"error: no orchestrator of run {args.run} is listening at {args.connect}", file=sys.stderr)
-                return ExitCode.FAULT
+                raise RequestError(f"no orchestrator of run {args.run} is listening at {args.connect}", ExitCode.FAULT)
             time.sleep(0.01)
         pub.put(payload)
         time.sleep(0.2)  # let the sample leave before the session closes
+    finally:
         pub.undeclare()
+
+
+def send(args: RunTarget, what: str, payload: bytes) -> int:
+    """Put ``payload`` on ``ctl/<what>`` of run ``args.run``; the exit code (0 sent, 2 bad
+    credentials, 3 no orchestrator of the run reachable), with the reason on stderr."""
+    try:
+        with open_session(args) as session:
+            put(session, args, what, payload)
+    except RequestError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.code
     return ExitCode.OK
