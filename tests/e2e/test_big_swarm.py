@@ -37,7 +37,10 @@ def test_a_fault_during_the_start_up_is_one_line_naming_the_agents_not_ready(tmp
     out = tmp_path / "early"
     # One agent at a time (the leader starts beside the router, the rest one by one once the conductor
     # is there): no follower can import, open its session and announce READY within 50 ms, so the run
-    # stops before step 0 with the followers not ready (the leader may have been ready by then).
+    # stops before step 0 with the last agents not ready. Which ones depends on the machine's load: the
+    # leader may have been ready by then, and an orchestrator starved for longer than an agent's
+    # start-up finds that agent's READY waiting for it, which is progress (beside a second suite,
+    # agents 0 and 1 were ready and 2-3 not).
     res = up(
         *("--topology", "paper", "--duration", "0.2", "--ready-timeout", "0.05", "--launch-window", "1"),
         *("--run", "t-early", "--out", str(out), "--no-figures"),
@@ -49,8 +52,9 @@ def test_a_fault_during_the_start_up_is_one_line_naming_the_agents_not_ready(tmp
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["started"] is False and doc["outcome"] == "fault", doc
     not_ready = doc["agents_not_ready"]
-    assert not_ready in ([0, 1, 2, 3], [1, 2, 3]), not_ready
-    said = f"({4 - len(not_ready)} of 4 agents ready; not ready: agents {not_ready[0]}-3)"
+    assert not_ready and not_ready == list(range(not_ready[0], 4)), not_ready  # launched in order
+    named = f"agents {not_ready[0]}-3" if len(not_ready) > 1 else "agent 3"
+    said = f"({4 - len(not_ready)} of 4 agents ready; not ready: {named})"
     assert f"no results: the run stopped during start-up, before step 0 {said}" in text, text
     assert "could not build the report" not in text and "zip()" not in text, text
     assert not (out / "trajectories.csv").exists()
