@@ -85,7 +85,6 @@ class Recorder:
         self.path = Path(path)
         self._attachments = dict(attachments or {})
         self._queue: deque[Item] = deque()
-        self._room = threading.Event()  # set by the writer whenever it has taken samples
         self._intake = Intake(session, self.run, self._append, intake, with_source=sources is not None)
         self._file = RecordingWriter(self.path, self.run, sources)
         self._thread: threading.Thread | None = None
@@ -185,8 +184,7 @@ class Recorder:
         """The intake's hand-over: waits while the backlog is full (never once the recorder stops)."""
         queue = self._queue
         while len(queue) >= MAX_BACKLOG and not self._closing.is_set():
-            self._room.clear()
-            self._room.wait(_IDLE_POLL_S)
+            time.sleep(_IDLE_POLL_S)  # a full backlog is seconds of the writer's work: polling is enough
         queue.append(item)
 
     def _write_loop(self) -> None:
@@ -205,7 +203,6 @@ class Recorder:
                         record(*item)
                 except Exception as exc:  # never let the thread die with samples still arriving
                     self._file.fail(exc)
-                self._room.set()
                 dirty = True
             elif self._closing.is_set():
                 # undeclare() returns at once and may still deliver queued samples: wait a bit.

@@ -11,13 +11,11 @@ from pathlib import Path
 import pytest
 import tomli_w
 
+from orchestrator.commands.run import impair
 from orchestrator.record import recording
 from swarm.analysis.trajectory import Trajectory
 from swarm.network.impairments import LinkParams
-from swarm.proto import swarm_pb2 as pb
 from swarm.scenario.model import load
-from swarm.wire import codec as wire
-from swarm.wire import keys
 from tests.support import (
     REPO,
     assert_same,
@@ -103,8 +101,7 @@ def _live_change_run(
         if session is None:
             _ask_with_the_command(run, endpoint, out / "secrets")
         else:
-            change = LinkParams(delay=0.03, loss=0.2)
-            update = pb.NetworkUpdate(sender=keys.ORCHESTRATOR_ID - 1, links=[wire.link_impairment(0, 0, change, True)])
+            update = impair.network_update(LinkParams(delay=0.03, loss=0.2))  # what IMPAIR_FLAGS ask for
             live_request.put(session, target, "impair", update.SerializeToString())
         text, _ = proc.communicate(timeout=240)
     finally:

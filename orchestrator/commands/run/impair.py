@@ -31,12 +31,21 @@ def request(args: argparse.Namespace) -> pb.NetworkUpdate:
     burst = Burst(net["burst"]["p_gb"], net["burst"]["p_bg"]) if "burst" in net else None
     default = LinkParams(net.get("delay", 0.0), net.get("jitter", 0.0), net.get("loss", 0.0), burst)
     default.validate("impair")
-    links = [wire.link_impairment(0, 0, default, is_default=True)]
+    links: list[tuple[int, int, LinkParams]] = []
     for link in net.get("links", []):
         params = LinkParams(link["delay"], 0.0, link.get("loss", 0.0))
         params.validate(f"impair --link {link['from']}:{link['to']}")
-        links.append(wire.link_impairment(link["from"], link["to"], params))
-    return pb.NetworkUpdate(sender=keys.ORCHESTRATOR_ID - 1, links=links)
+        links.append((link["from"], link["to"], params))
+    return network_update(default, links)
+
+
+def network_update(default: LinkParams, links: Sequence[tuple[int, int, LinkParams]] = ()) -> pb.NetworkUpdate:
+    """The request on ``ctl/impair``: ``default`` for every link, then ``(src, dst, params)`` overrides."""
+    return pb.NetworkUpdate(
+        sender=keys.ORCHESTRATOR_ID - 1,
+        links=[wire.link_impairment(0, 0, default, is_default=True)]
+        + [wire.link_impairment(src, dst, params) for src, dst, params in links],
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
